@@ -211,6 +211,16 @@ impl Detection {
 /// Detect and centroid every star of `frame`. Errors when the frame does not match the camera
 /// or the settings are invalid; an empty, flat or saturated frame gives an empty list.
 pub fn detect(frame: &Frame, model: &FrameModel, cfg: &DetectionConfig) -> Result<Vec<Detection>> {
+    detect_with_background(frame, model, cfg).map(|(d, _)| d)
+}
+
+/// [`detect`], also returning the background map it estimated (for the frame's background level
+/// and noise).
+pub fn detect_with_background(
+    frame: &Frame,
+    model: &FrameModel,
+    cfg: &DetectionConfig,
+) -> Result<(Vec<Detection>, BackgroundMap)> {
     cfg.validate()?;
     model.validate()?;
     let (w, h) = (frame.width, frame.height);
@@ -293,7 +303,7 @@ pub fn detect(frame: &Frame, model: &FrameModel, cfg: &DetectionConfig) -> Resul
         }
     }
     out.sort_by(|a, b| b.peak_dn.cmp(&a.peak_dn).then(a.peak_px.cmp(&b.peak_px)));
-    Ok(out)
+    Ok((out, bg))
 }
 
 /// The smallest ratio of the brightest 8-neighbour's signal to the peak pixel's the PSF can

@@ -1,0 +1,6 @@
+# This message is used to specify a region of interest within an image.
+uint32 x_offset
+uint32 y_offset
+uint32 height
+uint32 width
+bool do_rectify

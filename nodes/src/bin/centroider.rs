@@ -1,0 +1,110 @@
+//! `centroider`: detects and centroids the stars of every image with the `algorithm` parameter
+//! (changeable at run time through the ROS 2 parameter services) and publishes the star list.
+
+use anyhow::Result;
+use ros2_client::{NodeOptions, ParameterValue};
+use sextant_msgs::sensor_msgs::{CameraInfo, Image};
+use sextant_msgs::sextant::StarObservations;
+use sextant_nodes::centroider::{parse_algorithm, Centroider, CentroiderConfig};
+use sextant_nodes::runtime::{init_logging, names_from_args, parse_args, publish_or_log, RosNode};
+use sextant_nodes::{config, qos};
+use std::process::ExitCode;
+
+fn run() -> Result<()> {
+    let args = parse_args("centroider", "detects and centroids stars with a run-time selectable algorithm")?;
+    init_logging(args.ros.log_level.as_deref());
+    let names = names_from_args(&args.ros, "centroider")?;
+    let cfg: CentroiderConfig = config::load(&args, &names.fully_qualified())?;
+    if args.print_config {
+        print!("{}", toml::to_string_pretty(&cfg)?);
+        return Ok(());
+    }
+    let mut cen = Centroider::new(&cfg)?;
+    let options = NodeOptions::new()
+        .declare_parameter("algorithm", ParameterValue::String(cen.algorithm().name().to_string()))
+        .parameter_validator(Box::new(|name, value| match (name, value) {
+            ("algorithm", ParameterValue::String(s)) => parse_algorithm(s).map(|_| ()),
+            ("algorithm", other) => Err(format!("algorithm must be a string, got {other:?}")),
+            (other, _) => Err(format!("'{other}' is not a parameter of the centroider (only: algorithm)")),
+        }))
+        .parameter_set_action(Box::new(|name, value| {
+            log::info!("parameter {name} set to {value:?} (effective from the next frame)");
+            Ok(())
+        }));
+    let mut ros = RosNode::start(names, options)?;
+    let images = ros.subscription::<Image>("star_tracker/image", qos::image())?;
+    let infos = ros.subscription::<CameraInfo>("star_tracker/camera_info", qos::camera_info())?;
+    let stars = ros.publisher::<StarObservations>("star_tracker/stars", qos::results())?;
+    log::info!("algorithm {}", cen.algorithm().name());
+    let (mut frames, mut failed) = (0u64, 0u64);
+    smol::block_on(async {
+        loop {
+            let Some(first) = ros.shutdown.race(images.async_take()).await else { break };
+            let mut img = match first {
+                Ok((m, _)) => m,
+                Err(e) => {
+                    log::warn!("skipping an unreadable image: {e:?}");
+                    continue;
+                }
+            };
+            // Overload: process the newest frame, count the ones skipped.
+            let mut skipped = 0;
+            while let Ok(Some((newer, _))) = images.take() {
+                img = newer;
+                skipped += 1;
+            }
+            if skipped > 0 {
+                cen.count_dropped(skipped);
+                log::warn!("behind: skipped {skipped} frame(s)");
+            }
+            while let Ok(Some((info, _))) = infos.take() {
+                match cen.set_camera_info(&info) {
+                    Ok(true) => {
+                        log::info!("camera from camera_info: {}x{}, fx {:.2} px", info.width, info.height, info.k[0])
+                    }
+                    Ok(false) => {}
+                    Err(e) => log::warn!("ignoring camera_info: {e:#}"),
+                }
+            }
+            if let Some(ParameterValue::String(name)) = ros.node.get_parameter("algorithm") {
+                if name != cen.algorithm().name() {
+                    match parse_algorithm(&name) {
+                        Ok(a) => {
+                            log::info!("algorithm {} -> {}", cen.algorithm().name(), a.name());
+                            cen.set_algorithm(a);
+                        }
+                        Err(e) => log::warn!("{e}"),
+                    }
+                }
+            }
+            match cen.process(&img) {
+                Ok(obs) => {
+                    frames += 1;
+                    log::debug!(
+                        "{:.3} s: {} stars in {:.2} ms",
+                        obs.header.stamp.as_secs_f64(),
+                        obs.stars.len(),
+                        obs.processing_time_ms
+                    );
+                    publish_or_log(&stars, obs, "stars");
+                }
+                Err(e) => {
+                    failed += 1;
+                    log::warn!("skipping the image at {:.3} s: {e:#}", img.header.stamp.as_secs_f64());
+                }
+            }
+        }
+    });
+    log::info!("{frames} frames centroided, {failed} refused, {} skipped", cen.frames_dropped());
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    match run() {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("centroider: error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

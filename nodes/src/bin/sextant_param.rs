@@ -1,0 +1,192 @@
+//! `sextant_param`: get, set and list a node's parameters through the standard ROS 2 parameter
+//! services (what `ros2 param` does), for users without a ROS 2 install.
+//!
+//! ```text
+//! sextant_param /centroider set algorithm iwcog
+//! sextant_param /centroider get algorithm
+//! sextant_param /centroider list
+//! ```
+//! Exit status 0 when the service answered and accepted, 1 when it refused (the reason is
+//! printed), 2 for usage errors, 3 when no answer came within `--timeout` seconds (default 10).
+
+use ros2_client::rcl_interfaces::{
+    GetParametersRequest, GetParametersResponse, ListParametersRequest, ListParametersResponse, SetParametersRequest,
+    SetParametersResponse,
+};
+use ros2_client::service::Client;
+use ros2_client::{
+    Context, ContextOptions, Message, Name, Node, NodeName, NodeOptions, Parameter, ParameterValue, ServiceMapping,
+    ServiceTypeName,
+};
+use sextant_nodes::runtime::{domain_id, init_logging};
+use std::process::ExitCode;
+use std::time::Duration;
+
+fn usage() -> ExitCode {
+    eprintln!("usage: sextant_param NODE (get NAME | set NAME VALUE | list) [--timeout S]");
+    ExitCode::from(2)
+}
+
+/// A value as `ros2 param set` reads it: YAML scalar types.
+fn parse_value(text: &str) -> ParameterValue {
+    match text {
+        "true" | "True" => ParameterValue::Boolean(true),
+        "false" | "False" => ParameterValue::Boolean(false),
+        t => t
+            .parse::<i64>()
+            .map(ParameterValue::Integer)
+            .or_else(|_| t.parse::<f64>().map(ParameterValue::Double))
+            .unwrap_or_else(|_| ParameterValue::String(t.to_string())),
+    }
+}
+
+fn client<Req: Message + Clone + 'static, Resp: Message + 'static>(
+    node: &mut Node,
+    target: &str,
+    service: &str,
+    ty: &str,
+) -> anyhow::Result<Client<Req, Resp>> {
+    let qos = ros2_client::QosProfile::publisher_default().history(ros2_client::qos::History::KeepLast { depth: 1 });
+    let name = Name::new(target, service).map_err(|e| anyhow::anyhow!("node name '{target}': {e:?}"))?;
+    Ok(node.create_client::<Req, Resp>(
+        ServiceMapping::Enhanced,
+        &name,
+        &ServiceTypeName::new("rcl_interfaces", ty),
+        qos.clone(),
+        qos,
+    )?)
+}
+
+async fn call<Req: Message + 'static, Resp: Message + 'static>(
+    node: &Node,
+    c: &Client<Req, Resp>,
+    req: Req,
+    timeout: Duration,
+) -> anyhow::Result<Option<Resp>> {
+    let go = async {
+        c.wait_for_service(node).await;
+        // The server's reader can be discovered a moment before it is ready.
+        smol::Timer::after(Duration::from_millis(100)).await;
+        let id = c.async_send_request(req).await.map_err(|e| anyhow::anyhow!("sending the request: {e}"))?;
+        let resp = c.async_receive_response(id).await.map_err(|e| anyhow::anyhow!("receiving the response: {e:?}"))?;
+        Ok::<_, anyhow::Error>(Some(resp))
+    };
+    smol::future::or(go, async {
+        smol::Timer::after(timeout).await;
+        Ok(None)
+    })
+    .await
+}
+
+fn main() -> ExitCode {
+    init_logging(Some("warn"));
+    let mut args: Vec<String> = std::env::args().skip(1).collect();
+    let mut timeout = Duration::from_secs(10);
+    if let Some(i) = args.iter().position(|a| a == "--timeout") {
+        match args.get(i + 1).and_then(|s| s.parse::<f64>().ok()).filter(|t| t.is_finite() && *t > 0.0) {
+            Some(t) => timeout = Duration::from_secs_f64(t),
+            None => return usage(),
+        }
+        args.drain(i..i + 2);
+    }
+    if args.len() < 2 {
+        return usage();
+    }
+    let target = if args[0].starts_with('/') { args[0].clone() } else { format!("/{}", args[0]) };
+    // The service lives at /ns/node/<service>: split the node's name into namespace and base.
+    let (ns, base) =
+        target.rsplit_once('/').map(|(n, b)| (if n.is_empty() { "/" } else { n }, b)).unwrap_or(("/", &target));
+    let service_ns = if ns == "/" { format!("/{base}") } else { format!("{ns}/{base}") };
+    let run = || -> anyhow::Result<ExitCode> {
+        if std::env::var_os("ROS_DISTRO").is_none() {
+            std::env::set_var("ROS_DISTRO", "jazzy");
+        }
+        let ctx = Context::with_options(ContextOptions::new().domain_id(domain_id()?))?;
+        let mut node = ctx.new_node(
+            NodeName::new("/", &format!("sextant_param_{}", std::process::id()))
+                .map_err(|e| anyhow::anyhow!("{e:?}"))?,
+            NodeOptions::new(),
+        )?;
+        let spinner = node.spinner()?;
+        std::thread::spawn(move || smol::block_on(spinner.spin()));
+        let timed_out = || {
+            eprintln!(
+                "no answer from {target} within {} s (is it running, on this ROS_DOMAIN_ID?)",
+                timeout.as_secs_f64()
+            );
+            Ok(ExitCode::from(3))
+        };
+        match (args[1].as_str(), &args[2..]) {
+            ("set", [name, value]) => {
+                let c = client::<SetParametersRequest, SetParametersResponse>(
+                    &mut node,
+                    &service_ns,
+                    "set_parameters",
+                    "SetParameters",
+                )?;
+                let req = SetParametersRequest {
+                    parameter: vec![Parameter { name: name.clone(), value: parse_value(value) }.into()],
+                };
+                let Some(resp) = smol::block_on(call(&node, &c, req, timeout))? else { return timed_out() };
+                let ok = resp.results.iter().all(|r| r.successful);
+                for r in &resp.results {
+                    if r.successful {
+                        println!("Set parameter successful");
+                    } else {
+                        println!("Setting parameter failed: {}", r.reason);
+                    }
+                }
+                Ok(if ok { ExitCode::SUCCESS } else { ExitCode::FAILURE })
+            }
+            ("get", [name]) => {
+                let c = client::<GetParametersRequest, GetParametersResponse>(
+                    &mut node,
+                    &service_ns,
+                    "get_parameters",
+                    "GetParameters",
+                )?;
+                let Some(resp) =
+                    smol::block_on(call(&node, &c, GetParametersRequest { names: vec![name.clone()] }, timeout))?
+                else {
+                    return timed_out();
+                };
+                match resp.values.into_iter().next().map(ParameterValue::from) {
+                    Some(ParameterValue::NotSet) | None => {
+                        println!("Parameter not set.");
+                        Ok(ExitCode::FAILURE)
+                    }
+                    Some(ParameterValue::String(s)) => {
+                        println!("String value is: {s}");
+                        Ok(ExitCode::SUCCESS)
+                    }
+                    Some(v) => {
+                        println!("{v:?}");
+                        Ok(ExitCode::SUCCESS)
+                    }
+                }
+            }
+            ("list", []) => {
+                let c = client::<ListParametersRequest, ListParametersResponse>(
+                    &mut node,
+                    &service_ns,
+                    "list_parameters",
+                    "ListParameters",
+                )?;
+                let req = ListParametersRequest { prefixes: vec![], depth: 0 };
+                let Some(resp) = smol::block_on(call(&node, &c, req, timeout))? else { return timed_out() };
+                for n in resp.result.names {
+                    println!("  {n}");
+                }
+                Ok(ExitCode::SUCCESS)
+            }
+            _ => Ok(usage()),
+        }
+    };
+    match run() {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("sextant_param: error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

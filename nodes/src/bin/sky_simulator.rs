@@ -1,0 +1,219 @@
+//! `sky_simulator`: renders star-tracker frames for the commanded (or scenario) attitude and
+//! publishes image, camera info, truth and `/clock`. Configuration: `SkySimulatorConfig`
+//! (docs/nodes.md).
+
+use anyhow::Result;
+use ros2_client::{NodeOptions, Publisher, Subscription};
+use sextant_core::attitude::Attitude;
+use sextant_msgs::builtin_interfaces::Time;
+use sextant_msgs::geometry_msgs::QuaternionStamped;
+use sextant_msgs::rosgraph_msgs::Clock;
+use sextant_msgs::sensor_msgs::{CameraInfo, Image};
+use sextant_msgs::sextant::SkyTruth;
+use sextant_nodes::convert::attitude_from_msg;
+use sextant_nodes::runtime::{init_logging, names_from_args, parse_args, publish_or_log, RosNode};
+use sextant_nodes::scenario::Trajectory;
+use sextant_nodes::sky_simulator::{ClockSource, Mode, SimFrame, SkySimulator, SkySimulatorConfig};
+use sextant_nodes::{config, qos};
+use std::process::ExitCode;
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+struct Outputs {
+    image: Publisher<Image>,
+    info: Publisher<CameraInfo>,
+    truth: Publisher<SkyTruth>,
+    clock: Option<Publisher<Clock>>,
+}
+
+impl Outputs {
+    fn publish(&self, f: SimFrame) {
+        let stamp = f.image.header.stamp;
+        // Truth first: the evaluator then usually has it before the star list.
+        publish_or_log(&self.truth, f.truth, "truth");
+        publish_or_log(&self.info, f.camera_info, "camera info");
+        publish_or_log(&self.image, f.image, "image");
+        if let Some(c) = &self.clock {
+            publish_or_log(c, Clock { clock: stamp }, "clock");
+        }
+    }
+}
+
+fn wall_stamp() -> Time {
+    let d = SystemTime::now().duration_since(UNIX_EPOCH).unwrap_or_default();
+    Time::from_nanos(d.as_nanos() as i64)
+}
+
+fn take_command(sub: &Subscription<QuaternionStamped>) -> Option<(Time, Attitude)> {
+    let mut latest = None;
+    for _ in 0..1000 {
+        match sub.take() {
+            Ok(Some((cmd, _))) => match attitude_from_msg(&cmd.quaternion) {
+                Ok(a) => latest = Some((cmd.header.stamp, a)),
+                Err(e) => log::warn!("ignoring /attitude/command: {e:#}"),
+            },
+            Ok(None) => break,
+            Err(e) => log::warn!("ignoring an unreadable /attitude/command: {e:?}"),
+        }
+    }
+    latest
+}
+
+async fn free_run(
+    ros: &RosNode,
+    sim: &mut SkySimulator,
+    out: &Outputs,
+    cmd: &Subscription<QuaternionStamped>,
+) -> Result<()> {
+    let cfg = sim.config().clone();
+    let traj = Trajectory::new(&cfg.scenario)?;
+    if cfg.wait_for_subscribers > 0 {
+        let topic = ros.names.resolve("star_tracker/image")?;
+        let t0 = Instant::now();
+        while ros.node.subscription_count(&topic) < cfg.wait_for_subscribers {
+            if t0.elapsed().as_secs_f64() > cfg.wait_timeout_s {
+                log::warn!(
+                    "{topic}: fewer than {} subscribers after {} s; starting anyway",
+                    cfg.wait_for_subscribers,
+                    cfg.wait_timeout_s
+                );
+                break;
+            }
+            if !ros.shutdown.sleep(Duration::from_millis(50)).await {
+                return Ok(());
+            }
+        }
+        // Discovery of a reader precedes its readiness by a little; give it that.
+        ros.shutdown.sleep(Duration::from_millis(300)).await;
+    }
+    let period = 1.0 / cfg.rate_hz;
+    let wall0 = Instant::now();
+    let mut command: Option<Attitude> = None;
+    let mut late = 0u64;
+    let mut k = 0u64;
+    while cfg.frames == 0 || k < cfg.frames {
+        if ros.shutdown.requested() {
+            break;
+        }
+        if let Some((_, a)) = take_command(cmd) {
+            if command.is_none() {
+                log::info!("following /attitude/command from now on (the scenario stops)");
+            }
+            command = Some(a);
+        }
+        let t_rel = k as f64 * period;
+        let stamp = match cfg.clock {
+            ClockSource::Simulated => Time::from_secs_f64(cfg.start_time_s + t_rel).unwrap_or_default(),
+            ClockSource::Wall => wall_stamp(),
+        };
+        let (att, rate) = match command {
+            Some(a) => (a, [0.0; 3]),
+            None => traj.at(t_rel),
+        };
+        out.publish(sim.render(stamp, &att, rate)?);
+        k += 1;
+        let next = wall0 + Duration::from_secs_f64(k as f64 * period);
+        let now = Instant::now();
+        if now < next {
+            if !ros.shutdown.sleep(next - now).await {
+                break;
+            }
+        } else if now - next > Duration::from_secs_f64(period) {
+            late += 1;
+            if late.is_power_of_two() {
+                log::warn!("rendering cannot keep up with {} Hz ({late} frames late so far)", cfg.rate_hz);
+            }
+        }
+    }
+    log::info!("published {k} frames ({late} more than a period late)");
+    Ok(())
+}
+
+async fn lockstep(
+    ros: &RosNode,
+    sim: &mut SkySimulator,
+    out: &Outputs,
+    cmd: &Subscription<QuaternionStamped>,
+) -> Result<()> {
+    let frames = sim.config().frames;
+    let mut prev: Option<(Time, Attitude)> = None;
+    log::info!("lockstep: one frame per /attitude/command");
+    while frames == 0 || sim.frames_rendered() < frames {
+        let Some(r) = ros.shutdown.race(cmd.async_take()).await else { break };
+        let msg = match r {
+            Ok((m, _)) => m,
+            Err(e) => {
+                log::warn!("ignoring an unreadable /attitude/command: {e:?}");
+                continue;
+            }
+        };
+        let att = match attitude_from_msg(&msg.quaternion) {
+            Ok(a) => a,
+            Err(e) => {
+                log::warn!("ignoring /attitude/command at {:.3} s: {e:#}", msg.header.stamp.as_secs_f64());
+                continue;
+            }
+        };
+        let stamp = msg.header.stamp;
+        // The rate (for smear) from the previous command, when it is recent.
+        let rate = match prev {
+            Some((t, a)) => {
+                let dt = (stamp.as_nanos() - t.as_nanos()) as f64 * 1e-9;
+                if dt > 0.0 && dt <= 1.0 {
+                    ((a.inertial_from_sensor().inverse() * att.inertial_from_sensor()).scaled_axis() / dt).into()
+                } else {
+                    [0.0; 3]
+                }
+            }
+            None => [0.0; 3],
+        };
+        prev = Some((stamp, att));
+        out.publish(sim.render(stamp, &att, rate)?);
+    }
+    log::info!("published {} frames", sim.frames_rendered());
+    Ok(())
+}
+
+fn run() -> Result<()> {
+    let args = parse_args("sky_simulator", "renders star-tracker frames for a commanded attitude")?;
+    init_logging(args.ros.log_level.as_deref());
+    let names = names_from_args(&args.ros, "sky_simulator")?;
+    let cfg: SkySimulatorConfig = config::load(&args, &names.fully_qualified())?;
+    if args.print_config {
+        print!("{}", toml::to_string_pretty(&cfg)?);
+        return Ok(());
+    }
+    cfg.validate()?;
+    Trajectory::new(&cfg.scenario)?;
+    let catalog = cfg.catalog.load()?;
+    log::info!("catalog: {} stars", catalog.len());
+    let publish_clock = cfg.publish_clock;
+    let mode = cfg.mode;
+    let mut sim = SkySimulator::new(cfg, catalog)?;
+    let mut ros = RosNode::start(names, NodeOptions::new())?;
+    let out = Outputs {
+        image: ros.publisher("star_tracker/image", qos::image())?,
+        info: ros.publisher("star_tracker/camera_info", qos::camera_info())?,
+        truth: ros.publisher("star_tracker/truth", qos::results())?,
+        clock: if publish_clock { Some(ros.publisher("/clock", qos::clock())?) } else { None },
+    };
+    let cmd = ros.subscription::<QuaternionStamped>("attitude/command", qos::results())?;
+    smol::block_on(async {
+        match mode {
+            Mode::FreeRun => free_run(&ros, &mut sim, &out, &cmd).await,
+            Mode::Lockstep => lockstep(&ros, &mut sim, &out, &cmd).await,
+        }
+    })?;
+    // Let reliable writers deliver the last frames before the participant goes.
+    std::thread::sleep(Duration::from_millis(200));
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    match run() {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("sky_simulator: error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,218 @@
+//! The centroider: detects the stars of an image and centroids them with the selected algorithm.
+
+use crate::convert::{camera_from_info, frame_from_image};
+use anyhow::{ensure, Context, Result};
+use serde::{Deserialize, Serialize};
+use sextant_core::centroid::AlgorithmId;
+use sextant_core::detect::{detect_with_background, DetectionConfig};
+use sextant_core::frame::FrameModel;
+use sextant_msgs::geometry_msgs::Vector3;
+use sextant_msgs::sensor_msgs::{CameraInfo, Image};
+use sextant_msgs::sextant::{StarObservation, StarObservations};
+use std::time::Instant;
+
+/// Configuration of the `centroider` node.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CentroiderConfig {
+    /// Centroiding algorithm at start (a ROS 2 parameter of the same name changes it at run time).
+    /// One of `cog_threshold`, `cog`, `iwcog`, `iwc`, `iwc_threshold`, `gauss_fit`, `fast_gauss`.
+    pub algorithm: String,
+    /// Detector settings (docs/frames.md); its `algorithm` field is ignored in favour of the above.
+    pub detection: DetectionConfig,
+    /// Sensor and camera the detector assumes (noise model, saturation, photometric zero point).
+    /// The camera is replaced by the one on `star_tracker/camera_info` when that arrives.
+    pub model: FrameModel,
+    /// Follow `star_tracker/camera_info` (default true).
+    pub use_camera_info: bool,
+}
+
+impl Default for CentroiderConfig {
+    fn default() -> Self {
+        CentroiderConfig {
+            algorithm: AlgorithmId::GaussFit.name().to_string(),
+            detection: DetectionConfig::default(),
+            model: FrameModel::default(),
+            use_camera_info: true,
+        }
+    }
+}
+
+/// The valid algorithm names, for error messages.
+pub fn algorithm_names() -> String {
+    AlgorithmId::ALL.iter().map(|a| a.name()).collect::<Vec<_>>().join(", ")
+}
+
+/// Parse an algorithm name; the error lists the valid ones.
+pub fn parse_algorithm(name: &str) -> Result<AlgorithmId, String> {
+    name.parse::<AlgorithmId>().map_err(|_| format!("unknown algorithm '{name}'; valid: {}", algorithm_names()))
+}
+
+/// The centroider.
+#[derive(Clone, Debug)]
+pub struct Centroider {
+    model: FrameModel,
+    detection: DetectionConfig,
+    follow_camera_info: bool,
+    frames_dropped: u64,
+}
+
+impl Centroider {
+    /// A centroider for `cfg`.
+    pub fn new(cfg: &CentroiderConfig) -> Result<Centroider> {
+        let algorithm = parse_algorithm(&cfg.algorithm).map_err(anyhow::Error::msg)?;
+        let detection = DetectionConfig { algorithm, ..cfg.detection };
+        detection.validate()?;
+        cfg.model.validate()?;
+        Ok(Centroider { model: cfg.model, detection, follow_camera_info: cfg.use_camera_info, frames_dropped: 0 })
+    }
+
+    /// The current algorithm.
+    pub fn algorithm(&self) -> AlgorithmId {
+        self.detection.algorithm
+    }
+
+    /// Switch algorithm (effective from the next frame).
+    pub fn set_algorithm(&mut self, a: AlgorithmId) {
+        self.detection.algorithm = a;
+    }
+
+    /// Frames skipped so far.
+    pub fn frames_dropped(&self) -> u64 {
+        self.frames_dropped
+    }
+
+    /// Count `n` frames skipped by the caller (reported in every later star list).
+    pub fn count_dropped(&mut self, n: u64) {
+        self.frames_dropped += n;
+    }
+
+    /// Adopt the camera of a `CameraInfo` (if following it). Errors leave the camera unchanged.
+    pub fn set_camera_info(&mut self, info: &CameraInfo) -> Result<bool> {
+        if !self.follow_camera_info {
+            return Ok(false);
+        }
+        let cam = camera_from_info(info, &self.model.camera)?;
+        let changed = cam != self.model.camera;
+        self.model.camera = cam;
+        Ok(changed)
+    }
+
+    /// Detect and centroid `img`. Errors (wrong encoding, size mismatch with the camera, ...) say
+    /// what is wrong; a frame with no stars gives an empty list.
+    pub fn process(&self, img: &Image) -> Result<StarObservations> {
+        let t0 = Instant::now();
+        let frame = frame_from_image(img)?;
+        let cam = &self.model.camera;
+        ensure!(
+            frame.width == cam.width_px as usize && frame.height == cam.height_px as usize,
+            "image is {}x{}, the camera {}x{}",
+            frame.width,
+            frame.height,
+            cam.width_px,
+            cam.height_px
+        );
+        let (dets, bg) = detect_with_background(&frame, &self.model, &self.detection).context("detection")?;
+        let median = |v: &[f64]| {
+            let mut s = v.to_vec();
+            s.sort_by(f64::total_cmp);
+            s.get(s.len() / 2).copied().unwrap_or(f64::NAN)
+        };
+        let stars = dets
+            .iter()
+            .map(|d| {
+                let (u, v) = (d.peak_px[0] as f64, d.peak_px[1] as f64);
+                match &d.star {
+                    Some(m) => StarObservation {
+                        u_px: m.x_px,
+                        v_px: m.y_px,
+                        covariance_px2: [m.cov_px2[0][0], m.cov_px2[0][1], m.cov_px2[1][0], m.cov_px2[1][1]],
+                        direction_sensor: Vector3::from(m.direction_sensor),
+                        flux_dn: m.flux_dn,
+                        magnitude: m.magnitude,
+                        snr: m.snr,
+                        pixel_count: d.pixel_count as u32,
+                        flags: d.flags,
+                    },
+                    None => StarObservation {
+                        u_px: u,
+                        v_px: v,
+                        covariance_px2: [f64::NAN; 4],
+                        direction_sensor: cam
+                            .unproject([u, v])
+                            .map(|d| Vector3::from(<[f64; 3]>::from(d.into_inner())))
+                            .unwrap_or_default(),
+                        flux_dn: f64::NAN,
+                        magnitude: f64::NAN,
+                        snr: f64::NAN,
+                        pixel_count: d.pixel_count as u32,
+                        flags: d.flags,
+                    },
+                }
+            })
+            .collect();
+        Ok(StarObservations {
+            header: img.header.clone(),
+            algorithm: self.detection.algorithm.name().to_string(),
+            background_dn: median(&bg.level_dn),
+            noise_dn: median(&bg.sigma_dn),
+            frames_dropped: self.frames_dropped,
+            processing_time_ms: t0.elapsed().as_secs_f64() * 1e3,
+            stars,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sky_simulator::{SkySimulator, SkySimulatorConfig};
+    use sextant_core::attitude::Attitude;
+    use sextant_core::catalog::synthetic_catalog;
+    use sextant_msgs::builtin_interfaces::Time;
+
+    fn frame() -> crate::sky_simulator::SimFrame {
+        let mut sim =
+            SkySimulator::new(SkySimulatorConfig::default(), synthetic_catalog(23_268, -1.5, 7.5, 2026).unwrap())
+                .unwrap();
+        sim.render(Time { sec: 1, nanosec: 0 }, &Attitude::from_ra_dec_roll_deg(40.0, 20.0, 0.0).unwrap(), [0.0; 3])
+            .unwrap()
+    }
+
+    #[test]
+    fn finds_the_true_stars_and_switches_algorithm() {
+        let f = frame();
+        let mut c = Centroider::new(&CentroiderConfig::default()).unwrap();
+        let obs = c.process(&f.image).unwrap();
+        assert_eq!(obs.algorithm, "gauss_fit");
+        assert_eq!(obs.header, f.image.header);
+        let clean: Vec<_> = obs.stars.iter().filter(|s| s.flags == 0).collect();
+        let bright: Vec<_> = f.truth.stars.iter().filter(|t| t.magnitude < 5.0).collect();
+        assert!(!bright.is_empty());
+        for t in &bright {
+            let best = clean.iter().map(|s| (s.u_px - t.u_px).hypot(s.v_px - t.v_px)).fold(f64::INFINITY, f64::min);
+            assert!(best < 0.5, "{t:?} nearest detection {best} px");
+        }
+        c.set_algorithm(AlgorithmId::Iwcog);
+        assert_eq!(c.process(&f.image).unwrap().algorithm, "iwcog");
+        assert!(parse_algorithm("nope").unwrap_err().contains("valid: cog_threshold, cog, iwcog"));
+    }
+
+    #[test]
+    fn bad_images_are_errors_and_empty_frames_have_no_stars() {
+        let f = frame();
+        let c = Centroider::new(&CentroiderConfig::default()).unwrap();
+        let mut small = f.image.clone();
+        small.width = 512;
+        small.step = 1024;
+        small.data.truncate(512 * 2 * 1024);
+        assert!(c.process(&small).unwrap_err().to_string().contains("the camera 1024x1024"));
+        let mut flat = f.image.clone();
+        flat.data.iter_mut().for_each(|b| *b = 0);
+        assert!(c.process(&flat).unwrap().stars.is_empty());
+        let mut sat = f.image.clone();
+        sat.data.chunks_exact_mut(2).for_each(|p| p.copy_from_slice(&1023u16.to_le_bytes()));
+        assert!(c.process(&sat).unwrap().stars.iter().all(|s| s.flags != 0));
+        assert!(Centroider::new(&CentroiderConfig { algorithm: "x".into(), ..Default::default() }).is_err());
+    }
+}

@@ -1,0 +1,192 @@
+//! Typed node configuration from layers: the config type's defaults, `--config FILE.toml`, ROS 2
+//! `--params-file` YAML, then `-p key:=value`. Each layer is merged into a TOML table (nested tables
+//! merge key by key), and the result is deserialised into the node's config type, whose
+//! `deny_unknown_fields` turns a typo into an error naming the key.
+
+use crate::args::NodeArgs;
+use anyhow::{bail, Context, Result};
+use serde::{de::DeserializeOwned, Serialize};
+use toml::{Table, Value};
+
+/// Deep-merge `over` into `base`.
+pub fn merge(base: &mut Table, over: Table) {
+    for (k, v) in over {
+        match (base.get_mut(&k), v) {
+            (Some(Value::Table(b)), Value::Table(o)) => merge(b, o),
+            (_, v) => {
+                base.insert(k, v);
+            }
+        }
+    }
+}
+
+/// Set `dotted.key` to `value` in `table`, creating intermediate tables.
+pub fn set_dotted(table: &mut Table, key: &str, value: Value) -> Result<()> {
+    let mut parts: Vec<&str> = key.split('.').collect();
+    let last = parts.pop().filter(|s| !s.is_empty()).with_context(|| format!("empty parameter name '{key}'"))?;
+    let mut t = table;
+    for p in parts {
+        let entry = t.entry(p.to_string()).or_insert_with(|| Value::Table(Table::new()));
+        t = match entry {
+            Value::Table(t) => t,
+            _ => bail!("parameter '{key}': '{p}' is not a table"),
+        };
+    }
+    t.insert(last.to_string(), value);
+    Ok(())
+}
+
+/// A YAML value as TOML (ROS parameter values are YAML).
+pub fn yaml_to_toml(v: serde_yaml::Value) -> Result<Value> {
+    use serde_yaml::Value as Y;
+    Ok(match v {
+        Y::Null => bail!("null is not a parameter value"),
+        Y::Bool(b) => Value::Boolean(b),
+        Y::Number(n) => match n.as_i64() {
+            Some(i) => Value::Integer(i),
+            None => Value::Float(n.as_f64().context("number out of range")?),
+        },
+        Y::String(s) => Value::String(s),
+        Y::Sequence(s) => Value::Array(s.into_iter().map(yaml_to_toml).collect::<Result<_>>()?),
+        Y::Mapping(m) => {
+            let mut t = Table::new();
+            for (k, v) in m {
+                let k = match k {
+                    Y::String(s) => s,
+                    other => bail!("parameter key {other:?} is not a string"),
+                };
+                t.insert(k, yaml_to_toml(v)?);
+            }
+            Value::Table(t)
+        }
+        Y::Tagged(t) => yaml_to_toml(t.value)?,
+    })
+}
+
+/// One `-p` value: a YAML scalar or list.
+pub fn parse_param_value(text: &str) -> Result<Value> {
+    let y: serde_yaml::Value = serde_yaml::from_str(text).with_context(|| format!("parameter value '{text}'"))?;
+    yaml_to_toml(y)
+}
+
+/// The `ros__parameters` of a ROS 2 parameters file that apply to node `fq_name` (`/ns/name`):
+/// sections `/**`, `**`, the fully qualified name, and the bare name, merged in that order.
+pub fn params_file_table(text: &str, fq_name: &str) -> Result<Table> {
+    let doc: serde_yaml::Value = serde_yaml::from_str(text).context("parsing YAML")?;
+    let serde_yaml::Value::Mapping(map) = doc else { bail!("a parameters file is a mapping of node names") };
+    let base = fq_name.rsplit('/').next().unwrap_or(fq_name);
+    let mut out = Table::new();
+    for wanted in ["/**", "**", fq_name, fq_name.trim_start_matches('/'), base] {
+        for (k, v) in &map {
+            if k.as_str() != Some(wanted) {
+                continue;
+            }
+            let params =
+                v.get("ros__parameters").with_context(|| format!("section '{wanted}' has no ros__parameters"))?;
+            match yaml_to_toml(params.clone())? {
+                Value::Table(t) => merge(&mut out, t),
+                _ => bail!("'{wanted}: ros__parameters' is not a mapping"),
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// Build the configuration of node `fq_name` from `args`.
+pub fn load<T: Serialize + DeserializeOwned + Default>(args: &NodeArgs, fq_name: &str) -> Result<T> {
+    let mut table = Table::try_from(T::default()).context("serialising the default configuration")?;
+    if let Some(path) = &args.config {
+        let text = std::fs::read_to_string(path).with_context(|| format!("reading config {}", path.display()))?;
+        let file: Table = toml::from_str(&text).with_context(|| format!("parsing config {}", path.display()))?;
+        merge(&mut table, file);
+    }
+    for path in &args.ros.params_files {
+        let text = std::fs::read_to_string(path).with_context(|| format!("reading params file {}", path.display()))?;
+        let t = params_file_table(&text, fq_name).with_context(|| format!("params file {}", path.display()))?;
+        // `use_sim_time` is a ROS-wide parameter that Sextant's nodes do not need (they use stamps).
+        let mut t = t;
+        t.remove("use_sim_time");
+        merge(&mut table, t);
+    }
+    for (k, v) in &args.ros.params {
+        if k == "use_sim_time" {
+            continue;
+        }
+        set_dotted(&mut table, k, parse_param_value(v)?)?;
+    }
+    T::deserialize(Value::Table(table)).map_err(|e| anyhow::anyhow!("configuration: {e}"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serde::Deserialize;
+
+    #[derive(Debug, Serialize, Deserialize, PartialEq)]
+    #[serde(deny_unknown_fields, default)]
+    struct Inner {
+        tile_px: i64,
+        k: f64,
+    }
+    impl Default for Inner {
+        fn default() -> Self {
+            Inner { tile_px: 32, k: 5.0 }
+        }
+    }
+    #[derive(Debug, Serialize, Deserialize, PartialEq)]
+    #[serde(deny_unknown_fields, default)]
+    struct Cfg {
+        algorithm: String,
+        rate_hz: f64,
+        detection: Inner,
+    }
+    impl Default for Cfg {
+        fn default() -> Self {
+            Cfg { algorithm: "gauss_fit".into(), rate_hz: 10.0, detection: Inner::default() }
+        }
+    }
+
+    #[test]
+    fn layers_apply_in_order_and_typos_are_errors() {
+        let dir = tempfile::tempdir().unwrap();
+        let toml_path = dir.path().join("c.toml");
+        std::fs::write(&toml_path, "rate_hz = 30.0\n[detection]\nk = 4.0\n").unwrap();
+        let yaml_path = dir.path().join("p.yaml");
+        std::fs::write(
+            &yaml_path,
+            "/**:\n  ros__parameters:\n    use_sim_time: true\n    algorithm: cog\n/alg/centroider:\n  ros__parameters:\n    algorithm: iwc\n    detection:\n      tile_px: 64\nother:\n  ros__parameters:\n    rate_hz: 1.0\n",
+        )
+        .unwrap();
+        let args = NodeArgs::parse(
+            [
+                "--config",
+                toml_path.to_str().unwrap(),
+                "--ros-args",
+                "--params-file",
+                yaml_path.to_str().unwrap(),
+                "-p",
+                "detection.k:=3.5",
+            ]
+            .map(String::from),
+        )
+        .unwrap();
+        let cfg: Cfg = load(&args, "/alg/centroider").unwrap();
+        assert_eq!(cfg, Cfg { algorithm: "iwc".into(), rate_hz: 30.0, detection: Inner { tile_px: 64, k: 3.5 } });
+
+        let args = NodeArgs::parse(["--ros-args", "-p", "detection.tile:=3"].map(String::from)).unwrap();
+        let err = load::<Cfg>(&args, "/c").unwrap_err().to_string();
+        assert!(err.contains("unknown field `tile`"), "{err}");
+        let args = NodeArgs::parse(["--ros-args", "-p", "rate_hz:=fast"].map(String::from)).unwrap();
+        assert!(load::<Cfg>(&args, "/c").is_err());
+        let args = NodeArgs::parse(["--config", "/nonexistent.toml"].map(String::from)).unwrap();
+        assert!(load::<Cfg>(&args, "/c").unwrap_err().to_string().contains("/nonexistent.toml"));
+    }
+
+    #[test]
+    fn integer_parameters_fill_float_fields() {
+        // `-p rate_hz:=30` is an integer in YAML; TOML deserialisation into f64 must accept it.
+        let args = NodeArgs::parse(["--ros-args", "-p", "rate_hz:=30"].map(String::from)).unwrap();
+        let cfg: Cfg = load(&args, "/c").unwrap();
+        assert_eq!(cfg.rate_hz, 30.0);
+    }
+}

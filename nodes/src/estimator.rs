@@ -1,0 +1,227 @@
+//! The attitude estimator: identifies the clean stars of a star list (tracking from the previous
+//! solution when there is one, lost in space otherwise) and solves the attitude.
+
+use crate::convert::{camera_from_info, msg_from_attitude};
+use crate::CatalogConfig;
+use anyhow::{ensure, Context, Result};
+use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
+use sextant_core::attitude::Attitude;
+use sextant_core::camera::Camera;
+use sextant_core::catalog::Catalog;
+use sextant_core::identify::{identify, propagate, Database, IdentifyConfig, Mode, Observed};
+use sextant_msgs::builtin_interfaces::Time;
+use sextant_msgs::sensor_msgs::CameraInfo;
+use sextant_msgs::sextant::{AttitudeSolution, StarObservations};
+use sextant_msgs::std_msgs::Header;
+use std::path::PathBuf;
+use std::time::Instant;
+
+/// Configuration of the `attitude_estimator` node.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EstimatorConfig {
+    /// The star catalog (the same as the simulator's, or ids will not agree).
+    pub catalog: CatalogConfig,
+    /// The camera the identification database is built for; replaced by `camera_info` when that
+    /// arrives and differs (the database is rebuilt, ~0.05 s).
+    pub camera: Camera,
+    /// Follow `star_tracker/camera_info` (default true).
+    pub use_camera_info: bool,
+    /// Load the identification database from this file (`sextant solve --database` writes one)
+    /// instead of building it. Empty: build.
+    pub database: Option<PathBuf>,
+    /// Track from the previous solution when it is at most this old (frame stamps), s. 0 turns
+    /// tracking off (every frame lost in space).
+    pub max_track_gap_s: f64,
+    /// `frame_id` of the published attitude. Default `icrf`.
+    pub frame_id: String,
+    /// Added in quadrature to every centroid's standard deviation, px: the errors a centroid
+    /// covariance cannot know about (smear under rate, PSF mismatch). Default 0 (docs/nodes.md
+    /// has what it buys and costs).
+    pub centroid_floor_px: f64,
+}
+
+impl Default for EstimatorConfig {
+    fn default() -> Self {
+        EstimatorConfig {
+            catalog: CatalogConfig::default(),
+            camera: Camera::default(),
+            use_camera_info: true,
+            database: None,
+            max_track_gap_s: 1.0,
+            frame_id: "icrf".into(),
+            centroid_floor_px: 0.0,
+        }
+    }
+}
+
+/// The estimator.
+pub struct Estimator {
+    cfg: EstimatorConfig,
+    catalog: Catalog,
+    camera: Camera,
+    db: Database,
+    /// `(stamp, attitude, rate estimate)` of the last solution.
+    last: Option<(Time, Attitude, [f64; 3])>,
+}
+
+fn database_for(camera: &Camera, catalog: &Catalog) -> Database {
+    Database::build(catalog, IdentifyConfig::for_camera(camera.half_diagonal_fov_rad(), camera.focal_length_px()))
+}
+
+impl Estimator {
+    /// An estimator over `catalog`.
+    pub fn new(cfg: EstimatorConfig, catalog: Catalog) -> Result<Estimator> {
+        cfg.camera.validate()?;
+        ensure!(
+            cfg.centroid_floor_px.is_finite() && cfg.centroid_floor_px >= 0.0,
+            "centroid_floor_px must be finite and >= 0"
+        );
+        ensure!(
+            cfg.max_track_gap_s.is_finite() && cfg.max_track_gap_s >= 0.0,
+            "max_track_gap_s must be finite and >= 0"
+        );
+        let db = match &cfg.database {
+            Some(path) if !path.as_os_str().is_empty() => {
+                let bytes = std::fs::read(path).with_context(|| format!("reading the database {}", path.display()))?;
+                Database::from_bytes(&bytes).with_context(|| format!("loading the database {}", path.display()))?
+            }
+            _ => database_for(&cfg.camera, &catalog),
+        };
+        Ok(Estimator { camera: cfg.camera, cfg, catalog, db, last: None })
+    }
+
+    /// Adopt the camera of `info`; rebuilds the database when it changed. Returns whether it did.
+    pub fn set_camera_info(&mut self, info: &CameraInfo) -> Result<bool> {
+        if !self.cfg.use_camera_info {
+            return Ok(false);
+        }
+        let cam = camera_from_info(info, &self.camera)?;
+        let differs = (cam.focal_length_px() - self.camera.focal_length_px()).abs() > 1e-6 * cam.focal_length_px()
+            || cam.width_px != self.camera.width_px
+            || cam.height_px != self.camera.height_px;
+        self.camera = cam;
+        if differs {
+            self.db = database_for(&self.camera, &self.catalog);
+        }
+        Ok(differs)
+    }
+
+    /// Forget the previous solution (next frame is lost in space).
+    pub fn reset(&mut self) {
+        self.last = None;
+    }
+
+    /// Identify and solve one star list. Always answers: `valid = false` when no attitude was
+    /// found (too few stars, no match, a frame with no stars).
+    pub fn process(&mut self, stars: &StarObservations) -> AttitudeSolution {
+        let t0 = Instant::now();
+        let f = self.camera.focal_length_px();
+        let mut index = Vec::new();
+        let mut obs = Vec::new();
+        for (i, s) in stars.stars.iter().enumerate() {
+            let d = Vector3::new(s.direction_sensor.x, s.direction_sensor.y, s.direction_sensor.z);
+            let var = 0.5 * (s.covariance_px2[0] + s.covariance_px2[3]) + self.cfg.centroid_floor_px.powi(2);
+            if s.flags != 0 || !(d.norm() > 0.5) || !d.iter().all(|c| c.is_finite()) || !(var > 0.0) || !var.is_finite()
+            {
+                continue;
+            }
+            index.push(i as u32);
+            obs.push(Observed { direction_sensor: d.normalize(), sigma_rad: var.sqrt() / f, flux: s.flux_dn });
+        }
+        let stamp = stars.header.stamp;
+        let prior = self.last.and_then(|(t, a, rate)| {
+            let dt = (stamp.as_nanos() - t.as_nanos()) as f64 * 1e-9;
+            (dt.abs() <= self.cfg.max_track_gap_s && self.cfg.max_track_gap_s > 0.0).then(|| propagate(&a, rate, dt))
+        });
+        let found = identify(&self.db, &self.catalog, &obs, prior.as_ref());
+        let mut out = AttitudeSolution {
+            header: Header { stamp, frame_id: self.cfg.frame_id.clone() },
+            algorithm: stars.algorithm.clone(),
+            stars_observed: obs.len() as u32,
+            ..Default::default()
+        };
+        match found {
+            Some(id) => {
+                let att = id.solution.attitude;
+                let rate = match self.last {
+                    Some((t, a, _)) => {
+                        let dt = (stamp.as_nanos() - t.as_nanos()) as f64 * 1e-9;
+                        if dt > 0.0 && dt <= self.cfg.max_track_gap_s {
+                            let v =
+                                (a.inertial_from_sensor().inverse() * att.inertial_from_sensor()).scaled_axis() / dt;
+                            v.into()
+                        } else {
+                            [0.0; 3]
+                        }
+                    }
+                    None => [0.0; 3],
+                };
+                self.last = Some((stamp, att, rate));
+                // A posteriori variance factor: when the residuals are larger than the centroid
+                // covariances say (smear under rate, unresolved doubles), the loss shows it
+                // (χ² with 2n − 3 degrees of freedom); scale the covariance by it, never down.
+                let dof = (2 * id.solution.matched).saturating_sub(3).max(1) as f64;
+                let factor = (id.solution.loss / dof).max(1.0);
+                let c = id.solution.covariance_rad2 * factor;
+                out.valid = true;
+                out.mode = match id.mode {
+                    Mode::LostInSpace => AttitudeSolution::MODE_LOST_IN_SPACE,
+                    Mode::Tracking => AttitudeSolution::MODE_TRACKING,
+                };
+                out.inertial_from_sensor = msg_from_attitude(&att);
+                out.covariance_rad2 =
+                    [c[(0, 0)], c[(0, 1)], c[(0, 2)], c[(1, 0)], c[(1, 1)], c[(1, 2)], c[(2, 0)], c[(2, 1)], c[(2, 2)]];
+                out.matched_observation_index = id.matches.iter().map(|(i, _)| index[*i]).collect();
+                out.matched_catalog_id = id.matches.iter().map(|(_, c)| *c).collect();
+                out.residuals_arcsec = id.residuals_arcsec.clone();
+                out.false_probability = id.false_probability;
+            }
+            None => {
+                out.mode = AttitudeSolution::MODE_NONE;
+                out.covariance_rad2 = [f64::NAN; 9];
+                out.inertial_from_sensor = Default::default();
+            }
+        }
+        out.solve_time_ms = t0.elapsed().as_secs_f64() * 1e3;
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::centroider::{Centroider, CentroiderConfig};
+    use crate::convert::attitude_from_msg;
+    use crate::scenario::{Scenario, Trajectory};
+    use crate::sky_simulator::{SkySimulator, SkySimulatorConfig};
+    use sextant_core::catalog::synthetic_catalog;
+    use sextant_core::wahba::attitude_error_arcsec;
+
+    #[test]
+    fn solves_lost_in_space_then_tracks_a_slew() {
+        let cat = synthetic_catalog(23_268, -1.5, 7.5, 2026).unwrap();
+        let mut sim = SkySimulator::new(SkySimulatorConfig::default(), cat.clone()).unwrap();
+        let cen = Centroider::new(&CentroiderConfig::default()).unwrap();
+        let mut est = Estimator::new(EstimatorConfig::default(), cat).unwrap();
+        let tr = Trajectory::new(&Scenario::default()).unwrap();
+        let mut modes = Vec::new();
+        for k in 0..4 {
+            let t = k as f64 * 0.1;
+            let (att, rate) = tr.at(t);
+            let f = sim.render(Time::from_secs_f64(t).unwrap(), &att, rate).unwrap();
+            let sol = est.process(&cen.process(&f.image).unwrap());
+            assert!(sol.valid, "frame {k}");
+            let (xb, roll) = attitude_error_arcsec(&attitude_from_msg(&sol.inertial_from_sensor).unwrap(), &att);
+            assert!(xb < 5.0 && roll.abs() < 30.0, "frame {k}: {xb}\" {roll}\"");
+            assert_eq!(sol.matched_catalog_id.len(), sol.matched_observation_index.len());
+            modes.push(sol.mode);
+        }
+        assert_eq!(modes[0], AttitudeSolution::MODE_LOST_IN_SPACE);
+        assert!(modes[1..].iter().all(|&m| m == AttitudeSolution::MODE_TRACKING), "{modes:?}");
+        // An empty star list is an answer, not a failure.
+        let none = est.process(&StarObservations::default());
+        assert!(!none.valid && none.mode == AttitudeSolution::MODE_NONE);
+    }
+}

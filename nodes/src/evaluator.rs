@@ -1,0 +1,309 @@
+//! The evaluator: scores star lists and attitude solutions against the simulator's truth, frame by
+//! frame, matched by header stamp. Messages of one frame may arrive in any order; each waits (in a
+//! bounded buffer) for the others.
+
+use crate::convert::attitude_from_msg;
+use anyhow::Result;
+use nalgebra::{Matrix3, Vector3};
+use serde::{Deserialize, Serialize};
+use sextant_msgs::builtin_interfaces::Time;
+use sextant_msgs::sextant::{AttitudeError, AttitudeSolution, CentroidError, SkyTruth, StarObservations};
+use sextant_msgs::std_msgs::Header;
+use std::collections::BTreeMap;
+
+/// Configuration of the `evaluator` node.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EvaluatorConfig {
+    /// True stars up to this V count towards completeness. Default 6.0.
+    pub mag_limit: f64,
+    /// A detection within this distance of a true star matches it, px. Default 1.5.
+    pub match_radius_px: f64,
+    /// Frames kept waiting for their other messages. Default 256.
+    pub buffer_frames: usize,
+}
+
+impl Default for EvaluatorConfig {
+    fn default() -> Self {
+        EvaluatorConfig { mag_limit: 6.0, match_radius_px: 1.5, buffer_frames: 256 }
+    }
+}
+
+#[derive(Default)]
+struct Pending {
+    truth: Option<SkyTruth>,
+    stars: Option<StarObservations>,
+    attitude: Option<AttitudeSolution>,
+    centroid_done: bool,
+}
+
+/// What the evaluator produced for a message.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Outputs {
+    /// Star-list scores completed by the message.
+    pub centroid: Vec<CentroidError>,
+    /// Attitude scores completed by the message.
+    pub attitude: Vec<AttitudeError>,
+}
+
+/// The evaluator.
+pub struct Evaluator {
+    cfg: EvaluatorConfig,
+    pending: BTreeMap<Time, Pending>,
+    /// Frames dropped from the buffer before they were complete.
+    pub evicted: u64,
+}
+
+const ARCSEC_PER_RAD: f64 = 180.0 / std::f64::consts::PI * 3600.0;
+
+impl Evaluator {
+    /// An evaluator.
+    pub fn new(cfg: EvaluatorConfig) -> Evaluator {
+        Evaluator { cfg, pending: BTreeMap::new(), evicted: 0 }
+    }
+
+    /// Add truth.
+    pub fn on_truth(&mut self, m: SkyTruth) -> Outputs {
+        let t = m.header.stamp;
+        self.entry(t).truth = Some(m);
+        self.flush(t)
+    }
+
+    /// Add a star list.
+    pub fn on_stars(&mut self, m: StarObservations) -> Outputs {
+        let t = m.header.stamp;
+        self.entry(t).stars = Some(m);
+        self.flush(t)
+    }
+
+    /// Add an attitude solution.
+    pub fn on_attitude(&mut self, m: AttitudeSolution) -> Outputs {
+        let t = m.header.stamp;
+        self.entry(t).attitude = Some(m);
+        self.flush(t)
+    }
+
+    fn entry(&mut self, t: Time) -> &mut Pending {
+        while self.pending.len() >= self.cfg.buffer_frames.max(1) && !self.pending.contains_key(&t) {
+            self.pending.pop_first();
+            self.evicted += 1;
+        }
+        self.pending.entry(t).or_default()
+    }
+
+    fn flush(&mut self, t: Time) -> Outputs {
+        let mut out = Outputs::default();
+        let Some(p) = self.pending.get_mut(&t) else { return out };
+        let Some(truth) = &p.truth else { return out };
+        if let (Some(stars), false) = (&p.stars, p.centroid_done) {
+            out.centroid.push(centroid_error(truth, stars, &self.cfg));
+            p.centroid_done = true;
+        }
+        if let (Some(stars), Some(att)) = (&p.stars, &p.attitude) {
+            match attitude_error(truth, stars, att, &self.cfg) {
+                Ok(e) => out.attitude.push(e),
+                Err(e) => log::warn!("frame at {:.3} s: {e:#}", t.as_secs_f64()),
+            }
+            self.pending.remove(&t);
+        }
+        out
+    }
+}
+
+/// Match clean detections to true stars (nearest first, each used once): `(truth index, star index)`.
+fn matches(truth: &SkyTruth, stars: &StarObservations, radius: f64) -> Vec<(usize, usize)> {
+    let mut pairs: Vec<(f64, usize, usize)> = Vec::new();
+    for (ti, t) in truth.stars.iter().enumerate() {
+        for (si, s) in stars.stars.iter().enumerate() {
+            if s.flags != 0 {
+                continue;
+            }
+            let d = (s.u_px - t.u_px).hypot(s.v_px - t.v_px);
+            if d <= radius {
+                pairs.push((d, ti, si));
+            }
+        }
+    }
+    pairs.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let (mut used_t, mut used_s) = (vec![false; truth.stars.len()], vec![false; stars.stars.len()]);
+    let mut out = Vec::new();
+    for (_, ti, si) in pairs {
+        if !used_t[ti] && !used_s[si] {
+            used_t[ti] = true;
+            used_s[si] = true;
+            out.push((ti, si));
+        }
+    }
+    out
+}
+
+/// Score a star list.
+pub fn centroid_error(truth: &SkyTruth, stars: &StarObservations, cfg: &EvaluatorConfig) -> CentroidError {
+    let m = matches(truth, stars, cfg.match_radius_px);
+    let in_limit = |ti: usize| truth.stars[ti].magnitude <= cfg.mag_limit;
+    let scored: Vec<_> = m.iter().filter(|(ti, _)| in_limit(*ti)).collect();
+    let n = scored.len().max(1) as f64;
+    let (mut su, mut sv, mut s2, mut sm2) = (0.0, 0.0, 0.0, 0.0);
+    for &&(ti, si) in &scored {
+        let (t, s) = (&truth.stars[ti], &stars.stars[si]);
+        let (du, dv) = (s.u_px - t.u_px, s.v_px - t.v_px);
+        su += du;
+        sv += dv;
+        s2 += du * du + dv * dv;
+        if s.magnitude.is_finite() {
+            sm2 += (s.magnitude - t.magnitude).powi(2);
+        }
+    }
+    let clean = stars.stars.iter().filter(|s| s.flags == 0).count();
+    let nan_if_empty = |v: f64| if scored.is_empty() { f64::NAN } else { v };
+    CentroidError {
+        header: Header { stamp: truth.header.stamp, frame_id: truth.header.frame_id.clone() },
+        algorithm: stars.algorithm.clone(),
+        stars_true: truth.stars.iter().filter(|t| t.magnitude <= cfg.mag_limit).count() as u32,
+        stars_detected: clean as u32,
+        stars_matched: scored.len() as u32,
+        spurious: (clean - m.len()) as u32,
+        rms_error_px: nan_if_empty((s2 / n).sqrt()),
+        mean_error_u_px: nan_if_empty(su / n),
+        mean_error_v_px: nan_if_empty(sv / n),
+        rms_magnitude_error: nan_if_empty((sm2 / n).sqrt()),
+    }
+}
+
+/// Score an attitude solution. Errors for a malformed truth quaternion.
+pub fn attitude_error(
+    truth: &SkyTruth,
+    stars: &StarObservations,
+    att: &AttitudeSolution,
+    cfg: &EvaluatorConfig,
+) -> Result<AttitudeError> {
+    let mut out = AttitudeError {
+        header: Header { stamp: truth.header.stamp, frame_id: "icrf".into() },
+        algorithm: att.algorithm.clone(),
+        valid: att.valid,
+        stars_matched: att.matched_catalog_id.len() as u32,
+        cross_boresight_arcsec: f64::NAN,
+        roll_arcsec: f64::NAN,
+        total_arcsec: f64::NAN,
+        nees: f64::NAN,
+        wrong_identification: false,
+    };
+    if !att.valid {
+        return Ok(out);
+    }
+    let t = attitude_from_msg(&truth.inertial_from_sensor)?;
+    let e = attitude_from_msg(&att.inertial_from_sensor)?;
+    let phi: Vector3<f64> = (t.sensor_from_inertial() * e.inertial_from_sensor()).scaled_axis();
+    out.cross_boresight_arcsec = phi.x.hypot(phi.y) * ARCSEC_PER_RAD;
+    out.roll_arcsec = phi.z * ARCSEC_PER_RAD;
+    out.total_arcsec = phi.norm() * ARCSEC_PER_RAD;
+    let p = Matrix3::from_row_slice(&att.covariance_rad2);
+    out.nees = p.try_inverse().map(|pi| (phi.transpose() * pi * phi)[(0, 0)]).unwrap_or(f64::NAN);
+    // Identification check: each matched star must sit on the true star of that catalog id.
+    for (&oi, &id) in att.matched_observation_index.iter().zip(&att.matched_catalog_id) {
+        let Some(s) = stars.stars.get(oi as usize) else {
+            out.wrong_identification = true;
+            continue;
+        };
+        let ok = truth
+            .stars
+            .iter()
+            .any(|t| t.catalog_id == id && (s.u_px - t.u_px).hypot(s.v_px - t.v_px) <= cfg.match_radius_px * 2.0);
+        out.wrong_identification |= !ok;
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use sextant_msgs::sextant::{StarObservation, TrueStar};
+
+    fn truth() -> SkyTruth {
+        SkyTruth {
+            header: Header { stamp: Time { sec: 1, nanosec: 0 }, frame_id: "star_tracker".into() },
+            stars: vec![
+                TrueStar { catalog_id: 7, u_px: 10.0, v_px: 20.0, magnitude: 3.0, ..Default::default() },
+                TrueStar { catalog_id: 8, u_px: 100.0, v_px: 200.0, magnitude: 5.0, ..Default::default() },
+                TrueStar { catalog_id: 9, u_px: 500.0, v_px: 500.0, magnitude: 7.0, ..Default::default() },
+            ],
+            ..Default::default()
+        }
+    }
+
+    fn star(u: f64, v: f64, mag: f64) -> StarObservation {
+        StarObservation { u_px: u, v_px: v, magnitude: mag, ..Default::default() }
+    }
+
+    #[test]
+    fn scores_a_star_list_in_any_arrival_order() {
+        let stars = StarObservations {
+            header: truth().header,
+            algorithm: "cog".into(),
+            stars: vec![
+                star(10.3, 20.4, 3.1),
+                star(100.0, 200.0, 5.0),
+                star(700.0, 700.0, 6.0),
+                StarObservation { flags: 2, ..star(500.0, 500.0, 7.0) },
+            ],
+            ..Default::default()
+        };
+        let mut ev = Evaluator::new(EvaluatorConfig::default());
+        assert!(ev.on_stars(stars.clone()).centroid.is_empty(), "waits for truth");
+        let out = ev.on_truth(truth());
+        let c = &out.centroid[0];
+        assert_eq!((c.stars_true, c.stars_detected, c.stars_matched, c.spurious), (2, 3, 2, 1));
+        assert!((c.rms_error_px - (0.25f64 / 2.0).sqrt()).abs() < 1e-12, "{}", c.rms_error_px);
+        assert!((c.mean_error_u_px - 0.15).abs() < 1e-12);
+        assert!((c.rms_magnitude_error - (0.01f64 / 2.0).sqrt()).abs() < 1e-12);
+
+        // Attitude: a 10" error about x with a (10")² covariance has NEES 1; a wrong id is caught.
+        let arc = 1.0 / ARCSEC_PER_RAD;
+        let q = nalgebra::UnitQuaternion::from_scaled_axis(Vector3::new(10.0 * arc, 0.0, 0.0));
+        let cov = (10.0 * arc).powi(2);
+        let att = AttitudeSolution {
+            header: truth().header,
+            valid: true,
+            inertial_from_sensor: sextant_msgs::geometry_msgs::Quaternion { x: q.i, y: q.j, z: q.k, w: q.w },
+            covariance_rad2: [cov, 0.0, 0.0, 0.0, cov, 0.0, 0.0, 0.0, cov],
+            matched_observation_index: vec![0, 1],
+            matched_catalog_id: vec![7, 9],
+            ..Default::default()
+        };
+        let e = &ev.on_attitude(att.clone()).attitude[0];
+        assert!((e.cross_boresight_arcsec - 10.0).abs() < 1e-9 && e.roll_arcsec.abs() < 1e-9);
+        assert!((e.nees - 1.0).abs() < 1e-9, "{}", e.nees);
+        assert!(e.wrong_identification, "id 9 is not at star 1");
+        let good = attitude_error(
+            &truth(),
+            &stars,
+            &AttitudeSolution { matched_catalog_id: vec![7, 8], ..att },
+            &EvaluatorConfig::default(),
+        )
+        .unwrap();
+        assert!(!good.wrong_identification);
+    }
+
+    #[test]
+    fn the_buffer_is_bounded() {
+        let mut ev = Evaluator::new(EvaluatorConfig { buffer_frames: 4, ..Default::default() });
+        for k in 0..10 {
+            ev.on_stars(StarObservations {
+                header: Header { stamp: Time { sec: k, nanosec: 0 }, ..Default::default() },
+                ..Default::default()
+            });
+        }
+        assert_eq!(ev.evicted, 6);
+        // An invalid solution is scored as such.
+        let out = ev.on_truth(SkyTruth {
+            header: Header { stamp: Time { sec: 9, nanosec: 0 }, ..Default::default() },
+            ..Default::default()
+        });
+        assert_eq!(out.centroid.len(), 1);
+        let out = ev.on_attitude(AttitudeSolution {
+            header: Header { stamp: Time { sec: 9, nanosec: 0 }, ..Default::default() },
+            ..Default::default()
+        });
+        assert!(!out.attitude[0].valid && out.attitude[0].total_arcsec.is_nan());
+    }
+}

@@ -1,0 +1,212 @@
+//! What every node does the same way: logging, the DDS domain, the node itself with its names,
+//! publishers and subscriptions by resolved name, the spinner, and shutdown on SIGINT/SIGTERM.
+
+use crate::args::{NodeArgs, RosArgs};
+use crate::names::Names;
+use anyhow::{bail, Context as _, Result};
+use ros2_client::{
+    Context, ContextOptions, Message, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, QosProfile,
+    Subscription,
+};
+use sextant_msgs::RosMessage;
+use std::future::Future;
+use std::sync::OnceLock;
+
+/// Start logging: `RUST_LOG` if set, else `--log-level` (default `info`) for Sextant with the
+/// DDS stack's per-datagram chatter held back (`rustdds=error`, `ros2_client=warn`), and
+/// `rustdds::discovery::discovery_db` off: ros2-client's spinner subscribes `/clock` as
+/// `builtin_interfaces/Time` (the same bytes as `rosgraph_msgs/Clock`, the type ROS 2 uses and the
+/// simulator publishes), and rustdds logs that type-name clash as an error on every discovery.
+pub fn init_logging(level: Option<&str>) {
+    let level = level.unwrap_or("info").to_ascii_lowercase();
+    let level = match level.as_str() {
+        "fatal" => "error",
+        l => l,
+    };
+    let default = format!("{level},rustdds=error,rustdds::discovery::discovery_db=off,ros2_client=warn,mio=warn");
+    let env = env_logger::Env::default().default_filter_or(default);
+    let _ = env_logger::Builder::from_env(env).format_timestamp_millis().try_init();
+}
+
+/// The DDS domain: `ROS_DOMAIN_ID` (0–232; unset or empty is 0). ros2-client does not read it.
+pub fn domain_id() -> Result<u16> {
+    match std::env::var("ROS_DOMAIN_ID") {
+        Ok(s) if !s.trim().is_empty() => {
+            let id: u16 = s.trim().parse().with_context(|| format!("ROS_DOMAIN_ID='{s}' is not a number"))?;
+            if id > 232 {
+                bail!("ROS_DOMAIN_ID={id} is out of range (0-232)");
+            }
+            Ok(id)
+        }
+        _ => Ok(0),
+    }
+}
+
+/// A shutdown signal: set by SIGINT/SIGTERM (or [`Shutdown::trigger`]), awaited by the loops.
+#[derive(Clone, Debug)]
+pub struct Shutdown {
+    sender: smol::channel::Sender<()>,
+    receiver: smol::channel::Receiver<()>,
+}
+
+static SHUTDOWN: OnceLock<Shutdown> = OnceLock::new();
+
+impl Shutdown {
+    /// The process-wide signal, with the SIGINT/SIGTERM handler installed on first use.
+    pub fn global() -> Shutdown {
+        SHUTDOWN
+            .get_or_init(|| {
+                let (sender, receiver) = smol::channel::bounded(1);
+                let s = Shutdown { sender, receiver };
+                let handler = s.clone();
+                if let Err(e) = ctrlc::set_handler(move || {
+                    log::info!("signal received: shutting down");
+                    handler.trigger();
+                }) {
+                    log::warn!("could not install the SIGINT/SIGTERM handler: {e}");
+                }
+                s
+            })
+            .clone()
+    }
+
+    /// Ask every loop to stop.
+    pub fn trigger(&self) {
+        self.sender.close();
+    }
+
+    /// Whether shutdown was asked for.
+    pub fn requested(&self) -> bool {
+        self.sender.is_closed()
+    }
+
+    /// Resolves when shutdown is asked for.
+    pub async fn wait(&self) {
+        let _ = self.receiver.recv().await;
+    }
+
+    /// `f`'s output, or `None` if shutdown comes first.
+    pub async fn race<F: Future>(&self, f: F) -> Option<F::Output> {
+        smol::future::or(async { Some(f.await) }, async {
+            self.wait().await;
+            None
+        })
+        .await
+    }
+
+    /// Sleep for `d` unless shutdown comes first (then `false`).
+    pub async fn sleep(&self, d: std::time::Duration) -> bool {
+        self.race(smol::Timer::after(d)).await.is_some()
+    }
+}
+
+/// A running node: the ros2-client node with its names and a spinner thread (parameter services
+/// and discovery run there).
+pub struct RosNode {
+    /// The node.
+    pub node: Node,
+    /// Names and remaps.
+    pub names: Names,
+    /// The DDS domain.
+    pub domain_id: u16,
+    /// The shutdown signal.
+    pub shutdown: Shutdown,
+}
+
+/// Names of a node called `default_name` unless `-r __node:=` says otherwise.
+pub fn names_from_args(ros: &RosArgs, default_name: &str) -> Result<Names> {
+    let node = ros.node_name.clone().unwrap_or_else(|| default_name.to_string());
+    let ns = ros.namespace.clone().unwrap_or_else(|| "/".to_string());
+    let remaps = ros
+        .remaps
+        .iter()
+        .filter(|(n, _, _)| n.as_deref().is_none_or(|n| n == node))
+        .map(|(_, f, t)| (f.clone(), t.clone()))
+        .collect();
+    Names::new(&ns, &node, remaps)
+}
+
+/// Parse the process arguments; print usage and exit on `--help`.
+pub fn parse_args(name: &str, about: &str) -> Result<NodeArgs> {
+    let args = NodeArgs::parse(std::env::args().skip(1))?;
+    if args.help {
+        print!("{}", NodeArgs::usage(name, about));
+        std::process::exit(0);
+    }
+    Ok(args)
+}
+
+impl RosNode {
+    /// Join the DDS domain and create the node (with parameter services), then start its spinner.
+    pub fn start(names: Names, options: NodeOptions) -> Result<RosNode> {
+        Self::start_in_domain(names, options, domain_id()?)
+    }
+
+    /// [`RosNode::start`] on an explicit domain (tests run graphs side by side on separate ones).
+    pub fn start_in_domain(names: Names, options: NodeOptions, domain_id: u16) -> Result<RosNode> {
+        if std::env::var_os("ROS_DISTRO").is_none() {
+            // ros2-client checks it against the distribution it was built for and warns otherwise.
+            std::env::set_var("ROS_DISTRO", "jazzy");
+        }
+        let shutdown = Shutdown::global();
+        let context = Context::with_options(ContextOptions::new().domain_id(domain_id))
+            .context("joining the DDS domain (on a shared machine, run inside launch-scripts/isolated)")?;
+        let node_name = NodeName::new(&names.namespace, &names.node)
+            .map_err(|e| anyhow::anyhow!("node name {}: {e:?}", names.fully_qualified()))?;
+        let mut node = context.new_node(node_name, options.enable_rosout(true)).context("creating the node")?;
+        let spinner = node.spinner().context("starting the spinner")?;
+        std::thread::Builder::new()
+            .name("spinner".into())
+            .spawn(move || {
+                if let Err(e) = smol::block_on(spinner.spin()) {
+                    log::error!("spinner stopped: {e:?}");
+                }
+            })
+            .context("spawning the spinner thread")?;
+        log::info!("{} up on DDS domain {domain_id}", names.fully_qualified());
+        Ok(RosNode { node, names, domain_id, shutdown })
+    }
+
+    fn topic<M: RosMessage>(&mut self, name: &str, qos: &QosProfile) -> Result<(rustdds::Topic, String)> {
+        let resolved = self.names.resolve(name)?;
+        let ros_name = Name::parse(&resolved).map_err(|e| anyhow::anyhow!("topic {resolved}: {e:?}"))?;
+        let topic = self
+            .node
+            .create_topic(&ros_name, MessageTypeName::new(M::PACKAGE, M::NAME), qos)
+            .with_context(|| format!("creating topic {resolved}"))?;
+        Ok((topic, resolved))
+    }
+
+    /// A publisher of `M` on `name` (resolved and remapped).
+    pub fn publisher<M: RosMessage + Message>(&mut self, name: &str, qos: QosProfile) -> Result<Publisher<M>> {
+        let (topic, resolved) = self.topic::<M>(name, &qos)?;
+        log::debug!("publishing {} on {resolved}", M::ros_name());
+        self.node.create_publisher(&topic, None).with_context(|| format!("publisher on {resolved}"))
+    }
+
+    /// A subscription to `M` on `name` (resolved and remapped).
+    pub fn subscription<M: RosMessage + Message + 'static>(
+        &mut self,
+        name: &str,
+        qos: QosProfile,
+    ) -> Result<Subscription<M>> {
+        let (topic, resolved) = self.topic::<M>(name, &qos)?;
+        log::debug!("subscribing {} on {resolved}", M::ros_name());
+        self.node.create_subscription(&topic, None).with_context(|| format!("subscription on {resolved}"))
+    }
+}
+
+impl Drop for RosNode {
+    /// The DDS stack logs harmless errors while its threads wind down; the node's own last words
+    /// (its summary) come before this.
+    fn drop(&mut self) {
+        log::set_max_level(log::LevelFilter::Off);
+    }
+}
+
+/// Publish, logging (not propagating) a failure: a full send window must not stop a node.
+pub fn publish_or_log<M: Message + RosMessage>(publisher: &Publisher<M>, msg: M, what: &str) {
+    if let Err(e) = publisher.publish(msg) {
+        log::warn!("publishing {what} failed: {e}");
+    }
+}

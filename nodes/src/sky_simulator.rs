@@ -1,0 +1,235 @@
+//! The sky simulator: renders a frame for an attitude at a time, with its truth.
+//!
+//! Noise is keyed by the seed and the frame's stamp (nanoseconds), not by a counter, so the same
+//! stamps give the same bytes however the frames were requested (free run, lockstep, a replay).
+
+use crate::convert::{camera_info, header, image_from_frame, msg_from_attitude};
+use crate::scenario::Scenario;
+use crate::CatalogConfig;
+use anyhow::{ensure, Result};
+use serde::{Deserialize, Serialize};
+use sextant_core::attitude::Attitude;
+use sextant_core::catalog::Catalog;
+use sextant_core::frame::{FixedPattern, FrameModel};
+use sextant_core::sky::stars_in_view;
+use sextant_msgs::builtin_interfaces::Time;
+use sextant_msgs::sensor_msgs::{CameraInfo, Image};
+use sextant_msgs::sextant::{SkyTruth, TrueStar};
+
+/// How frames are triggered.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Mode {
+    /// Frames at `rate_hz` of wall time, attitude from the scenario; once an `/attitude/command`
+    /// arrives, the latest command holds instead.
+    FreeRun,
+    /// One frame per `/attitude/command`, for the command's attitude, stamped with the command's
+    /// stamp: a GNC loop that waits for each estimate before the next step runs deterministically.
+    Lockstep,
+}
+
+/// What the frames' stamps count.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ClockSource {
+    /// `start_time_s + k / rate_hz`: reproducible.
+    Simulated,
+    /// The wall clock (Unix time) at render: for latency measurements against real time.
+    Wall,
+}
+
+/// Configuration of the `sky_simulator` node (TOML; every field optional).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SkySimulatorConfig {
+    /// The star catalog.
+    pub catalog: CatalogConfig,
+    /// Camera, optics, sensor and exposure (`sextant render --camera` format, docs/frames.md).
+    pub model: FrameModel,
+    /// Stars fainter than this V are not rendered. Default 7.5.
+    pub render_mag_limit: f64,
+    /// Seed of every random number of the frames.
+    pub seed: u64,
+    /// Frames per second of wall time (free run). Default 10.
+    pub rate_hz: f64,
+    /// Free run or lockstep.
+    pub mode: Mode,
+    /// Simulated (default) or wall-clock stamps.
+    pub clock: ClockSource,
+    /// Simulation time of the first frame, s.
+    pub start_time_s: f64,
+    /// Stop after this many frames (0: run until stopped).
+    pub frames: u64,
+    /// Free run: before the first frame, wait until the image topic has this many subscribers.
+    pub wait_for_subscribers: usize,
+    /// ... but not longer than this, s.
+    pub wait_timeout_s: f64,
+    /// Publish `/clock`. Default true.
+    pub publish_clock: bool,
+    /// `frame_id` of images, camera info and truth. Default `star_tracker`.
+    pub frame_id: String,
+    /// The attitude scenario of free run.
+    pub scenario: Scenario,
+}
+
+impl Default for SkySimulatorConfig {
+    fn default() -> Self {
+        SkySimulatorConfig {
+            catalog: CatalogConfig::default(),
+            model: FrameModel::default(),
+            render_mag_limit: 7.5,
+            seed: 1,
+            rate_hz: 10.0,
+            mode: Mode::FreeRun,
+            clock: ClockSource::Simulated,
+            start_time_s: 0.0,
+            frames: 0,
+            wait_for_subscribers: 0,
+            wait_timeout_s: 10.0,
+            publish_clock: true,
+            frame_id: "star_tracker".into(),
+            scenario: Scenario::default(),
+        }
+    }
+}
+
+impl SkySimulatorConfig {
+    /// Reject unusable settings.
+    pub fn validate(&self) -> Result<()> {
+        self.model.validate()?;
+        ensure!(
+            self.rate_hz.is_finite() && self.rate_hz > 0.0 && self.rate_hz <= 1000.0,
+            "rate_hz {} must be in (0, 1000]",
+            self.rate_hz
+        );
+        ensure!(self.render_mag_limit.is_finite(), "render_mag_limit must be finite");
+        ensure!(self.start_time_s.is_finite() && self.start_time_s >= 0.0, "start_time_s must be finite and >= 0");
+        ensure!(
+            self.wait_timeout_s.is_finite() && self.wait_timeout_s >= 0.0,
+            "wait_timeout_s must be finite and >= 0"
+        );
+        Ok(())
+    }
+}
+
+/// One rendered frame.
+#[derive(Clone, Debug)]
+pub struct SimFrame {
+    /// The image (`mono16`).
+    pub image: Image,
+    /// The camera.
+    pub camera_info: CameraInfo,
+    /// The truth, same stamp.
+    pub truth: SkyTruth,
+}
+
+/// The simulator.
+pub struct SkySimulator {
+    cfg: SkySimulatorConfig,
+    catalog: Catalog,
+    pattern: FixedPattern,
+    frame_index: u64,
+}
+
+impl SkySimulator {
+    /// A simulator for `cfg` over `catalog`.
+    pub fn new(cfg: SkySimulatorConfig, catalog: Catalog) -> Result<SkySimulator> {
+        cfg.validate()?;
+        let pattern = FixedPattern::new(&cfg.model);
+        Ok(SkySimulator { cfg, catalog, pattern, frame_index: 0 })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &SkySimulatorConfig {
+        &self.cfg
+    }
+
+    /// Frames rendered so far.
+    pub fn frames_rendered(&self) -> u64 {
+        self.frame_index
+    }
+
+    /// Render the frame at `stamp` (mid-exposure) for `attitude` turning at `rate_sensor_rad_s`.
+    pub fn render(&mut self, stamp: Time, attitude: &Attitude, rate_sensor_rad_s: [f64; 3]) -> Result<SimFrame> {
+        let model = &self.cfg.model;
+        let truth_stars =
+            stars_in_view(&self.catalog, model, attitude, rate_sensor_rad_s, self.cfg.render_mag_limit, 6.0)?;
+        let pixel: Vec<_> = truth_stars.iter().map(|t| t.pixel_star()).collect();
+        let frame = model.render(&pixel, &self.pattern, self.cfg.seed, stamp.as_nanos() as u64)?;
+        let (w, h) = (f64::from(model.camera.width_px), f64::from(model.camera.height_px));
+        let hdr = header(stamp, &self.cfg.frame_id);
+        let truth = SkyTruth {
+            header: hdr.clone(),
+            frame_index: self.frame_index,
+            inertial_from_sensor: msg_from_attitude(attitude),
+            angular_rate_sensor_rad_s: rate_sensor_rad_s.into(),
+            exposure_s: model.exposure_s,
+            stars: truth_stars
+                .iter()
+                .filter(|t| t.x_px >= -0.5 && t.y_px >= -0.5 && t.x_px < w - 0.5 && t.y_px < h - 0.5)
+                .map(|t| TrueStar {
+                    catalog_id: t.hip,
+                    u_px: t.x_px,
+                    v_px: t.y_px,
+                    magnitude: t.v_mag,
+                    flux_dn: t.flux_dn,
+                    direction_sensor: t.direction_sensor.into(),
+                })
+                .collect(),
+        };
+        self.frame_index += 1;
+        Ok(SimFrame {
+            image: image_from_frame(&frame, hdr.clone()),
+            camera_info: camera_info(&model.camera, hdr),
+            truth,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::convert::frame_from_image;
+    use sextant_core::catalog::synthetic_catalog;
+
+    fn sim() -> SkySimulator {
+        SkySimulator::new(SkySimulatorConfig::default(), synthetic_catalog(23_268, -1.5, 7.5, 2026).unwrap()).unwrap()
+    }
+
+    #[test]
+    fn frames_are_keyed_by_stamp_and_carry_their_truth() {
+        let att = Attitude::from_ra_dec_roll_deg(83.8, -1.2, 0.0).unwrap();
+        let t = Time { sec: 3, nanosec: 500 };
+        let (mut a, mut b) = (sim(), sim());
+        b.render(Time { sec: 1, nanosec: 0 }, &att, [0.0; 3]).unwrap();
+        let fa = a.render(t, &att, [0.0; 3]).unwrap();
+        let fb = b.render(t, &att, [0.0; 3]).unwrap();
+        assert_eq!(fa.image, fb.image, "same stamp, same bytes, whatever came before");
+        assert_eq!(fb.truth.frame_index, 1);
+        assert_eq!(fa.truth.header, fa.image.header);
+        assert!(!fa.truth.stars.is_empty());
+        let frame = frame_from_image(&fa.image).unwrap();
+        // The brightest true star is bright on the image.
+        let s = fa.truth.stars.iter().min_by(|x, y| x.magnitude.total_cmp(&y.magnitude)).unwrap();
+        let px = frame.at(s.u_px.round() as usize, s.v_px.round() as usize);
+        assert!(f64::from(px) > 100.0, "{s:?} {px}");
+        let other = a.render(Time { sec: 3, nanosec: 501 }, &att, [0.0; 3]).unwrap();
+        assert_ne!(other.image.data, fa.image.data, "a different stamp has different noise");
+    }
+
+    #[test]
+    fn bad_settings_are_refused() {
+        let cat = synthetic_catalog(100, 1.0, 6.0, 1).unwrap();
+        for cfg in [
+            SkySimulatorConfig { rate_hz: 0.0, ..Default::default() },
+            SkySimulatorConfig { rate_hz: f64::NAN, ..Default::default() },
+            SkySimulatorConfig { start_time_s: -1.0, ..Default::default() },
+        ] {
+            assert!(SkySimulator::new(cfg, cat.clone()).is_err());
+        }
+        let mut s = sim();
+        assert!(s
+            .render(Time::default(), &Attitude::from_ra_dec_roll_deg(0.0, 0.0, 0.0).unwrap(), [f64::NAN, 0.0, 0.0])
+            .is_err());
+    }
+}

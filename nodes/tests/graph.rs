@@ -1,0 +1,194 @@
+//! The node graph as separate processes on DDS, inside a private network namespace (each test
+//! re-runs itself through launch-scripts/isolated when it is not already in one), each test on its
+//! own ROS_DOMAIN_ID.
+
+mod support;
+
+use sextant_msgs::sextant::{AttitudeError, AttitudeSolution, CentroidError, SkyTruth, StarObservations};
+use sextant_nodes::qos;
+use std::time::Duration;
+use support::*;
+
+/// χ²(3) 99.9 % quantile: a per-frame NEES above it is a 1-in-1000 event for honest covariances.
+const CHI2_3_999: f64 = 16.27;
+
+fn chain(domain: u16, dir: &std::path::Path, ns: Option<&str>, algorithm: &str) -> Vec<NodeProcess> {
+    let mut base = strings(&["--ros-args", "-p", &format!("algorithm:={algorithm}")]);
+    let mut common = strings(&["--ros-args"]);
+    if let Some(ns) = ns {
+        for v in [&mut base, &mut common] {
+            v.extend(strings(&[
+                "-r",
+                &format!("__ns:={ns}"),
+                "-r",
+                "star_tracker/image:=/star_tracker/image",
+                "-r",
+                "star_tracker/camera_info:=/star_tracker/camera_info",
+                "-r",
+                "star_tracker/truth:=/star_tracker/truth",
+            ]));
+        }
+    }
+    let tag = ns.map(|n| n.replace('/', "_")).unwrap_or_default();
+    vec![
+        NodeProcess::start("centroider", &format!("centroider{tag}"), &base, domain, dir),
+        NodeProcess::start("attitude_estimator", &format!("attitude_estimator{tag}"), &common, domain, dir),
+        NodeProcess::start("evaluator", &format!("evaluator{tag}"), &common, domain, dir),
+    ]
+}
+
+fn simulator(domain: u16, dir: &std::path::Path, frames: u32, subscribers: usize, extra: &[&str]) -> NodeProcess {
+    let mut args = strings(&[
+        "--ros-args",
+        "-p",
+        &format!("frames:={frames}"),
+        "-p",
+        "rate_hz:=10",
+        "-p",
+        &format!("wait_for_subscribers:={subscribers}"),
+    ]);
+    args.extend(strings(extra));
+    NodeProcess::start("sky_simulator", "sky_simulator", &args, domain, dir)
+}
+
+#[test]
+fn slew_attitudes_agree_with_truth_within_their_covariance() {
+    if !isolated("slew_attitudes_agree_with_truth_within_their_covariance") {
+        return;
+    }
+    let domain = 11;
+    let dir = tempfile::tempdir().unwrap();
+    let mut me = listener("slew_test", domain);
+    let att_sub = me.subscription::<AttitudeSolution>("/star_tracker/attitude", qos::results()).unwrap();
+    let err_sub = me.subscription::<AttitudeError>("/star_tracker/attitude_error", qos::results()).unwrap();
+    let truth_sub = me.subscription::<SkyTruth>("/star_tracker/truth", qos::results()).unwrap();
+    let mut nodes = chain(domain, dir.path(), None, "gauss_fit");
+    // Image readers: the centroider and (to be sure the chain is up) wait for it.
+    nodes.push(simulator(domain, dir.path(), 40, 1, &[]));
+    let (mut atts, mut errs, mut truths) = (Vec::new(), Vec::new(), Vec::new());
+    let done = wait_until(Duration::from_secs(60), || {
+        drain(&att_sub, &mut atts);
+        drain(&err_sub, &mut errs);
+        drain(&truth_sub, &mut truths);
+        errs.len() >= 40
+    });
+    let logs = logs(&nodes);
+    assert!(done, "{} attitudes, {} errors of 40 frames\n{logs}", atts.len(), errs.len());
+    for n in &mut nodes {
+        assert!(n.stop(), "{} did not exit cleanly\n{}", n.name, n.log_text());
+    }
+    assert_eq!(truths.len(), 40);
+    assert_eq!(atts.len(), 40, "one attitude per frame");
+    // Stamps 0.0, 0.1, ... 3.9 s, in order: no frame lost on the way.
+    for (k, e) in errs.iter().enumerate() {
+        assert_eq!(e.header.stamp.as_nanos(), k as i64 * 100_000_000, "frame {k}");
+        assert!(e.valid, "frame {k} unsolved");
+        assert!(!e.wrong_identification, "frame {k}");
+        assert!(
+            e.nees < CHI2_3_999,
+            "frame {k}: NEES {} ({:.2}\", roll {:.2}\")",
+            e.nees,
+            e.cross_boresight_arcsec,
+            e.roll_arcsec
+        );
+    }
+    // Mean NEES of 40 frames: 3 ± sqrt(6/40) = ± 0.39 for honest covariances; allow 4 SE, plus
+    // the 8 % the centroid covariances are known to be optimistic by (docs/nodes.md).
+    let mean = errs.iter().map(|e| e.nees).sum::<f64>() / 40.0;
+    assert!(mean < 3.0 * 1.08 + 4.0 * (6.0f64 / 40.0).sqrt(), "mean NEES {mean}");
+    assert!(mean > 3.0 - 4.0 * (6.0f64 / 40.0).sqrt(), "mean NEES {mean}: covariances too pessimistic");
+    assert_eq!(atts[0].mode, AttitudeSolution::MODE_LOST_IN_SPACE);
+    assert!(atts[1..].iter().all(|a| a.mode == AttitudeSolution::MODE_TRACKING));
+}
+
+#[test]
+fn algorithm_switch_through_the_parameter_service_loses_no_frame() {
+    if !isolated("algorithm_switch_through_the_parameter_service_loses_no_frame") {
+        return;
+    }
+    let domain = 12;
+    let dir = tempfile::tempdir().unwrap();
+    let mut me = listener("switch_test", domain);
+    let stars_sub = me.subscription::<StarObservations>("/star_tracker/stars", qos::results()).unwrap();
+    let mut nodes = chain(domain, dir.path(), None, "gauss_fit");
+    nodes.push(simulator(domain, dir.path(), 60, 1, &[]));
+    let mut lists = Vec::new();
+    let ok = wait_until(Duration::from_secs(30), || {
+        drain(&stars_sub, &mut lists);
+        lists.len() >= 10
+    });
+    assert!(ok, "no star lists\n{}", logs(&nodes));
+    // Refused: an unknown name, with the valid ones listed.
+    let param = env!("CARGO_BIN_EXE_sextant_param");
+    let run = |args: &[&str]| {
+        std::process::Command::new(param).args(args).env("ROS_DOMAIN_ID", domain.to_string()).output().unwrap()
+    };
+    let bad = run(&["/centroider", "set", "algorithm", "nope"]);
+    let text = String::from_utf8_lossy(&bad.stdout);
+    assert!(!bad.status.success() && text.contains("unknown algorithm 'nope'") && text.contains("iwcog"), "{text}");
+    let good = run(&["/centroider", "set", "algorithm", "iwcog"]);
+    assert!(
+        good.status.success(),
+        "{}{}",
+        String::from_utf8_lossy(&good.stdout),
+        String::from_utf8_lossy(&good.stderr)
+    );
+    let get = run(&["/centroider", "get", "algorithm"]);
+    assert!(String::from_utf8_lossy(&get.stdout).contains("iwcog"));
+    let done = wait_until(Duration::from_secs(30), || {
+        drain(&stars_sub, &mut lists);
+        lists.len() >= 60
+    });
+    assert!(done, "{} of 60 star lists\n{}", lists.len(), logs(&nodes));
+    let stamps: Vec<i64> = lists.iter().map(|l| l.header.stamp.as_nanos()).collect();
+    assert_eq!(stamps, (0..60).map(|k| k * 100_000_000).collect::<Vec<_>>(), "every frame, in order");
+    let first_new = lists.iter().position(|l| l.algorithm == "iwcog").expect("switch took effect");
+    assert!(lists[..first_new].iter().all(|l| l.algorithm == "gauss_fit"));
+    assert!(lists[first_new..].iter().all(|l| l.algorithm == "iwcog"), "the switch sticks");
+    assert!(lists.iter().all(|l| l.frames_dropped == 0));
+    let log = nodes[0].log_text();
+    assert!(log.contains("algorithm gauss_fit -> iwcog"), "{log}");
+}
+
+#[test]
+fn side_by_side_chains_give_one_error_stream_per_algorithm() {
+    if !isolated("side_by_side_chains_give_one_error_stream_per_algorithm") {
+        return;
+    }
+    let domain = 13;
+    let dir = tempfile::tempdir().unwrap();
+    let algorithms = ["cog", "iwc", "gauss_fit"];
+    let mut me = listener("side_by_side_test", domain);
+    let mut subs = Vec::new();
+    for a in algorithms {
+        let att =
+            me.subscription::<AttitudeError>(&format!("/alg/{a}/star_tracker/attitude_error"), qos::results()).unwrap();
+        let cen =
+            me.subscription::<CentroidError>(&format!("/alg/{a}/star_tracker/centroid_error"), qos::results()).unwrap();
+        subs.push((a, att, cen, Vec::new(), Vec::new()));
+    }
+    let mut nodes = Vec::new();
+    for a in algorithms {
+        nodes.extend(chain(domain, dir.path(), Some(&format!("/alg/{a}")), a));
+    }
+    nodes.push(simulator(domain, dir.path(), 20, algorithms.len(), &[]));
+    let done = wait_until(Duration::from_secs(60), || {
+        for (_, att, cen, atts, cens) in subs.iter_mut() {
+            drain(att, atts);
+            drain(cen, cens);
+        }
+        subs.iter().all(|s| s.3.len() >= 20 && s.4.len() >= 20)
+    });
+    let counts: Vec<_> = subs.iter().map(|s| (s.0, s.3.len(), s.4.len())).collect();
+    assert!(done, "{counts:?}\n{}", logs(&nodes));
+    for (a, _, _, atts, cens) in &subs {
+        assert!(atts.iter().all(|e| e.algorithm == *a && e.valid), "{a}");
+        assert!(cens.iter().all(|e| e.algorithm == *a && e.stars_matched > 20), "{a}");
+    }
+    // The chains really differ: plain CoG over the whole window is the least accurate of the three.
+    let rms = |cens: &Vec<CentroidError>| {
+        (cens.iter().map(|c| c.rms_error_px.powi(2)).sum::<f64>() / cens.len() as f64).sqrt()
+    };
+    let (cog, fit) = (rms(&subs[0].4), rms(&subs[2].4));
+    assert!(cog > fit, "cog {cog} px vs gauss_fit {fit} px");
+}

@@ -1,0 +1,131 @@
+//! Multi-process test support: run a test inside a private network namespace, start node
+//! processes on a domain of their own, and listen to their topics.
+
+#![allow(dead_code)]
+
+use ros2_client::{NodeOptions, Subscription};
+use sextant_msgs::RosMessage;
+use sextant_nodes::names::Names;
+use sextant_nodes::runtime::RosNode;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// True when this process may open DDS participants (inside `launch-scripts/isolated`). Outside,
+/// it re-runs `test` of this test binary through `launch-scripts/isolated`, asserts it passed,
+/// and returns false (the caller returns: the work was done in the namespace).
+pub fn isolated(test: &str) -> bool {
+    if std::env::var_os("SEXTANT_ISOLATED").is_some() {
+        return true;
+    }
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../launch-scripts/isolated");
+    let exe = std::env::current_exe().expect("test binary path");
+    let status = Command::new(script)
+        .arg(exe)
+        .args(["--exact", test, "--nocapture", "--test-threads", "1"])
+        .status()
+        .expect("running launch-scripts/isolated");
+    assert!(status.success(), "{test} failed inside launch-scripts/isolated");
+    false
+}
+
+/// A node process; SIGINT and reaped on drop.
+pub struct NodeProcess {
+    pub name: String,
+    pub child: Child,
+    pub log: PathBuf,
+}
+
+impl NodeProcess {
+    /// Start `bin` (a binary of this package) with `args` on `domain`, logging to `dir/name.log`.
+    pub fn start(bin: &str, name: &str, args: &[String], domain: u16, dir: &Path) -> NodeProcess {
+        let log = dir.join(format!("{name}.log"));
+        let file = std::fs::File::create(&log).expect("log file");
+        let exe = match bin {
+            "sky_simulator" => env!("CARGO_BIN_EXE_sky_simulator"),
+            "centroider" => env!("CARGO_BIN_EXE_centroider"),
+            "attitude_estimator" => env!("CARGO_BIN_EXE_attitude_estimator"),
+            "evaluator" => env!("CARGO_BIN_EXE_evaluator"),
+            other => panic!("unknown binary {other}"),
+        };
+        let child = Command::new(exe)
+            .args(args)
+            .env("ROS_DOMAIN_ID", domain.to_string())
+            .env("RUST_LOG", "info")
+            .current_dir(Path::new(env!("CARGO_MANIFEST_DIR")).join(".."))
+            .stdout(Stdio::from(file.try_clone().expect("log")))
+            .stderr(Stdio::from(file))
+            .spawn()
+            .unwrap_or_else(|e| panic!("starting {bin}: {e}"));
+        NodeProcess { name: name.to_string(), child, log }
+    }
+
+    /// Send SIGINT.
+    pub fn interrupt(&self) {
+        let _ = Command::new("kill").args(["-INT", &self.child.id().to_string()]).status();
+    }
+
+    /// Interrupt and wait (up to 10 s) for a clean exit; returns the exit status success.
+    pub fn stop(&mut self) -> bool {
+        self.interrupt();
+        let t0 = Instant::now();
+        while t0.elapsed() < Duration::from_secs(10) {
+            if let Ok(Some(status)) = self.child.try_wait() {
+                return status.success();
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        let _ = self.child.kill();
+        false
+    }
+
+    /// The log so far.
+    pub fn log_text(&self) -> String {
+        std::fs::read_to_string(&self.log).unwrap_or_default()
+    }
+}
+
+impl Drop for NodeProcess {
+    fn drop(&mut self) {
+        if let Ok(None) = self.child.try_wait() {
+            self.stop();
+        }
+    }
+}
+
+/// Every node's log, for a failure message.
+pub fn logs(nodes: &[NodeProcess]) -> String {
+    nodes.iter().map(|n| format!("---- {} ----\n{}", n.name, n.log_text())).collect::<Vec<_>>().join("\n")
+}
+
+/// The test's own participant on `domain`.
+pub fn listener(name: &str, domain: u16) -> RosNode {
+    RosNode::start_in_domain(Names::new("/", name, vec![]).expect("names"), NodeOptions::new(), domain)
+        .expect("test node")
+}
+
+/// Drain a subscription into `out`.
+pub fn drain<M: RosMessage + ros2_client::Message>(sub: &Subscription<M>, out: &mut Vec<M>) {
+    while let Ok(Some((m, _))) = sub.take() {
+        out.push(m);
+    }
+}
+
+/// Poll `f` every 10 ms until it returns true or `timeout` passes; returns the last result.
+pub fn wait_until(timeout: Duration, mut f: impl FnMut() -> bool) -> bool {
+    let t0 = Instant::now();
+    loop {
+        if f() {
+            return true;
+        }
+        if t0.elapsed() > timeout {
+            return false;
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+/// `s` as owned strings.
+pub fn strings(s: &[&str]) -> Vec<String> {
+    s.iter().map(|x| x.to_string()).collect()
+}
