@@ -192,3 +192,92 @@ fn side_by_side_chains_give_one_error_stream_per_algorithm() {
     let (cog, fit) = (rms(&subs[0].4), rms(&subs[2].4));
     assert!(cog > fit, "cog {cog} px vs gauss_fit {fit} px");
 }
+
+#[test]
+fn bad_messages_are_logged_and_skipped_and_lockstep_follows_commands() {
+    use sextant_msgs::builtin_interfaces::Time;
+    use sextant_msgs::geometry_msgs::{Quaternion, QuaternionStamped};
+    use sextant_msgs::sensor_msgs::Image;
+    use sextant_msgs::std_msgs::Header;
+    if !isolated("bad_messages_are_logged_and_skipped_and_lockstep_follows_commands") {
+        return;
+    }
+    let domain = 14;
+    let dir = tempfile::tempdir().unwrap();
+    let mut me = listener("bad_input_test", domain);
+    let images = me.publisher::<Image>("/star_tracker/image", qos::image()).unwrap();
+    let commands = me.publisher::<QuaternionStamped>("/attitude/command", qos::results()).unwrap();
+    let stars_sub = me.subscription::<StarObservations>("/star_tracker/stars", qos::results()).unwrap();
+    let truth_sub = me.subscription::<SkyTruth>("/star_tracker/truth", qos::results()).unwrap();
+    let mut nodes = chain(domain, dir.path(), None, "gauss_fit");
+    nodes.push(NodeProcess::start(
+        "sky_simulator",
+        "sky_simulator",
+        &strings(&["--ros-args", "-p", "mode:=lockstep"]),
+        domain,
+        dir.path(),
+    ));
+    // Wait until every reader of ours is matched (the centroider's image reader, the simulator's
+    // command reader).
+    let img_topic = "/star_tracker/image";
+    assert!(wait_until(Duration::from_secs(20), || me.node.subscription_count(img_topic) >= 1
+        && me.node.subscription_count("/attitude/command") >= 1));
+    std::thread::sleep(Duration::from_millis(500));
+    let stamp = |s: i32| Header { stamp: Time { sec: s, nanosec: 0 }, frame_id: "star_tracker".into() };
+    let good = Image {
+        header: stamp(0),
+        height: 1024,
+        width: 1024,
+        encoding: "mono16".into(),
+        is_bigendian: 0,
+        step: 2048,
+        data: vec![0; 2048 * 1024],
+    };
+    let bad = [
+        Image { encoding: "rgb8".into(), header: stamp(1), ..good.clone() },
+        Image { data: vec![0; 100], header: stamp(2), ..good.clone() },
+        Image { width: 0, height: 0, step: 0, data: vec![], header: stamp(3), ..good.clone() },
+        Image { width: 512, step: 1024, data: vec![0; 1024 * 1024], header: stamp(4), ..good.clone() },
+    ];
+    for b in bad {
+        images.publish(b).unwrap();
+        std::thread::sleep(Duration::from_millis(150));
+    }
+    // An empty (all-zero) frame is valid: a star list with no stars.
+    images.publish(Image { header: stamp(5), ..good.clone() }).unwrap();
+    let nan = QuaternionStamped { header: stamp(6), quaternion: Quaternion { x: f64::NAN, y: 0.0, z: 0.0, w: 1.0 } };
+    commands.publish(nan).unwrap();
+    let zero = QuaternionStamped { header: stamp(7), quaternion: Quaternion { x: 0.0, y: 0.0, z: 0.0, w: 0.0 } };
+    commands.publish(zero).unwrap();
+    let q = sextant_core::attitude::Attitude::from_ra_dec_roll_deg(200.0, -60.0, 0.0).unwrap().to_xyzw();
+    commands.publish(QuaternionStamped { header: stamp(8), quaternion: Quaternion::from(q) }).unwrap();
+    let (mut lists, mut truths) = (Vec::new(), Vec::new());
+    let ok = wait_until(Duration::from_secs(20), || {
+        drain(&stars_sub, &mut lists);
+        drain(&truth_sub, &mut truths);
+        lists.iter().any(|l| l.header.stamp.sec == 8)
+    });
+    let logs_text = logs(&nodes);
+    assert!(ok, "no star list for the lockstep frame\n{logs_text}");
+    // Only the empty frame (5) and the rendered one (8) made it through.
+    let stamps: Vec<i32> = lists.iter().map(|l| l.header.stamp.sec).collect();
+    assert_eq!(stamps, vec![5, 8], "{logs_text}");
+    assert!(lists[0].stars.is_empty());
+    assert!(lists[1].stars.len() > 20);
+    assert_eq!(truths.len(), 1, "one frame per valid command");
+    assert_eq!(truths[0].header.stamp.sec, 8, "stamped with the command's time");
+    let cen = nodes[0].log_text();
+    for expected in [
+        "'rgb8' is not supported",
+        "expected step 2048 x height 1024",
+        "empty image",
+        "image is 512x1024, the camera 1024x1024",
+    ] {
+        assert!(cen.contains(expected), "centroider log lacks {expected:?}\n{cen}");
+    }
+    let sim = nodes[3].log_text();
+    assert!(sim.contains("is not finite") && sim.contains("has norm 0"), "{sim}");
+    for n in &mut nodes {
+        assert!(n.stop(), "{} did not survive the bad input\n{}", n.name, n.log_text());
+    }
+}
