@@ -15,11 +15,11 @@ fn reliable(depth: usize) -> QosProfile {
         .history(History::KeepLast { depth })
 }
 
-/// `star_tracker/image`: 2 MiB frames. Depth 2: the writer never blocks on more than one
-/// unacknowledged frame per reader; a reader that falls behind skips to the newest (the
-/// centroider counts what it skipped).
+/// `star_tracker/image`: 2 MiB frames. Depth 4: a reader stalled for up to three frame periods
+/// still gets every frame; one that falls further behind loses the oldest, and the centroider
+/// skips to the newest of what it has (and counts what it skipped), so latency stays bounded.
 pub fn image() -> QosProfile {
-    reliable(2)
+    reliable(4)
 }
 
 /// `star_tracker/camera_info`: transient-local, so a late joiner gets the current calibration.

@@ -34,7 +34,8 @@ pub enum Mode {
 pub enum ClockSource {
     /// `start_time_s + k / rate_hz`: reproducible.
     Simulated,
-    /// The wall clock (Unix time) at render: for latency measurements against real time.
+    /// The wall clock (Unix time) when the frame is published: for latency measurements (noise
+    /// stays keyed by the simulated time, so the pixels are those of `simulated`).
     Wall,
 }
 

@@ -281,3 +281,52 @@ fn bad_messages_are_logged_and_skipped_and_lockstep_follows_commands() {
         assert!(n.stop(), "{} did not survive the bad input\n{}", n.name, n.log_text());
     }
 }
+
+/// Runs examples/gnc_loop.rs (built by `cargo build --all-targets`, as launch-scripts/test does)
+/// against a lockstep graph on `domain`; returns its CSV.
+fn gnc_loop(domain: u16, steps: u32) -> String {
+    let dir = tempfile::tempdir().unwrap();
+    let bin_dir = std::path::Path::new(env!("CARGO_BIN_EXE_centroider")).parent().unwrap().to_path_buf();
+    let example = bin_dir.join("examples/gnc_loop");
+    assert!(example.exists(), "{} is missing: cargo build --release -p sextant-nodes --examples", example.display());
+    let ros_args = strings(&["--ros-args"]);
+    let nodes = vec![
+        NodeProcess::start("centroider", "centroider", &ros_args, domain, dir.path()),
+        NodeProcess::start("attitude_estimator", "attitude_estimator", &ros_args, domain, dir.path()),
+        NodeProcess::start(
+            "sky_simulator",
+            "sky_simulator",
+            &strings(&["--ros-args", "-p", "mode:=lockstep"]),
+            domain,
+            dir.path(),
+        ),
+    ];
+    let out = std::process::Command::new(&example)
+        .args(["--steps", &steps.to_string(), "--out"])
+        .arg(dir.path())
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}\n{}", String::from_utf8_lossy(&out.stderr), logs(&nodes));
+    assert!(dir.path().join("gnc_loop.png").exists());
+    std::fs::read_to_string(dir.path().join("gnc_loop.csv")).unwrap()
+}
+
+#[test]
+fn the_closed_gnc_loop_converges_and_is_deterministic() {
+    if !isolated("the_closed_gnc_loop_converges_and_is_deterministic") {
+        return;
+    }
+    let a = gnc_loop(15, 150);
+    let b = gnc_loop(16, 150);
+    assert_eq!(a, b, "same seed, same loop, same bytes");
+    let rows: Vec<Vec<f64>> =
+        a.lines().skip(1).map(|l| l.split(',').take(4).map(|c| c.parse().unwrap()).collect()).collect();
+    assert_eq!(rows.len(), 150);
+    assert!(a.lines().skip(1).all(|l| l.ends_with(",true")), "every step solved");
+    // The PD loop closes on Sextant's estimates: 2.24° to the target at the start, near it after 15 s.
+    assert!((rows[0][1] - 2.236).abs() < 0.01, "{:?}", rows[0]);
+    assert!(rows[149][1] < 0.05, "{:?}", rows[149]);
+    let rms = (rows.iter().map(|r| r[3] * r[3]).sum::<f64>() / rows.len() as f64).sqrt();
+    assert!(rms < 3.0, "estimation error RMS {rms}\"");
+}

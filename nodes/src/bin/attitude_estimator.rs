@@ -29,22 +29,19 @@ fn run() -> Result<()> {
     let infos = ros.subscription::<CameraInfo>("star_tracker/camera_info", qos::camera_info())?;
     let attitude = ros.publisher::<AttitudeSolution>("star_tracker/attitude", qos::results())?;
     let pose = ros.publisher::<PoseStamped>("star_tracker/pose", qos::results())?;
-    let (mut solved, mut unsolved, mut skipped) = (0u64, 0u64, 0u64);
+    let (mut solved, mut unsolved, mut unreadable) = (0u64, 0u64, 0u64);
     smol::block_on(async {
         loop {
             let Some(first) = ros.shutdown.race(stars.async_take()).await else { break };
-            let mut list = match first {
+            // Every star list is answered, in order: they are small and a solve takes ~0.2 ms.
+            let list = match first {
                 Ok((m, _)) => m,
                 Err(e) => {
                     log::warn!("skipping an unreadable star list: {e:?}");
+                    unreadable += 1;
                     continue;
                 }
             };
-            while let Ok(Some((newer, _))) = stars.take() {
-                list = newer;
-                skipped += 1;
-                log::warn!("behind: skipped a star list");
-            }
             while let Ok(Some((info, _))) = infos.take() {
                 match est.set_camera_info(&info) {
                     Ok(true) => log::info!("camera changed (camera_info): database rebuilt"),
@@ -67,7 +64,7 @@ fn run() -> Result<()> {
             publish_or_log(&attitude, sol, "attitude");
         }
     });
-    log::info!("{solved} frames solved, {unsolved} without a solution, {skipped} skipped");
+    log::info!("{solved} frames solved, {unsolved} without a solution, {unreadable} unreadable");
     Ok(())
 }
 

@@ -101,15 +101,20 @@ async fn free_run(
             command = Some(a);
         }
         let t_rel = k as f64 * period;
-        let stamp = match cfg.clock {
-            ClockSource::Simulated => Time::from_secs_f64(cfg.start_time_s + t_rel).unwrap_or_default(),
-            ClockSource::Wall => wall_stamp(),
-        };
+        let stamp = Time::from_secs_f64(cfg.start_time_s + t_rel).unwrap_or_default();
         let (att, rate) = match command {
             Some(a) => (a, [0.0; 3]),
             None => traj.at(t_rel),
         };
-        out.publish(sim.render(stamp, &att, rate)?);
+        let mut frame = sim.render(stamp, &att, rate)?;
+        if cfg.clock == ClockSource::Wall {
+            // Stamped when it leaves, so a latency measured from the stamp is the pipeline's.
+            let now = wall_stamp();
+            frame.image.header.stamp = now;
+            frame.camera_info.header.stamp = now;
+            frame.truth.header.stamp = now;
+        }
+        out.publish(frame);
         k += 1;
         let next = wall0 + Duration::from_secs_f64(k as f64 * period);
         let now = Instant::now();
