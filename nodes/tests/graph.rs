@@ -2,6 +2,7 @@
 //! re-runs itself through launch-scripts/isolated when it is not already in one), each test on its
 //! own ROS_DOMAIN_ID.
 
+#![allow(clippy::unwrap_used)] // test helpers outside #[test] functions
 mod support;
 
 use sextant_msgs::sextant::{AttitudeError, AttitudeSolution, CentroidError, SkyTruth, StarObservations};

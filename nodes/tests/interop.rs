@@ -3,6 +3,7 @@
 //! stars and attitude under their ROS 2 names, decodes them, and commands an attitude that the
 //! simulator obeys (tests/interop/cyclone_peer.py).
 
+#![allow(clippy::unwrap_used)] // test helpers outside #[test] functions
 mod support;
 
 use sextant_core::attitude::Attitude;
