@@ -204,6 +204,35 @@ impl Drop for RosNode {
     }
 }
 
+/// How often [`next`] looks for a sample the reader's waker did not announce.
+pub const POLL_INTERVAL: std::time::Duration = std::time::Duration::from_millis(2);
+
+/// The next sample of `sub`, or `None` at shutdown. It waits on the subscription's async stream
+/// and also looks every [`POLL_INTERVAL`], so a sample never waits for a wake-up that does not
+/// come (belt and braces: the latency tails measured in docs/benchmarks.md are the VM's stalls,
+/// with or without the poll).
+pub async fn next<M: Message + RosMessage + 'static>(
+    sub: &Subscription<M>,
+    shutdown: &Shutdown,
+) -> Option<ros2_client::ReadResult<(M, ros2_client::MessageInfo)>> {
+    loop {
+        match sub.take() {
+            Ok(Some(m)) => return Some(Ok(m)),
+            Ok(None) => {}
+            Err(e) => return Some(Err(e)),
+        }
+        let waited = smol::future::or(async { Some(sub.async_take().await) }, async {
+            smol::Timer::after(POLL_INTERVAL).await;
+            None
+        });
+        match shutdown.race(waited).await {
+            None => return None,
+            Some(Some(r)) => return Some(r),
+            Some(None) => {}
+        }
+    }
+}
+
 /// Publish, logging (not propagating) a failure: a full send window must not stop a node.
 pub fn publish_or_log<M: Message + RosMessage>(publisher: &Publisher<M>, msg: M, what: &str) {
     if let Err(e) = publisher.publish(msg) {

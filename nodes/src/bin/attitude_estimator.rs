@@ -7,7 +7,7 @@ use sextant_msgs::geometry_msgs::{Pose, PoseStamped};
 use sextant_msgs::sensor_msgs::CameraInfo;
 use sextant_msgs::sextant::{AttitudeSolution, StarObservations};
 use sextant_nodes::estimator::{Estimator, EstimatorConfig};
-use sextant_nodes::runtime::{init_logging, names_from_args, parse_args, publish_or_log, RosNode};
+use sextant_nodes::runtime::{init_logging, names_from_args, next, parse_args, publish_or_log, RosNode};
 use sextant_nodes::{config, qos};
 use std::process::ExitCode;
 
@@ -32,7 +32,7 @@ fn run() -> Result<()> {
     let (mut solved, mut unsolved, mut unreadable) = (0u64, 0u64, 0u64);
     smol::block_on(async {
         loop {
-            let Some(first) = ros.shutdown.race(stars.async_take()).await else { break };
+            let Some(first) = next(&stars, &ros.shutdown).await else { break };
             // Every star list is answered, in order: they are small and a solve takes ~0.2 ms.
             let list = match first {
                 Ok((m, _)) => m,

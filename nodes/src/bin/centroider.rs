@@ -6,7 +6,7 @@ use ros2_client::{NodeOptions, ParameterValue};
 use sextant_msgs::sensor_msgs::{CameraInfo, Image};
 use sextant_msgs::sextant::StarObservations;
 use sextant_nodes::centroider::{parse_algorithm, Centroider, CentroiderConfig};
-use sextant_nodes::runtime::{init_logging, names_from_args, parse_args, publish_or_log, RosNode};
+use sextant_nodes::runtime::{init_logging, names_from_args, next, parse_args, publish_or_log, RosNode};
 use sextant_nodes::{config, qos};
 use std::process::ExitCode;
 
@@ -39,7 +39,7 @@ fn run() -> Result<()> {
     let (mut frames, mut failed) = (0u64, 0u64);
     smol::block_on(async {
         loop {
-            let Some(first) = ros.shutdown.race(images.async_take()).await else { break };
+            let Some(first) = next(&images, &ros.shutdown).await else { break };
             let mut img = match first {
                 Ok((m, _)) => m,
                 Err(e) => {

@@ -62,21 +62,30 @@ fn run() -> Result<()> {
     }
     smol::block_on(async {
         loop {
-            let next = smol::future::or(
-                async {
-                    truth.async_take().await.map(|(m, _)| In::Truth(m.header.stamp.as_nanos())).unwrap_or(In::Idle)
-                },
-                smol::future::or(
-                    async { stars.async_take().await.map(|(m, _)| In::Stars(m)).unwrap_or(In::Idle) },
-                    smol::future::or(
-                        async { attitude.async_take().await.map(|(m, _)| In::Attitude(m)).unwrap_or(In::Idle) },
-                        async {
-                            smol::Timer::after(Duration::from_millis(200)).await;
-                            In::Idle
-                        },
-                    ),
-                ),
-            );
+            // Poll every 0.5 ms (no reliance on wake-ups: this process measures the others).
+            let poll = || -> In {
+                if let Ok(Some((m, _))) = truth.take() {
+                    return In::Truth(m.header.stamp.as_nanos());
+                }
+                if let Ok(Some((m, _))) = stars.take() {
+                    return In::Stars(m);
+                }
+                if let Ok(Some((m, _))) = attitude.take() {
+                    return In::Attitude(m);
+                }
+                In::Idle
+            };
+            let next = async {
+                let t = Instant::now();
+                loop {
+                    match poll() {
+                        In::Idle if t.elapsed() < Duration::from_millis(200) => {
+                            smol::Timer::after(Duration::from_micros(500)).await;
+                        }
+                        other => return other,
+                    }
+                }
+            };
             let Some(msg) = ros.shutdown.race(next).await else { break };
             let now = SystemTime::now().duration_since(UNIX_EPOCH).unwrap_or_default().as_nanos() as i64;
             match msg {
