@@ -2,6 +2,8 @@
 //! abort, and give back what is intact. Damaged inputs found by proptest would be kept in
 //! `proptest-regressions/` (the corpus; replayed first on every run).
 
+#![allow(clippy::unwrap_used)] // test helpers outside #[test] functions
+
 use proptest::prelude::*;
 use sextant_bag::{cdr, read_bag, BagMessage, BagWriter, Compression, Flow, Qos, WriterOptions};
 use sextant_msgs::builtin_interfaces::Time;
