@@ -111,7 +111,7 @@ impl Evaluator {
 }
 
 /// Match clean detections to true stars (nearest first, each used once): `(truth index, star index)`.
-fn matches(truth: &SkyTruth, stars: &StarObservations, radius: f64) -> Vec<(usize, usize)> {
+pub fn matches(truth: &SkyTruth, stars: &StarObservations, radius: f64) -> Vec<(usize, usize)> {
     let mut pairs: Vec<(f64, usize, usize)> = Vec::new();
     for (ti, t) in truth.stars.iter().enumerate() {
         for (si, s) in stars.stars.iter().enumerate() {

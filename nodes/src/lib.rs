@@ -14,10 +14,13 @@ pub mod convert;
 pub mod estimator;
 pub mod evaluator;
 pub mod names;
+pub mod player;
 pub mod qos;
+pub mod recorder;
 pub mod runtime;
 pub mod scenario;
 pub mod sky_simulator;
+pub mod topics;
 
 use anyhow::{Context, Result};
 use serde::{Deserialize, Serialize};

@@ -111,6 +111,8 @@ pub struct RosNode {
     pub domain_id: u16,
     /// The shutdown signal.
     pub shutdown: Shutdown,
+    /// The DDS context (for discovery queries).
+    pub context: Context,
 }
 
 /// Names of a node called `default_name` unless `-r __node:=` says otherwise.
@@ -154,6 +156,7 @@ impl RosNode {
         let node_name = NodeName::new(&names.namespace, &names.node)
             .map_err(|e| anyhow::anyhow!("node name {}: {e:?}", names.fully_qualified()))?;
         let mut node = context.new_node(node_name, options.enable_rosout(true)).context("creating the node")?;
+        let context = context.clone();
         let spinner = node.spinner().context("starting the spinner")?;
         std::thread::Builder::new()
             .name("spinner".into())
@@ -164,7 +167,7 @@ impl RosNode {
             })
             .context("spawning the spinner thread")?;
         log::info!("{} up on DDS domain {domain_id}", names.fully_qualified());
-        Ok(RosNode { node, names, domain_id, shutdown })
+        Ok(RosNode { node, names, domain_id, shutdown, context })
     }
 
     fn topic<M: RosMessage>(&mut self, name: &str, qos: &QosProfile) -> Result<(rustdds::Topic, String)> {

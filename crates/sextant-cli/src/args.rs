@@ -27,6 +27,83 @@ pub enum Command {
     /// `--benchmark N` seeded attitudes through render, detect, identify and attitude.
     #[command(allow_negative_numbers = true)]
     Solve(SolveArgs),
+    /// Run a bag's frames through every selected algorithm (detection, centroiding,
+    /// identification, attitude) without DDS and score them against the recorded truth: report.md,
+    /// CSV files and plots.
+    Eval(EvalArgs),
+    /// Record Sextant's topics from the running graph to a ROS 2 MCAP bag, until Ctrl-C.
+    Record(RecordArgs),
+    /// Republish a bag with its recorded timing (like `ros2 bag play`).
+    Play(PlayArgs),
+}
+
+/// `sextant eval`.
+#[derive(Debug, Args)]
+pub struct EvalArgs {
+    /// The bag (MCAP with sensor_msgs/Image frames; SkyTruth optional).
+    #[arg(value_name = "BAG.mcap")]
+    pub bag: PathBuf,
+    /// Algorithms, comma-separated, or `all`.
+    #[arg(long, default_value = "all")]
+    pub algorithms: String,
+    /// Output directory.
+    #[arg(long, default_value = "out/eval")]
+    pub out: PathBuf,
+    /// The image topic (default: the first image topic in the bag).
+    #[arg(long)]
+    pub image_topic: Option<String>,
+    /// Star catalog for identification (the simulator's).
+    #[arg(long, default_value = "data/hipparcos.csv")]
+    pub catalog: PathBuf,
+    /// Worker threads (default: all cores). Results do not depend on it.
+    #[arg(long)]
+    pub threads: Option<usize>,
+}
+
+/// `sextant record`.
+#[derive(Debug, Args)]
+pub struct RecordArgs {
+    /// The bag to write.
+    #[arg(short, long, default_value = "sextant.mcap")]
+    pub output: PathBuf,
+    /// Topics, comma-separated (default: the graph's topics plus every discovered Sextant topic).
+    #[arg(long, value_delimiter = ',')]
+    pub topics: Vec<String>,
+    /// Chunk compression: none, lz4, zstd.
+    #[arg(long, default_value = "zstd")]
+    pub compression: String,
+    /// Start a new file every N MB.
+    #[arg(long, default_value_t = 0)]
+    pub split_size_mb: u64,
+    /// Start a new file every S seconds.
+    #[arg(long, default_value_t = 0.0)]
+    pub split_duration_s: f64,
+    /// Stop after S seconds (default: at Ctrl-C).
+    #[arg(long)]
+    pub duration: Option<f64>,
+}
+
+/// `sextant play`.
+#[derive(Debug, Args)]
+pub struct PlayArgs {
+    /// The bag.
+    #[arg(value_name = "BAG.mcap")]
+    pub bag: PathBuf,
+    /// Speed factor.
+    #[arg(long, default_value_t = 1.0)]
+    pub rate: f64,
+    /// Start over at the end, until Ctrl-C.
+    #[arg(long = "loop")]
+    pub looping: bool,
+    /// Only these topics, comma-separated.
+    #[arg(long, value_delimiter = ',')]
+    pub topics: Vec<String>,
+    /// Skip the first S seconds of the bag.
+    #[arg(long, default_value_t = 0.0)]
+    pub start: f64,
+    /// Play D seconds of the bag.
+    #[arg(long)]
+    pub duration: Option<f64>,
 }
 
 /// `sextant solve`.

@@ -4,6 +4,8 @@
 //! exit with status 1 (2 for usage errors, from clap).
 
 mod args;
+mod bagcmd;
+mod eval;
 mod montecarlo;
 mod plot;
 mod render;
@@ -27,5 +29,8 @@ fn run(cli: args::Cli) -> anyhow::Result<()> {
         args::Command::Montecarlo(a) => montecarlo::run(&a),
         args::Command::Render(a) => render::run(&a),
         args::Command::Solve(a) => solve::run(&a),
+        args::Command::Eval(a) => eval::run(&a),
+        args::Command::Record(a) => bagcmd::record(&a),
+        args::Command::Play(a) => bagcmd::play(&a),
     }
 }

@@ -322,3 +322,71 @@ mod tests {
         assert!(plotters::style::register_font("sextant-test", plotters::style::FontStyle::Normal, super::FONT).is_ok());
     }
 }
+
+/// `sextant eval`'s charts: one curve per algorithm against magnitude (or frame), with an optional
+/// bound (dashed), log or linear y. PNG at `path`.
+pub fn eval_curves(
+    curves: &[(AlgorithmId, Vec<(f64, f64)>)],
+    bound: &[(f64, f64)],
+    title: &str,
+    y_desc: &str,
+    log_y: bool,
+    path: &Path,
+) -> Result<()> {
+    register_font();
+    let root = BitMapBackend::new(path, (1100, 700)).into_drawing_area();
+    root.fill(&WHITE).map_err(err)?;
+    let xs = curves.iter().flat_map(|(_, p)| p.iter().map(|q| q.0)).chain(bound.iter().map(|q| q.0));
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for x in xs {
+        lo = lo.min(x);
+        hi = hi.max(x);
+    }
+    if !lo.is_finite() {
+        (lo, hi) = (0.0, 1.0);
+    }
+    let pad = 0.03 * (hi - lo).max(1.0);
+    let named: Vec<Curve> = curves.iter().map(|(a, p)| (*a, legend(*a), p.clone())).collect();
+    let x_desc = if title.contains("per frame") { "frame" } else { "Johnson V magnitude" };
+    if log_y {
+        let y = log_range(curves.iter().flat_map(|(_, p)| p.iter().map(|q| q.1)).chain(bound.iter().map(|q| q.1)));
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 24))
+            .margin(16)
+            .x_label_area_size(48)
+            .y_label_area_size(72)
+            .build_cartesian_2d((lo - pad)..(hi + pad), y.log_scale())
+            .map_err(err)?;
+        chart
+            .configure_mesh()
+            .x_desc(x_desc)
+            .y_desc(y_desc)
+            .y_label_formatter(&log_tick)
+            .label_style(("sans-serif", 16))
+            .axis_desc_style(("sans-serif", 18))
+            .draw()
+            .map_err(err)?;
+        draw_curves(&mut chart, &named, bound, "Cramér–Rao bound (7x7 window)")?;
+        draw_legend(&mut chart, 15)?;
+    } else {
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 24))
+            .margin(16)
+            .x_label_area_size(48)
+            .y_label_area_size(72)
+            .build_cartesian_2d((lo - pad)..(hi + pad), 0.0..1.05)
+            .map_err(err)?;
+        chart
+            .configure_mesh()
+            .x_desc(x_desc)
+            .y_desc(y_desc)
+            .label_style(("sans-serif", 16))
+            .axis_desc_style(("sans-serif", 18))
+            .draw()
+            .map_err(err)?;
+        draw_curves(&mut chart, &named, bound, "")?;
+        draw_legend(&mut chart, 15)?;
+    }
+    root.present().map_err(err)?;
+    Ok(())
+}

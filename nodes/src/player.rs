@@ -1,0 +1,133 @@
+//! The player: republishes a bag with its recorded timing, like `ros2 bag play`.
+
+use crate::runtime::RosNode;
+use crate::topics::MsgType;
+use crate::with_msg_type;
+use anyhow::{ensure, Result};
+use ros2_client::Publisher;
+use sextant_bag::{cdr, read_bag, Flow};
+use std::collections::HashMap;
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+/// Playback settings.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PlayOptions {
+    /// Speed factor (2 = twice as fast).
+    pub rate: f64,
+    /// Start over at the end, until stopped.
+    pub looping: bool,
+    /// Only these topics (empty: all).
+    pub topics: Vec<String>,
+    /// Skip the first `start_s` seconds of the bag.
+    pub start_s: f64,
+    /// Play at most this long (bag time), s; `None`: to the end.
+    pub duration_s: Option<f64>,
+}
+
+impl Default for PlayOptions {
+    fn default() -> Self {
+        PlayOptions { rate: 1.0, looping: false, topics: Vec::new(), start_s: 0.0, duration_s: None }
+    }
+}
+
+/// What was played.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct PlaySummary {
+    /// Messages published.
+    pub published: u64,
+    /// Messages of unknown types or that did not decode.
+    pub skipped: u64,
+    /// Passes over the bag.
+    pub passes: u32,
+}
+
+enum AnyPublisher {
+    Typed(Box<dyn Fn(&[u8]) -> Result<()>>),
+}
+
+fn publisher(ros: &mut RosNode, topic: &str, ty: MsgType) -> Result<AnyPublisher> {
+    with_msg_type!(ty, T => {
+        let p: Publisher<T> = ros.publisher::<T>(topic, ty.qos())?;
+        let f = move |data: &[u8]| -> Result<()> {
+            let m: T = cdr::decode(data)?;
+            p.publish(m).map_err(|e| anyhow::anyhow!("publishing: {e}"))
+        };
+        Ok(AnyPublisher::Typed(Box::new(f)))
+    })
+}
+
+/// Play `bag` on `ros` until its end (or shutdown).
+pub fn play(ros: &mut RosNode, bag: &Path, opts: &PlayOptions) -> Result<PlaySummary> {
+    ensure!(opts.rate.is_finite() && opts.rate > 0.0, "--rate must be > 0");
+    ensure!(opts.start_s.is_finite() && opts.start_s >= 0.0, "--start must be >= 0");
+    let mut pubs: HashMap<String, Option<AnyPublisher>> = HashMap::new();
+    let mut summary = PlaySummary::default();
+    loop {
+        summary.passes += 1;
+        let mut t0: Option<u64> = None;
+        let mut wall0 = Instant::now();
+        let mut err = None;
+        let report = read_bag(bag, |m| {
+            if ros.shutdown.requested() {
+                return Flow::Stop;
+            }
+            if !opts.topics.is_empty() && !opts.topics.contains(&m.topic) {
+                return Flow::Continue;
+            }
+            let first = *t0.get_or_insert(m.log_time_ns);
+            let since_s = m.log_time_ns.saturating_sub(first) as f64 * 1e-9;
+            if since_s < opts.start_s {
+                return Flow::Continue;
+            }
+            if opts.duration_s.is_some_and(|d| since_s > opts.start_s + d) {
+                return Flow::Stop;
+            }
+            let target = Duration::from_secs_f64((since_s - opts.start_s) / opts.rate);
+            if summary.published == 0 && summary.skipped == 0 {
+                wall0 = Instant::now();
+            }
+            if let Some(wait) = target.checked_sub(wall0.elapsed()) {
+                std::thread::sleep(wait);
+            }
+            let entry = pubs.entry(m.topic.clone()).or_insert_with(|| match MsgType::from_name(&m.schema_name) {
+                Some(ty) => match publisher(ros, &m.topic, ty) {
+                    Ok(p) => Some(p),
+                    Err(e) => {
+                        log::warn!("{}: {e:#}", m.topic);
+                        None
+                    }
+                },
+                None => {
+                    log::warn!("{}: type '{}' is not one Sextant can publish; skipped", m.topic, m.schema_name);
+                    None
+                }
+            });
+            match entry {
+                Some(AnyPublisher::Typed(f)) => match f(&m.data) {
+                    Ok(()) => summary.published += 1,
+                    Err(e) => {
+                        summary.skipped += 1;
+                        log::warn!("{} at {:.3} s: {e:#}", m.topic, since_s);
+                    }
+                },
+                None => summary.skipped += 1,
+            }
+            Flow::Continue
+        });
+        match report {
+            Ok(r) if !r.problems.is_empty() => {
+                log::warn!("{}: {}; {}", bag.display(), r.summary(), r.problems.join("; "))
+            }
+            Ok(_) => {}
+            Err(e) => err = Some(e),
+        }
+        if let Some(e) = err {
+            return Err(e.into());
+        }
+        if !opts.looping || ros.shutdown.requested() {
+            break;
+        }
+    }
+    Ok(summary)
+}

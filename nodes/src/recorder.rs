@@ -1,0 +1,268 @@
+//! The recorder: subscribes to Sextant's topics and writes a ROS 2 MCAP bag (`sextant_bag`).
+//!
+//! Subscriptions drain on one thread; serialisation to CDR happens there, compression and writing
+//! on a writer thread fed through a bounded queue, so a slow disk drops (and counts) messages
+//! instead of stalling DDS. On SIGINT/SIGTERM the queue is drained and the bag finished (summary
+//! and index written).
+
+use crate::runtime::RosNode;
+use crate::topics::{ros_topic_name, MsgType};
+use crate::with_msg_type;
+use anyhow::{bail, Context, Result};
+use ros2_client::Subscription;
+use serde::{Deserialize, Serialize};
+use sextant_bag::{cdr, BagWriter, Compression, WriterOptions};
+use sextant_msgs::RosMessage;
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TrySendError};
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+/// Configuration of the `recorder` node (and `sextant record`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RecorderConfig {
+    /// The bag. With splitting, `NAME_0.mcap`, `NAME_1.mcap`, ...
+    pub output: PathBuf,
+    /// Topics to record (absolute names). Empty: the graph's topics at the root namespace, plus
+    /// every discovered topic of a type Sextant knows (checked every 0.25 s, so namespaced
+    /// side-by-side chains are recorded too).
+    pub topics: Vec<String>,
+    /// `none`, `lz4` or `zstd` (default).
+    pub compression: String,
+    /// Start a new file after this many MB of messages (0: never).
+    pub split_size_mb: u64,
+    /// Start a new file after this many seconds (0: never).
+    pub split_duration_s: f64,
+    /// Messages queued for the writer before new ones are dropped (and counted).
+    pub queue: usize,
+}
+
+impl Default for RecorderConfig {
+    fn default() -> Self {
+        RecorderConfig {
+            output: PathBuf::from("sextant.mcap"),
+            topics: Vec::new(),
+            compression: "zstd".into(),
+            split_size_mb: 0,
+            split_duration_s: 0.0,
+            queue: 64,
+        }
+    }
+}
+
+/// The graph's topics at the root namespace.
+pub const DEFAULT_TOPICS: [(&str, MsgType); 10] = [
+    ("/star_tracker/image", MsgType::Image),
+    ("/star_tracker/camera_info", MsgType::CameraInfo),
+    ("/star_tracker/truth", MsgType::SkyTruth),
+    ("/star_tracker/stars", MsgType::StarObservations),
+    ("/star_tracker/attitude", MsgType::AttitudeSolution),
+    ("/star_tracker/pose", MsgType::PoseStamped),
+    ("/star_tracker/attitude_error", MsgType::AttitudeError),
+    ("/star_tracker/centroid_error", MsgType::CentroidError),
+    ("/attitude/command", MsgType::QuaternionStamped),
+    ("/clock", MsgType::Clock),
+];
+
+/// What was recorded.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct RecordSummary {
+    /// Files written, in order.
+    pub files: Vec<PathBuf>,
+    /// Messages written per topic.
+    pub per_topic: Vec<(String, u64)>,
+    /// Messages dropped because the writer was behind.
+    pub dropped: u64,
+}
+
+trait Source {
+    fn topic(&self) -> &str;
+    fn ty(&self) -> MsgType;
+    /// Serialized messages waiting on the subscription.
+    fn drain(&self, out: &mut Vec<Vec<u8>>);
+}
+
+struct Typed<M: RosMessage + ros2_client::Message> {
+    topic: String,
+    ty: MsgType,
+    sub: Subscription<M>,
+}
+
+impl<M: RosMessage + ros2_client::Message + 'static> Source for Typed<M> {
+    fn topic(&self) -> &str {
+        &self.topic
+    }
+    fn ty(&self) -> MsgType {
+        self.ty
+    }
+    fn drain(&self, out: &mut Vec<Vec<u8>>) {
+        for _ in 0..64 {
+            match self.sub.take() {
+                Ok(Some((m, _))) => match cdr::encode(&m) {
+                    Ok(b) => out.push(b),
+                    Err(e) => log::warn!("{}: cannot serialise a message: {e}", self.topic),
+                },
+                Ok(None) => break,
+                Err(e) => log::warn!("{}: unreadable message skipped: {e:?}", self.topic),
+            }
+        }
+    }
+}
+
+fn subscribe(ros: &mut RosNode, topic: &str, ty: MsgType) -> Result<Box<dyn Source>> {
+    with_msg_type!(ty, T => {
+        let sub = ros.subscription::<T>(topic, ty.qos())?;
+        Ok(Box::new(Typed::<T> { topic: topic.to_string(), ty, sub }) as Box<dyn Source>)
+    })
+}
+
+struct Item {
+    topic: String,
+    ty: MsgType,
+    time_ns: u64,
+    data: Vec<u8>,
+}
+
+fn file_name(base: &Path, index: usize, split: bool) -> PathBuf {
+    if !split {
+        return base.to_path_buf();
+    }
+    let stem = base.file_stem().and_then(|s| s.to_str()).unwrap_or("sextant");
+    base.with_file_name(format!("{stem}_{index}.mcap"))
+}
+
+fn writer_thread(cfg: RecorderConfig, rx: Receiver<Item>) -> Result<(Vec<PathBuf>, HashMap<String, u64>)> {
+    let compression: Compression = cfg.compression.parse().map_err(anyhow::Error::msg)?;
+    let opts = WriterOptions { compression, ..Default::default() };
+    let split = cfg.split_size_mb > 0 || cfg.split_duration_s > 0.0;
+    let mut files = vec![file_name(&cfg.output, 0, split)];
+    let mut w = BagWriter::create(&files[0], &opts)?;
+    let mut opened = Instant::now();
+    let mut counts: HashMap<String, u64> = HashMap::new();
+    for item in rx {
+        let too_big = cfg.split_size_mb > 0 && w.bytes_written() >= cfg.split_size_mb * 1_000_000;
+        let too_old = cfg.split_duration_s > 0.0 && opened.elapsed().as_secs_f64() >= cfg.split_duration_s;
+        if too_big || too_old {
+            w.finish()?;
+            let next = file_name(&cfg.output, files.len(), true);
+            log::info!("split: now writing {}", next.display());
+            w = BagWriter::create(&next, &opts)?;
+            files.push(next);
+            opened = Instant::now();
+        }
+        with_msg_type!(item.ty, T => w.add_topic::<T>(&item.topic, item.ty.bag_qos()))?;
+        w.write_serialized(&item.topic, item.time_ns, item.time_ns, &item.data)?;
+        *counts.entry(item.topic).or_default() += 1;
+    }
+    w.finish()?;
+    Ok((files, counts))
+}
+
+/// Record until shutdown (or until `stop` returns true). Returns what was written.
+pub fn record(ros: &mut RosNode, cfg: &RecorderConfig, mut stop: impl FnMut() -> bool) -> Result<RecordSummary> {
+    let _: Compression = cfg.compression.parse().map_err(anyhow::Error::msg)?;
+    if cfg.queue == 0 {
+        bail!("queue must be at least 1");
+    }
+    if let Some(dir) = cfg.output.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+    let (tx, rx): (SyncSender<Item>, Receiver<Item>) = sync_channel(cfg.queue);
+    let wcfg = cfg.clone();
+    let writer = std::thread::Builder::new().name("bag writer".into()).spawn(move || writer_thread(wcfg, rx))?;
+    let mut sources: Vec<Box<dyn Source>> = Vec::new();
+    let mut known: HashMap<String, MsgType> = HashMap::new();
+    for t in &cfg.topics {
+        let ty = crate::topics::MsgType::ALL
+            .into_iter()
+            .find(|ty| {
+                let last = t.rsplit('/').next().unwrap_or("");
+                matches!(
+                    (ty, last),
+                    (MsgType::Image, "image")
+                        | (MsgType::CameraInfo, "camera_info")
+                        | (MsgType::SkyTruth, "truth")
+                        | (MsgType::StarObservations, "stars")
+                        | (MsgType::AttitudeSolution, "attitude")
+                        | (MsgType::AttitudeError, "attitude_error")
+                        | (MsgType::CentroidError, "centroid_error")
+                        | (MsgType::QuaternionStamped, "command")
+                        | (MsgType::PoseStamped, "pose")
+                        | (MsgType::Clock, "clock")
+                )
+            })
+            .with_context(|| {
+                format!("topic {t}: the type is not known from its name; record it by discovery (topics = [])")
+            })?;
+        sources.push(subscribe(ros, t, ty)?);
+        known.insert(t.clone(), ty);
+    }
+    let discover = cfg.topics.is_empty();
+    if discover {
+        // The graph's own topics from the start (before discovery sees them: no first frame lost);
+        // everything else (namespaced chains) as discovery finds its writers, which the nodes
+        // create at start-up, well before the first frame.
+        for (t, ty) in DEFAULT_TOPICS {
+            sources.push(subscribe(ros, t, ty)?);
+            known.insert(t.to_string(), ty);
+        }
+    }
+    let mut last_discovery = Instant::now() - Duration::from_secs(10);
+    let mut buf = Vec::new();
+    let mut dropped = 0u64;
+    let mut writer_gone = false;
+    while !ros.shutdown.requested() && !stop() && !writer_gone {
+        if discover && last_discovery.elapsed() > Duration::from_millis(250) {
+            last_discovery = Instant::now();
+            for t in ros.context.discovered_topics() {
+                let (Some(name), Some(ty)) = (ros_topic_name(&t.name), MsgType::from_name(&t.type_name)) else {
+                    continue;
+                };
+                if name == "/rosout" || name == "/parameter_events" || known.contains_key(&name) {
+                    continue;
+                }
+                log::info!("recording {name} ({})", ty.ros_name());
+                sources.push(subscribe(ros, &name, ty)?);
+                known.insert(name, ty);
+            }
+        }
+        let mut any = false;
+        for s in &sources {
+            s.drain(&mut buf);
+            if buf.is_empty() {
+                continue;
+            }
+            any = true;
+            let now = SystemTime::now().duration_since(UNIX_EPOCH).unwrap_or_default().as_nanos() as u64;
+            for data in buf.drain(..) {
+                match tx.try_send(Item { topic: s.topic().to_string(), ty: s.ty(), time_ns: now, data }) {
+                    Ok(()) => {}
+                    Err(TrySendError::Full(_)) => {
+                        dropped += 1;
+                        if dropped.is_power_of_two() {
+                            log::warn!("the bag writer is behind: {dropped} message(s) dropped so far");
+                        }
+                    }
+                    Err(TrySendError::Disconnected(_)) => writer_gone = true,
+                }
+            }
+        }
+        if !any {
+            std::thread::sleep(Duration::from_millis(1));
+        }
+    }
+    // Whatever arrived before the stop.
+    for s in &sources {
+        s.drain(&mut buf);
+        let now = SystemTime::now().duration_since(UNIX_EPOCH).unwrap_or_default().as_nanos() as u64;
+        for data in buf.drain(..) {
+            let _ = tx.send(Item { topic: s.topic().to_string(), ty: s.ty(), time_ns: now, data });
+        }
+    }
+    drop(tx);
+    let (files, counts) = writer.join().map_err(|_| anyhow::anyhow!("the bag writer thread panicked"))??;
+    let mut per_topic: Vec<(String, u64)> = counts.into_iter().collect();
+    per_topic.sort();
+    Ok(RecordSummary { files, per_topic, dropped })
+}
