@@ -42,8 +42,11 @@ pub struct PlaySummary {
     pub passes: u32,
 }
 
+/// Decodes a serialized message and publishes it.
+type PublishFn = Box<dyn Fn(&[u8]) -> Result<()>>;
+
 enum AnyPublisher {
-    Typed(Box<dyn Fn(&[u8]) -> Result<()>>),
+    Typed(PublishFn),
 }
 
 fn publisher(ros: &mut RosNode, topic: &str, ty: MsgType) -> Result<AnyPublisher> {
@@ -62,6 +65,39 @@ pub fn play(ros: &mut RosNode, bag: &Path, opts: &PlayOptions) -> Result<PlaySum
     ensure!(opts.rate.is_finite() && opts.rate > 0.0, "--rate must be > 0");
     ensure!(opts.start_s.is_finite() && opts.start_s >= 0.0, "--start must be >= 0");
     let mut pubs: HashMap<String, Option<AnyPublisher>> = HashMap::new();
+    // Every topic's publisher first, then a moment for subscribers to match them: a volatile
+    // publisher created at its first message would lose it.
+    let mut topics: Vec<(String, String)> = Vec::new();
+    read_bag(bag, |m| {
+        if (opts.topics.is_empty() || opts.topics.contains(&m.topic)) && !topics.iter().any(|(t, _)| *t == m.topic) {
+            topics.push((m.topic.clone(), m.schema_name.clone()));
+        }
+        Flow::Continue
+    })?;
+    for (topic, schema) in &topics {
+        let p = match MsgType::from_name(schema) {
+            Some(ty) => match publisher(ros, topic, ty) {
+                Ok(p) => Some(p),
+                Err(e) => {
+                    log::warn!("{topic}: {e:#}");
+                    None
+                }
+            },
+            None => {
+                log::warn!("{topic}: type '{schema}' is not one Sextant can publish; skipped");
+                None
+            }
+        };
+        pubs.insert(topic.clone(), p);
+    }
+    let t_match = Instant::now();
+    while t_match.elapsed() < Duration::from_secs(2)
+        && !topics.iter().all(|(t, _)| ros.node.subscription_count(t) > 0)
+        && !ros.shutdown.requested()
+    {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    std::thread::sleep(Duration::from_millis(300));
     let mut summary = PlaySummary::default();
     loop {
         summary.passes += 1;
@@ -90,19 +126,7 @@ pub fn play(ros: &mut RosNode, bag: &Path, opts: &PlayOptions) -> Result<PlaySum
             if let Some(wait) = target.checked_sub(wall0.elapsed()) {
                 std::thread::sleep(wait);
             }
-            let entry = pubs.entry(m.topic.clone()).or_insert_with(|| match MsgType::from_name(&m.schema_name) {
-                Some(ty) => match publisher(ros, &m.topic, ty) {
-                    Ok(p) => Some(p),
-                    Err(e) => {
-                        log::warn!("{}: {e:#}", m.topic);
-                        None
-                    }
-                },
-                None => {
-                    log::warn!("{}: type '{}' is not one Sextant can publish; skipped", m.topic, m.schema_name);
-                    None
-                }
-            });
+            let entry = pubs.get(&m.topic).and_then(|p| p.as_ref());
             match entry {
                 Some(AnyPublisher::Typed(f)) => match f(&m.data) {
                     Ok(()) => summary.published += 1,

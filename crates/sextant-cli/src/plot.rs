@@ -294,35 +294,6 @@ pub fn fig4(cfg: &MonteCarloConfig, r: &MonteCarloResults, dir: &Path) -> Result
     Ok(())
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn log_ticks_read_as_decimals() {
-        assert_eq!(log_tick(&0.02), "0.02");
-        assert_eq!(log_tick(&0.005), "0.005");
-        assert_eq!(log_tick(&0.1), "0.1");
-        assert_eq!(log_tick(&1.0), "1");
-        assert_eq!(log_tick(&3.0), "3");
-    }
-
-    #[test]
-    fn brightness_groups_merge_shared_definitions() {
-        let g = brightness_groups(&AlgorithmId::ALL);
-        assert_eq!(g.len(), 4);
-        assert_eq!(g[0].1, "ALG-1, ALG-5 (thresholded sum)");
-        assert_eq!(g[1].1, "ALG-2, ALG-3, ALG-4 (window sum)");
-        let only5 = brightness_groups(&[AlgorithmId::IwcThreshold]);
-        assert_eq!(only5, vec![(AlgorithmId::IwcThreshold, "ALG-5 (thresholded sum)".to_string())]);
-    }
-
-    #[test]
-    fn embedded_font_registers() {
-        assert!(plotters::style::register_font("sextant-test", plotters::style::FontStyle::Normal, super::FONT).is_ok());
-    }
-}
-
 /// `sextant eval`'s charts: one curve per algorithm against magnitude (or frame), with an optional
 /// bound (dashed), log or linear y. PNG at `path`.
 pub fn eval_curves(
@@ -389,4 +360,33 @@ pub fn eval_curves(
     }
     root.present().map_err(err)?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn log_ticks_read_as_decimals() {
+        assert_eq!(log_tick(&0.02), "0.02");
+        assert_eq!(log_tick(&0.005), "0.005");
+        assert_eq!(log_tick(&0.1), "0.1");
+        assert_eq!(log_tick(&1.0), "1");
+        assert_eq!(log_tick(&3.0), "3");
+    }
+
+    #[test]
+    fn brightness_groups_merge_shared_definitions() {
+        let g = brightness_groups(&AlgorithmId::ALL);
+        assert_eq!(g.len(), 4);
+        assert_eq!(g[0].1, "ALG-1, ALG-5 (thresholded sum)");
+        assert_eq!(g[1].1, "ALG-2, ALG-3, ALG-4 (window sum)");
+        let only5 = brightness_groups(&[AlgorithmId::IwcThreshold]);
+        assert_eq!(only5, vec![(AlgorithmId::IwcThreshold, "ALG-5 (thresholded sum)".to_string())]);
+    }
+
+    #[test]
+    fn embedded_font_registers() {
+        assert!(plotters::style::register_font("sextant-test", plotters::style::FontStyle::Normal, super::FONT).is_ok());
+    }
 }

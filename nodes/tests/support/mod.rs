@@ -11,6 +11,15 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
+/// The checkout's root (the directory holding `launch-scripts/`), from the test's package.
+pub fn workspace_root() -> PathBuf {
+    let mut dir = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    while !dir.join("launch-scripts/isolated").exists() {
+        assert!(dir.pop(), "no launch-scripts/isolated above {}", env!("CARGO_MANIFEST_DIR"));
+    }
+    dir
+}
+
 /// True when this process may open DDS participants (inside `launch-scripts/isolated`). Outside,
 /// it re-runs `test` of this test binary through `launch-scripts/isolated`, asserts it passed,
 /// and returns false (the caller returns: the work was done in the namespace).
@@ -18,7 +27,7 @@ pub fn isolated(test: &str) -> bool {
     if std::env::var_os("SEXTANT_ISOLATED").is_some() {
         return true;
     }
-    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../launch-scripts/isolated");
+    let script = workspace_root().join("launch-scripts/isolated");
     let exe = std::env::current_exe().expect("test binary path");
     let status = Command::new(script)
         .arg(exe)
@@ -27,6 +36,27 @@ pub fn isolated(test: &str) -> bool {
         .expect("running launch-scripts/isolated");
     assert!(status.success(), "{test} failed inside launch-scripts/isolated");
     false
+}
+
+/// A binary of the `sextant-nodes` package: Cargo's path when this test belongs to it, else the
+/// file beside this test binary's directory (`target/release/`, built by `cargo build
+/// --workspace`, as launch-scripts/test does).
+pub fn bin_path(bin: &str) -> PathBuf {
+    let known = match bin {
+        "sky_simulator" => option_env!("CARGO_BIN_EXE_sky_simulator"),
+        "centroider" => option_env!("CARGO_BIN_EXE_centroider"),
+        "attitude_estimator" => option_env!("CARGO_BIN_EXE_attitude_estimator"),
+        "evaluator" => option_env!("CARGO_BIN_EXE_evaluator"),
+        "recorder" => option_env!("CARGO_BIN_EXE_recorder"),
+        _ => None,
+    };
+    if let Some(p) = known {
+        return PathBuf::from(p);
+    }
+    let exe = std::env::current_exe().expect("test binary path");
+    let p = exe.parent().and_then(|d| d.parent()).expect("target dir").join(bin);
+    assert!(p.exists(), "{} is missing: cargo build --release -p sextant-nodes", p.display());
+    p
 }
 
 /// A node process; SIGINT and reaped on drop.
@@ -41,18 +71,12 @@ impl NodeProcess {
     pub fn start(bin: &str, name: &str, args: &[String], domain: u16, dir: &Path) -> NodeProcess {
         let log = dir.join(format!("{name}.log"));
         let file = std::fs::File::create(&log).expect("log file");
-        let exe = match bin {
-            "sky_simulator" => env!("CARGO_BIN_EXE_sky_simulator"),
-            "centroider" => env!("CARGO_BIN_EXE_centroider"),
-            "attitude_estimator" => env!("CARGO_BIN_EXE_attitude_estimator"),
-            "evaluator" => env!("CARGO_BIN_EXE_evaluator"),
-            other => panic!("unknown binary {other}"),
-        };
+        let exe = bin_path(bin);
         let child = Command::new(exe)
             .args(args)
             .env("ROS_DOMAIN_ID", domain.to_string())
             .env("RUST_LOG", "info")
-            .current_dir(Path::new(env!("CARGO_MANIFEST_DIR")).join(".."))
+            .current_dir(workspace_root())
             .stdout(Stdio::from(file.try_clone().expect("log")))
             .stderr(Stdio::from(file))
             .spawn()

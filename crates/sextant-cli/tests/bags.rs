@@ -1,0 +1,344 @@
+//! Bags end to end: the live graph recorded by `recorder` (stopped by SIGINT), read back by two
+//! independent Python readers (rosbags, mcap + mcap-ros2-support) with the right values, evaluated
+//! by `sextant eval` with the live evaluator's numbers; a bag written by rosbags evaluated too;
+//! truncated, damaged and empty bags handled without a crash. Inside launch-scripts/isolated.
+//! Needs `pip install rosbags==0.11.9 mcap==1.6.0 mcap-ros2-support==0.6.0` (`.ci/run` does).
+
+#![allow(clippy::unwrap_used)] // test helpers outside #[test] functions
+
+#[path = "../../../nodes/tests/support/mod.rs"]
+mod support;
+
+use sextant_bag::{cdr, read_bag, Flow};
+use sextant_msgs::sensor_msgs::Image;
+use sextant_msgs::sextant::{AttitudeSolution, SkyTruth, StarObservations};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::Duration;
+use support::*;
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn python_json(script: &str, args: &[&str]) -> String {
+    let out = Command::new("python3").arg(root().join("tests/interop").join(script)).args(args).output().unwrap();
+    assert!(
+        out.status.success(),
+        "{script} failed (pip install rosbags==0.11.9 mcap==1.6.0 mcap-ros2-support==0.6.0):\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).to_string()
+}
+
+fn sextant(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_sextant")).args(args).current_dir(root()).output().unwrap()
+}
+
+/// Record 20 frames of the default graph; returns the bag's path.
+fn record(dir: &Path, domain: u16) -> PathBuf {
+    let bag = dir.join("run.mcap");
+    let ros = strings(&["--ros-args"]);
+    let mut nodes = vec![NodeProcess::start(
+        "recorder",
+        "recorder",
+        &strings(&["--ros-args", "-p", &format!("output:={}", bag.display())]),
+        domain,
+        dir,
+    )];
+    nodes.push(NodeProcess::start("centroider", "centroider", &ros, domain, dir));
+    nodes.push(NodeProcess::start("attitude_estimator", "attitude_estimator", &ros, domain, dir));
+    nodes.push(NodeProcess::start("evaluator", "evaluator", &ros, domain, dir));
+    // Two image readers: the centroider and the recorder.
+    let mut sim = NodeProcess::start(
+        "sky_simulator",
+        "sky_simulator",
+        &strings(&["--ros-args", "-p", "frames:=20", "-p", "wait_for_subscribers:=2"]),
+        domain,
+        dir,
+    );
+    assert!(wait_until(Duration::from_secs(60), || matches!(sim.child.try_wait(), Ok(Some(_)))), "{}", sim.log_text());
+    std::thread::sleep(Duration::from_millis(1500));
+    // SIGINT: the recorder finishes the file.
+    for n in nodes.iter_mut().rev() {
+        assert!(n.stop(), "{} did not exit cleanly\n{}", n.name, n.log_text());
+    }
+    assert!(nodes[0].log_text().contains("wrote"), "{}", nodes[0].log_text());
+    bag
+}
+
+/// Everything our own reader decodes: per topic, the values the Python readers report.
+fn rust_view(bag: &Path) -> BTreeMap<String, (usize, String)> {
+    let mut out: BTreeMap<String, (usize, String)> = BTreeMap::new();
+    let report = read_bag(bag, |m| {
+        let e = out.entry(m.topic.clone()).or_insert((0, m.schema_name.clone()));
+        e.0 += 1;
+        Flow::Continue
+    })
+    .unwrap();
+    assert!(report.problems.is_empty() && !report.truncated, "{report:?}");
+    out
+}
+
+fn json_section<'a>(json: &'a str, lib: &str, topic: &str) -> &'a str {
+    let lib_at = json.find(&format!("\"{lib}\": {{")).unwrap_or_else(|| panic!("{lib} missing"));
+    let rest = &json[lib_at..];
+    let t = rest.find(&format!("\"{topic}\": {{")).unwrap_or_else(|| panic!("{lib}: {topic} missing"));
+    let sec = &rest[t..];
+    &sec[..sec.find('}').unwrap()]
+}
+
+fn numbers_after(section: &str, key: &str) -> Vec<f64> {
+    let at =
+        section.find(&format!("\"{key}\": ")).unwrap_or_else(|| panic!("{key} missing in {section}")) + key.len() + 4;
+    let s = &section[at..];
+    let end =
+        if s.starts_with("[[") { s.find("]]").map(|e| e + 2) } else { s.find(']').map(|e| e + 1) }.unwrap_or(s.len());
+    s[..end]
+        .split(|c: char| !(c.is_ascii_digit() || c == '.' || c == '-' || c == 'e' || c == 'E' || c == '+'))
+        .filter(|t| !t.is_empty() && t.parse::<f64>().is_ok())
+        .map(|t| t.parse().unwrap())
+        .collect()
+}
+
+#[test]
+fn recorded_bags_read_everywhere_and_eval_reproduces_the_live_evaluator() {
+    if !isolated("recorded_bags_read_everywhere_and_eval_reproduces_the_live_evaluator") {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let bag = record(dir.path(), 31);
+    let bag_s = bag.to_str().unwrap();
+    let ours = rust_view(&bag);
+    for t in [
+        "/star_tracker/image",
+        "/star_tracker/truth",
+        "/star_tracker/stars",
+        "/star_tracker/attitude",
+        "/star_tracker/attitude_error",
+    ] {
+        assert_eq!(ours.get(t).map(|v| v.0), Some(20), "{t}: {ours:?}");
+    }
+    // Values to compare, decoded by our reader.
+    let (mut images, mut truths, mut lists, mut atts) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    read_bag(&bag, |m| {
+        match m.topic.as_str() {
+            "/star_tracker/image" => images.push(cdr::decode::<Image>(&m.data).unwrap()),
+            "/star_tracker/truth" => truths.push(cdr::decode::<SkyTruth>(&m.data).unwrap()),
+            "/star_tracker/stars" => lists.push(cdr::decode::<StarObservations>(&m.data).unwrap()),
+            "/star_tracker/attitude" => atts.push(cdr::decode::<AttitudeSolution>(&m.data).unwrap()),
+            _ => {}
+        }
+        Flow::Continue
+    })
+    .unwrap();
+    let json = python_json("read_bag.py", &[bag_s]);
+    for lib in ["rosbags", "mcap"] {
+        for (topic, (count, ty)) in &ours {
+            let sec = json_section(&json, lib, topic);
+            assert!(sec.contains(&format!("\"count\": {count}")), "{lib} {topic}: {sec}");
+            assert!(sec.contains(&format!("\"type\": \"{ty}\"")), "{lib} {topic}: {sec}");
+        }
+        let img = json_section(&json, lib, "/star_tracker/image");
+        let sums = numbers_after(img, "dn_sums");
+        for (k, s) in sums.iter().enumerate() {
+            let mine: u64 = images[k].data.chunks_exact(2).map(|c| u64::from(u16::from_le_bytes([c[0], c[1]]))).sum();
+            assert_eq!(*s as u64, mine, "{lib}: image {k} pixels");
+        }
+        assert!(img.contains("[1024, 1024, \"mono16\", 2048, 2097152]"), "{lib}: {img}");
+        let stamps = numbers_after(img, "stamps");
+        assert_eq!(stamps, images.iter().map(|i| i.header.stamp.as_nanos() as f64).collect::<Vec<_>>());
+        let truth = json_section(&json, lib, "/star_tracker/truth");
+        assert_eq!(numbers_after(truth, "frame_index"), (0..20).map(f64::from).collect::<Vec<_>>(), "{lib}");
+        assert_eq!(
+            numbers_after(truth, "stars"),
+            truths.iter().map(|t| t.stars.len() as f64).collect::<Vec<_>>(),
+            "{lib}"
+        );
+        let q = numbers_after(truth, "q");
+        let mine: Vec<f64> = truths
+            .iter()
+            .flat_map(|t| {
+                [t.inertial_from_sensor.x, t.inertial_from_sensor.y, t.inertial_from_sensor.z, t.inertial_from_sensor.w]
+            })
+            .collect();
+        assert_eq!(q.len(), mine.len());
+        assert!(q.iter().zip(&mine).all(|(a, b)| (a - b).abs() < 1e-15), "{lib}: truth quaternions");
+        let stars = json_section(&json, lib, "/star_tracker/stars");
+        assert_eq!(
+            numbers_after(stars, "stars"),
+            lists.iter().map(|l| l.stars.len() as f64).collect::<Vec<_>>(),
+            "{lib}"
+        );
+        let cov = numbers_after(stars, "first_cov");
+        assert!(
+            cov.iter().zip(lists[0].stars[0].covariance_px2).all(|(a, b)| (a - b).abs() <= 1e-15 * b.abs().max(1e-300)),
+            "{lib}: {cov:?}"
+        );
+        let att = json_section(&json, lib, "/star_tracker/attitude");
+        assert_eq!(
+            numbers_after(att, "matched"),
+            atts.iter().map(|a| a.matched_catalog_id.len() as f64).collect::<Vec<_>>()
+        );
+        assert!(att.contains("\"valid\": [true"), "{lib}: {att}");
+        let info = json_section(&json, lib, "/star_tracker/camera_info");
+        assert!(info.contains("plumb_bob"), "{lib}: {info}");
+    }
+
+    // Offline evaluation of the same frames: the live evaluator's numbers, exactly.
+    let out_dir = dir.path().join("eval");
+    let out = sextant(&["eval", bag_s, "--algorithms", "gauss_fit,cog", "--out", out_dir.to_str().unwrap()]);
+    let text = String::from_utf8_lossy(&out.stdout).to_string();
+    assert!(out.status.success(), "{text}\n{}", String::from_utf8_lossy(&out.stderr));
+    assert!(text.contains("| gauss_fit | 20 | 0.00e0 px | 0.00e0″ |"), "{text}");
+    assert!(text.contains("| gauss_fit | 20/20 | 0 |"), "{text}");
+    for f in [
+        "report.md",
+        "frames.csv",
+        "by_magnitude.csv",
+        "centroid_error_vs_magnitude.png",
+        "completeness_vs_magnitude.png",
+        "attitude_error.png",
+    ] {
+        assert!(out_dir.join(f).exists(), "{f}");
+    }
+
+    // The other way round: rosbags writes a bag (its own serializer and MCAP writer) of the images
+    // and truth; sextant eval gives the same per-frame results as on the original.
+    let rw = dir.path().join("rewritten");
+    python_json("rewrite_bag.py", &[bag_s, rw.to_str().unwrap()]);
+    let rw_bag = rw.join("rewritten.mcap");
+    let out2 = dir.path().join("eval2");
+    let o =
+        sextant(&["eval", rw_bag.to_str().unwrap(), "--algorithms", "gauss_fit,cog", "--out", out2.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let strip_times = |csv: String| -> Vec<String> {
+        csv.lines().map(|l| l.rsplitn(3, ',').nth(2).unwrap_or("").to_string()).collect()
+    };
+    let a = strip_times(std::fs::read_to_string(out_dir.join("frames.csv")).unwrap());
+    let b = strip_times(std::fs::read_to_string(out2.join("frames.csv")).unwrap());
+    assert_eq!(a, b, "same frames, same results, whoever wrote the bag");
+    // Without truth: consistency between the algorithms.
+    let nt = dir.path().join("notruth");
+    python_json("rewrite_bag.py", &[bag_s, nt.to_str().unwrap(), "--no-truth"]);
+    let o = sextant(&[
+        "eval",
+        nt.join("notruth.mcap").to_str().unwrap(),
+        "--algorithms",
+        "gauss_fit,cog",
+        "--out",
+        dir.path().join("eval3").to_str().unwrap(),
+    ]);
+    let text = String::from_utf8_lossy(&o.stdout).to_string();
+    assert!(
+        o.status.success() && text.contains("centroid RMS difference to gauss_fit") && text.contains("| cog | 20/20 |"),
+        "{text}"
+    );
+
+    // Damage: truncation keeps the frames before the cut, with a warning saying so.
+    let bytes = std::fs::read(&bag).unwrap();
+    let cut = dir.path().join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+    let o = sextant(&[
+        "eval",
+        cut.to_str().unwrap(),
+        "--algorithms",
+        "gauss_fit",
+        "--out",
+        dir.path().join("e4").to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr).to_string();
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("truncated") && err.contains("% of the file"), "{err}");
+    // A flipped byte in the middle: a damaged chunk is named by offset and skipped.
+    let mut flipped = bytes.clone();
+    let mid = flipped.len() / 2;
+    for b in &mut flipped[mid..mid + 64] {
+        *b ^= 0xff;
+    }
+    let fl = dir.path().join("flip.mcap");
+    std::fs::write(&fl, &flipped).unwrap();
+    let o = sextant(&[
+        "eval",
+        fl.to_str().unwrap(),
+        "--algorithms",
+        "gauss_fit",
+        "--out",
+        dir.path().join("e5").to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr).to_string();
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("offset "), "{err}");
+    // Empty file: an error, no crash.
+    let empty = dir.path().join("empty.mcap");
+    std::fs::write(&empty, b"").unwrap();
+    let o = sextant(&["eval", empty.to_str().unwrap(), "--out", dir.path().join("e6").to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("the file is empty"));
+}
+
+#[test]
+fn play_republishes_a_bag_with_its_timing_for_the_nodes() {
+    use sextant_nodes::qos;
+    if !isolated("play_republishes_a_bag_with_its_timing_for_the_nodes") {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let bag = record(dir.path(), 32);
+    let mut recorded = Vec::new();
+    read_bag(&bag, |m| {
+        if m.topic == "/star_tracker/stars" {
+            recorded.push(cdr::decode::<StarObservations>(&m.data).unwrap());
+        }
+        Flow::Continue
+    })
+    .unwrap();
+    // A fresh centroider on another domain, fed by `sextant play`.
+    let domain = 33;
+    let mut me = listener("play_test", domain);
+    let sub = me.subscription::<StarObservations>("/star_tracker/stars", qos::results()).unwrap();
+    let cen = NodeProcess::start("centroider", "centroider", &strings(&["--ros-args"]), domain, dir.path());
+    assert!(wait_until(Duration::from_secs(20), || me.node.publisher_count("/star_tracker/stars") >= 1));
+    std::thread::sleep(Duration::from_millis(500));
+    let t0 = std::time::Instant::now();
+    let play = |extra: &[&str]| {
+        let mut args = vec!["play", bag.to_str().unwrap(), "--topics", "/star_tracker/image,/star_tracker/camera_info"];
+        args.extend_from_slice(extra);
+        let o = Command::new(env!("CARGO_BIN_EXE_sextant"))
+            .args(&args)
+            .env("ROS_DOMAIN_ID", domain.to_string())
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        String::from_utf8_lossy(&o.stderr).to_string()
+    };
+    let log = play(&["--rate", "2"]);
+    let took = t0.elapsed().as_secs_f64();
+    assert!(log.contains("published 40 messages"), "{log}");
+    // 20 frames recorded over ~1.9 s, played at twice the speed: about a second, not instantly.
+    assert!(took > 0.9, "played in {took} s");
+    let mut lists = Vec::new();
+    assert!(wait_until(Duration::from_secs(10), || {
+        drain(&sub, &mut lists);
+        lists.len() >= 20
+    }));
+    // Byte for byte (NaN covariances of flagged blobs compare equal as bytes), timing zeroed.
+    let bytes = |l: &StarObservations| cdr::encode(&StarObservations { processing_time_ms: 0.0, ..l.clone() }).unwrap();
+    assert_eq!(lists.len(), recorded.len());
+    for (k, (a, b)) in lists.iter().zip(&recorded).enumerate() {
+        assert!(bytes(a) == bytes(b), "frame {k}: the replayed frame gives a different star list");
+    }
+    // --start/--duration: half a second of bag from 1 s in.
+    lists.clear();
+    let log = play(&["--start", "1.0", "--duration", "0.45", "--topics", "/star_tracker/image"]);
+    assert!(wait_until(Duration::from_secs(10), || {
+        drain(&sub, &mut lists);
+        !lists.is_empty() && log.contains("published")
+    }));
+    std::thread::sleep(Duration::from_millis(500));
+    drain(&sub, &mut lists);
+    let secs: Vec<f64> = lists.iter().map(|l| l.header.stamp.as_secs_f64()).collect();
+    assert!((4..=6).contains(&lists.len()) && secs.iter().all(|&s| (0.95..1.55).contains(&s)), "{secs:?}\n{log}");
+    drop(cen);
+}
