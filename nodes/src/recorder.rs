@@ -266,3 +266,60 @@ pub fn record(ros: &mut RosNode, cfg: &RecorderConfig, mut stop: impl FnMut() ->
     per_topic.sort();
     Ok(RecordSummary { files, per_topic, dropped })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use sextant_bag::{read_bag, Flow};
+    use sextant_msgs::sensor_msgs::Image;
+
+    #[test]
+    fn the_writer_splits_by_size_and_every_file_is_complete() {
+        let dir = tempfile::tempdir().unwrap();
+        let cfg = RecorderConfig {
+            output: dir.path().join("run.mcap"),
+            split_size_mb: 3,
+            compression: "lz4".into(),
+            ..Default::default()
+        };
+        let (tx, rx) = sync_channel(4);
+        let w = std::thread::spawn(move || writer_thread(cfg, rx));
+        let img = Image {
+            width: 1024,
+            height: 1024,
+            step: 2048,
+            encoding: "mono16".into(),
+            data: vec![7; 2 << 20],
+            ..Default::default()
+        };
+        for k in 0..5u64 {
+            let data = cdr::encode(&img).unwrap();
+            tx.send(Item { topic: "/star_tracker/image".into(), ty: MsgType::Image, time_ns: k, data }).unwrap();
+        }
+        drop(tx);
+        let (files, counts) = w.join().unwrap().unwrap();
+        assert_eq!(counts["/star_tracker/image"], 5);
+        // 2 MiB per message, a new file once 3 MB are written: 2 + 2 + 1 messages.
+        assert_eq!(files.len(), 3, "{files:?}");
+        assert!(files[0].ends_with("run_0.mcap") && files[2].ends_with("run_2.mcap"));
+        let mut total = 0;
+        for f in &files {
+            let report = read_bag(f, |m| {
+                assert_eq!(m.schema_name, "sensor_msgs/msg/Image");
+                total += 1;
+                Flow::Continue
+            })
+            .unwrap();
+            assert!(report.problems.is_empty() && !report.truncated, "{f:?}: {report:?}");
+        }
+        assert_eq!(total, 5);
+    }
+
+    #[test]
+    fn bad_settings_are_refused() {
+        let (tx, rx) = sync_channel::<Item>(1);
+        drop(tx);
+        let cfg = RecorderConfig { compression: "gzip".into(), ..Default::default() };
+        assert!(writer_thread(cfg, rx).unwrap_err().to_string().contains("not one of none, lz4, zstd"));
+    }
+}

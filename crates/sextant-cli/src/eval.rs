@@ -64,6 +64,8 @@ pub struct Bin {
     pub sum_dmag2: f64,
     /// Matched with a finite magnitude.
     pub n_mag: u64,
+    /// Clean detections matching no true star, binned by their measured magnitude.
+    pub spurious: u64,
 }
 
 struct Bag {
@@ -309,7 +311,9 @@ fn write_outputs(
 ) -> Result<()> {
     let ecfg = EvaluatorConfig::default();
     let mut frames_csv = String::from("algorithm,frame,stamp_s,stars,clean,true_stars,matched,spurious,centroid_rms_px,valid,wrong_id,cross_boresight_arcsec,roll_arcsec,nees,centroid_ms,solve_ms\n");
-    let mut bins_csv = String::from("algorithm,magnitude,true_stars,matched,completeness,centroid_rms_px,crlb_px,magnitude_error_mean,magnitude_error_std\n");
+    let mut bins_csv = String::from(
+        "algorithm,magnitude,true_stars,matched,completeness,spurious_per_frame,centroid_rms_px,crlb_px,magnitude_error_mean,magnitude_error_std\n",
+    );
     let mut summaries = Vec::new();
     let mut curves = Vec::new();
     let mut completeness = Vec::new();
@@ -360,6 +364,18 @@ fn write_outputs(
                         .or_insert_with(|| Bin { mag: bin_of(star.magnitude), ..Default::default() })
                         .n_true += 1;
                 }
+                let mut used = vec![false; r.stars.stars.len()];
+                for &(_, si) in &m {
+                    used[si] = true;
+                }
+                for (si, os) in r.stars.stars.iter().enumerate() {
+                    if os.flags == 0 && !used[si] && os.magnitude.is_finite() {
+                        let b = bin_of(os.magnitude);
+                        bins.entry((b * 100.0) as i64)
+                            .or_insert_with(|| Bin { mag: b, ..Default::default() })
+                            .spurious += 1;
+                    }
+                }
                 for (ti, si) in m {
                     let (ts, os) = (&t.stars[ti], &r.stars.stars[si]);
                     let b = bins.entry((bin_of(ts.magnitude) * 100.0) as i64).or_default();
@@ -396,9 +412,10 @@ fn write_outputs(
             } else {
                 (f64::NAN, f64::NAN)
             };
+            let spf = b.spurious as f64 / s.frames.max(1) as f64;
             let _ = writeln!(
                 bins_csv,
-                "{},{:.2},{},{},{c:.4},{rms:.5},{bound:.5},{mean:.4},{std:.4}",
+                "{},{:.2},{},{},{c:.4},{spf:.4},{rms:.5},{bound:.5},{mean:.4},{std:.4}",
                 alg.name(),
                 b.mag,
                 b.n_true,
