@@ -236,6 +236,17 @@ pub async fn next<M: Message + RosMessage + 'static>(
     }
 }
 
+/// A binary's exit: status 0, or the error with its causes on stderr (`NAME: error: ...`) and 1.
+pub fn exit_code(name: &str, result: Result<()>) -> std::process::ExitCode {
+    match result {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("{name}: error: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
 /// Publish, logging (not propagating) a failure: a full send window must not stop a node.
 pub fn publish_or_log<M: Message + RosMessage>(publisher: &Publisher<M>, msg: M, what: &str) {
     if let Err(e) = publisher.publish(msg) {

@@ -69,11 +69,5 @@ fn run() -> Result<()> {
 }
 
 fn main() -> ExitCode {
-    match run() {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("attitude_estimator: error: {e:#}");
-            ExitCode::FAILURE
-        }
-    }
+    sextant_nodes::runtime::exit_code("attitude_estimator", run())
 }

@@ -100,11 +100,5 @@ fn run() -> Result<()> {
 }
 
 fn main() -> ExitCode {
-    match run() {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("centroider: error: {e:#}");
-            ExitCode::FAILURE
-        }
-    }
+    sextant_nodes::runtime::exit_code("centroider", run())
 }

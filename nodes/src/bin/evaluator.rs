@@ -116,11 +116,5 @@ fn run() -> Result<()> {
 }
 
 fn main() -> ExitCode {
-    match run() {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("evaluator: error: {e:#}");
-            ExitCode::FAILURE
-        }
-    }
+    sextant_nodes::runtime::exit_code("evaluator", run())
 }

@@ -31,11 +31,5 @@ fn run() -> Result<()> {
 }
 
 fn main() -> ExitCode {
-    match run() {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("recorder: error: {e:#}");
-            ExitCode::FAILURE
-        }
-    }
+    sextant_nodes::runtime::exit_code("recorder", run())
 }

@@ -214,11 +214,5 @@ fn run() -> Result<()> {
 }
 
 fn main() -> ExitCode {
-    match run() {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("sky_simulator: error: {e:#}");
-            ExitCode::FAILURE
-        }
-    }
+    sextant_nodes::runtime::exit_code("sky_simulator", run())
 }
