@@ -45,6 +45,8 @@ pub struct FrameResult {
     pub valid: bool,
     /// The solution, (x, y, z, w).
     pub q: [f64; 4],
+    /// The whole solution.
+    pub solution: sextant_msgs::sextant::AttitudeSolution,
 }
 
 /// Per magnitude bin.
@@ -265,6 +267,7 @@ pub fn run(a: &EvalArgs) -> Result<()> {
                         attitude,
                         valid: sol.valid,
                         q,
+                        solution: sol,
                     }));
                 }
                 Err(e) => {
@@ -280,7 +283,52 @@ pub fn run(a: &EvalArgs) -> Result<()> {
     if refused > 5 {
         eprintln!("warning: {refused} frame/algorithm pairs refused in all");
     }
+    if let Some(rrd) = &a.rerun {
+        log_rerun(rrd, &algorithms, &bag, &model, &catalog, &results)?;
+    }
     write_outputs(a, &algorithms, &bag, &model, &results, has_truth)
+}
+
+/// The evaluation as a Rerun recording (crates/sextant-rerun documents the entities).
+fn log_rerun(
+    path: &Path,
+    algorithms: &[AlgorithmId],
+    bag: &Bag,
+    model: &FrameModel,
+    catalog: &sextant_core::catalog::Catalog,
+    results: &[Vec<Option<FrameResult>>],
+) -> Result<()> {
+    let rec = sextant_rerun::open("sextant_eval", &sextant_rerun::Sink::Save(path.to_path_buf()))?;
+    let names: Vec<&str> = algorithms.iter().map(|a| a.name()).collect();
+    sextant_rerun::send_blueprint(&rec, &names)?;
+    sextant_rerun::log_sky(&rec, catalog, 5.0)?;
+    let cam = &model.camera;
+    let f = cam.focal_length_px();
+    let half = [(f64::from(cam.width_px) * 0.5 / f).atan(), (f64::from(cam.height_px) * 0.5 / f).atan()];
+    let bar = ProgressBar::new(bag.images.len() as u64).with_message("rerun");
+    for (fi, img) in bag.images.iter().enumerate() {
+        let stamp = img.header.stamp;
+        sextant_rerun::set_time(&rec, fi as i64, stamp.as_secs_f64());
+        let truth = bag.truth.get(&stamp.as_nanos());
+        sextant_rerun::log_frame(&rec, img, truth)?;
+        if let Some(t) = truth {
+            let q = &t.inertial_from_sensor;
+            sextant_rerun::log_boresight(&rec, "truth", [q.x, q.y, q.z, q.w], half, [255, 255, 255])?;
+        }
+        for (ai, alg) in algorithms.iter().enumerate() {
+            let Some(r) = &results[ai][fi] else { continue };
+            sextant_rerun::log_stars(&rec, &r.stars, Some(&r.solution), truth)?;
+            sextant_rerun::log_errors(&rec, &r.stars, &r.solution, r.centroid.as_ref(), r.attitude.as_ref())?;
+            if r.valid {
+                sextant_rerun::log_boresight(&rec, alg.name(), r.q, half, sextant_rerun::colour(alg.name()))?;
+            }
+        }
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    sextant_rerun::finish(&rec, path)?;
+    eprintln!("rerun: {} (open with `rerun {}`)", path.display(), path.display());
+    Ok(())
 }
 
 #[derive(Default)]

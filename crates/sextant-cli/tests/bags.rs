@@ -47,14 +47,21 @@ fn record(dir: &Path, domain: u16) -> PathBuf {
         domain,
         dir,
     )];
+    nodes.push(NodeProcess::start(
+        "rerun_bridge",
+        "rerun_bridge",
+        &strings(&["--save", dir.join("live.rrd").to_str().unwrap()]),
+        domain,
+        dir,
+    ));
     nodes.push(NodeProcess::start("centroider", "centroider", &ros, domain, dir));
     nodes.push(NodeProcess::start("attitude_estimator", "attitude_estimator", &ros, domain, dir));
     nodes.push(NodeProcess::start("evaluator", "evaluator", &ros, domain, dir));
-    // Two image readers: the centroider and the recorder.
+    // Three image readers: the centroider, the recorder and the Rerun bridge.
     let mut sim = NodeProcess::start(
         "sky_simulator",
         "sky_simulator",
-        &strings(&["--ros-args", "-p", "frames:=20", "-p", "wait_for_subscribers:=2"]),
+        &strings(&["--ros-args", "-p", "frames:=20", "-p", "wait_for_subscribers:=3"]),
         domain,
         dir,
     );
@@ -188,7 +195,17 @@ fn recorded_bags_read_everywhere_and_eval_reproduces_the_live_evaluator() {
 
     // Offline evaluation of the same frames: the live evaluator's numbers, exactly.
     let out_dir = dir.path().join("eval");
-    let out = sextant(&["eval", bag_s, "--algorithms", "gauss_fit,cog", "--out", out_dir.to_str().unwrap()]);
+    let rrd = dir.path().join("eval.rrd");
+    let out = sextant(&[
+        "eval",
+        bag_s,
+        "--algorithms",
+        "gauss_fit,cog",
+        "--out",
+        out_dir.to_str().unwrap(),
+        "--rerun",
+        rrd.to_str().unwrap(),
+    ]);
     let text = String::from_utf8_lossy(&out.stdout).to_string();
     assert!(out.status.success(), "{text}\n{}", String::from_utf8_lossy(&out.stderr));
     assert!(text.contains("| gauss_fit | 20 | 0.00e0 px | 0.00e0″ |"), "{text}");
@@ -202,6 +219,57 @@ fn recorded_bags_read_everywhere_and_eval_reproduces_the_live_evaluator() {
         "attitude_error.png",
     ] {
         assert!(out_dir.join(f).exists(), "{f}");
+    }
+
+    // Rerun: the offline evaluation's and the live bridge's recordings, read by the Rerun SDK
+    // of the same version (`rerun rrd verify`, RrdReader): entities, rows, a blueprint, and the
+    // attitude-error series equal to frames.csv (offline) and to the live evaluator (live).
+    let csv = std::fs::read_to_string(out_dir.join("frames.csv")).unwrap();
+    let offline_xb: Vec<f64> = csv
+        .lines()
+        .filter(|l| l.starts_with("gauss_fit,"))
+        .map(|l| l.split(',').nth(11).unwrap().parse().unwrap())
+        .collect();
+    let live_xb: Vec<f64> = {
+        let mut v = Vec::new();
+        read_bag(&bag, |m| {
+            if m.topic == "/star_tracker/attitude_error" {
+                v.push(cdr::decode::<sextant_msgs::sextant::AttitudeError>(&m.data).unwrap().cross_boresight_arcsec);
+            }
+            Flow::Continue
+        })
+        .unwrap();
+        v
+    };
+    for (file, algorithms, expected_xb) in
+        [(rrd.clone(), vec!["gauss_fit", "cog"], offline_xb), (dir.path().join("live.rrd"), vec!["gauss_fit"], live_xb)]
+    {
+        let json = python_json("check_rrd.py", &[file.to_str().unwrap()]);
+        assert!(json.contains("\"verify_rc\": 0"), "{file:?}: {json}");
+        assert!(!json.contains("\"blueprints\": 0"), "{file:?}: a blueprint is sent");
+        let rows = |entity: &str| -> usize {
+            let at = json.find(&format!("\"{entity}\": {{")).unwrap_or_else(|| panic!("{file:?}: {entity} missing"));
+            let rest = &json[at..];
+            let r = rest.find("\"rows\": ").unwrap() + 8;
+            rest[r..].split(|c: char| !c.is_ascii_digit()).next().unwrap().parse().unwrap()
+        };
+        assert_eq!(rows("/frame/image"), 20, "{file:?}");
+        assert_eq!(rows("/frame/stretched"), 20, "{file:?}");
+        assert_eq!(rows("/frame/truth"), 20, "{file:?}");
+        assert_eq!(rows("/sky/catalog"), 1, "{file:?}");
+        assert_eq!(rows("/sky/boresight/truth/fov"), 20, "{file:?}");
+        for a in &algorithms {
+            assert!(rows(&format!("/frame/detections/{a}")) >= 20, "{file:?} {a}");
+            assert!(rows(&format!("/frame/residuals/{a}")) >= 18, "{file:?} {a}");
+            assert_eq!(rows(&format!("/errors/{a}/cross_boresight_arcsec")), 20, "{file:?} {a}");
+            assert_eq!(rows(&format!("/sky/boresight/{a}/axis")), 20, "{file:?} {a}");
+        }
+        let series_at = json.find("\"/errors/gauss_fit/cross_boresight_arcsec\": [").expect("series");
+        let series = numbers_after(&json[series_at..], "/errors/gauss_fit/cross_boresight_arcsec");
+        assert_eq!(series.len(), expected_xb.len(), "{file:?}");
+        for (a, b) in series.iter().zip(&expected_xb) {
+            assert!((a - b).abs() < 1e-4 * b.abs().max(1.0), "{file:?}: {a} vs {b}");
+        }
     }
 
     // The other way round: rosbags writes a bag (its own serializer and MCAP writer) of the images

@@ -48,6 +48,7 @@ pub fn bin_path(bin: &str) -> PathBuf {
         "attitude_estimator" => option_env!("CARGO_BIN_EXE_attitude_estimator"),
         "evaluator" => option_env!("CARGO_BIN_EXE_evaluator"),
         "recorder" => option_env!("CARGO_BIN_EXE_recorder"),
+        "rerun_bridge" => option_env!("CARGO_BIN_EXE_rerun_bridge"),
         _ => None,
     };
     if let Some(p) = known {

@@ -1,0 +1,361 @@
+//! Sextant's Rerun views. One layout for live runs (the `rerun_bridge` is planned), bags
+//! (`sextant eval --rerun`) and the Monte Carlo (planned):
+//!
+//! | entity | what |
+//! |---|---|
+//! | `frame/image` | the frame as recorded (mono16; 10-bit values look black on a 16-bit scale) |
+//! | `frame/stretched` | an 8-bit asinh stretch of it (median to the 99.95th percentile) |
+//! | `frame/truth` | true star positions (V ≤ 6.5), labelled `HIP n  V m` |
+//! | `frame/detections/ALG` | clean centroids per algorithm, coloured per algorithm, labelled with the identified catalog id and the measured magnitude |
+//! | `frame/residuals/ALG` | truth → estimate arrows, scaled ×[`RESIDUAL_SCALE`] so sub-pixel errors show |
+//! | `sky/catalog` | catalog stars to V 5 on the unit celestial sphere (ICRF) |
+//! | `sky/boresight/truth`, `sky/boresight/ALG` | the boresight and the field-of-view outline, placed by each attitude |
+//! | `errors/ALG/...` | time series: cross-boresight and roll error (arcsec), centroid RMS (px), stars detected and identified, solve time (ms), mode (1 lost in space, 2 tracking) |
+//!
+//! Timelines: `frame` (publication index) and `sim_time` (the frames' stamps, s).
+
+use anyhow::{Context, Result};
+use rerun::blueprint::{
+    Blueprint, BlueprintActivation, Horizontal, Spatial2DView, Spatial3DView, TimeSeriesView, Vertical,
+};
+use rerun::RecordingStream;
+use sextant_core::catalog::Catalog;
+use sextant_msgs::sensor_msgs::Image;
+use sextant_msgs::sextant::{AttitudeError, AttitudeSolution, CentroidError, SkyTruth, StarObservations};
+use std::path::Path;
+
+/// Residual arrows are drawn this many times longer than the error.
+pub const RESIDUAL_SCALE: f32 = 100.0;
+
+/// Label of the residual scale in the view title.
+pub const RESIDUAL_SCALE_LABEL: &str = "x100";
+
+/// Where the recording goes.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Sink {
+    /// An `.rrd` file.
+    Save(std::path::PathBuf),
+    /// A running viewer (`rerun+http://127.0.0.1:9876/proxy`).
+    Connect(String),
+    /// Spawn a viewer.
+    Spawn,
+}
+
+/// Open a recording.
+pub fn open(app: &'static str, sink: &Sink) -> Result<RecordingStream> {
+    let b = rerun::RecordingStreamBuilder::new(app);
+    Ok(match sink {
+        Sink::Save(p) => b.save(p).with_context(|| format!("creating {}", p.display()))?,
+        Sink::Connect(url) => b.connect_grpc_opts(url.clone()).with_context(|| format!("connecting to {url}"))?,
+        Sink::Spawn => b.spawn().context("spawning a viewer (is `rerun` on PATH?)")?,
+    })
+}
+
+/// A colour per algorithm (the Monte Carlo figures' palette order).
+pub fn colour(algorithm: &str) -> [u8; 3] {
+    match algorithm {
+        "cog_threshold" => [230, 159, 0],
+        "cog" => [86, 180, 233],
+        "iwcog" => [0, 158, 115],
+        "iwc" => [240, 228, 66],
+        "iwc_threshold" => [0, 114, 178],
+        "gauss_fit" => [213, 94, 0],
+        "fast_gauss" => [204, 121, 167],
+        _ => [200, 200, 200],
+    }
+}
+
+/// The default layout: the stretched frame with detections (left), the sky (top right), the time
+/// series (bottom right).
+pub fn send_blueprint(rec: &RecordingStream, algorithms: &[&str]) -> Result<()> {
+    use rerun::blueprint::components::PanelState;
+    use rerun::blueprint::{BlueprintPanel, SelectionPanel, TimePanel};
+    let paths = |names: &[&str]| -> Vec<String> {
+        algorithms.iter().flat_map(|a| names.iter().map(move |n| format!("errors/{a}/{n}"))).collect()
+    };
+    let series: Vec<rerun::blueprint::ContainerLike> = vec![
+        TimeSeriesView::new("Attitude error: cross-boresight and roll (arcsec)")
+            .with_contents(paths(&["cross_boresight_arcsec", "roll_arcsec"]))
+            .into(),
+        TimeSeriesView::new("Centroid RMS error (px)").with_contents(paths(&["centroid_rms_px"])).into(),
+        TimeSeriesView::new("Stars detected / identified")
+            .with_contents(paths(&["stars_detected", "stars_identified"]))
+            .into(),
+        TimeSeriesView::new("Solve time (ms); mode (1 lost in space, 2 tracking)")
+            .with_contents(paths(&["solve_ms", "mode"]))
+            .into(),
+    ];
+    let frame = Spatial2DView::new("Frame: detections (per algorithm), truth (white), residuals x100")
+        .with_origin("frame")
+        .with_contents(["frame/stretched", "frame/truth", "frame/detections/**", "frame/residuals/**"]);
+    let sky =
+        Spatial3DView::new("Attitude on the sky: catalog to V 5, boresight and FOV (truth white)").with_origin("sky");
+    let layout = Horizontal::new([
+        frame.into(),
+        Vertical::new([sky.into(), Vertical::new(series).into()]).with_row_shares([0.35, 0.65]).into(),
+    ])
+    .with_column_shares([0.55, 0.45]);
+    Blueprint::new(layout)
+        .with_blueprint_panel(BlueprintPanel::from_state(PanelState::Collapsed))
+        .with_selection_panel(SelectionPanel::from_state(PanelState::Collapsed))
+        .with_time_panel(TimePanel::new().with_state(PanelState::Collapsed).with_timeline("frame"))
+        .send(rec, BlueprintActivation { make_active: true, make_default: true })?;
+    Ok(())
+}
+
+/// Set both timelines.
+pub fn set_time(rec: &RecordingStream, frame_index: i64, sim_time_s: f64) {
+    rec.set_time_sequence("frame", frame_index);
+    rec.set_duration_secs("sim_time", sim_time_s);
+}
+
+/// The DN of a mono16 (little endian) or mono8 image; `None` for other encodings or sizes.
+fn pixels(img: &Image) -> Option<Vec<u16>> {
+    let (w, h, step) = (img.width as usize, img.height as usize, img.step as usize);
+    let bpp = match img.encoding.as_str() {
+        "mono16" | "16UC1" => 2,
+        "mono8" | "8UC1" => 1,
+        _ => return None,
+    };
+    if w == 0 || h == 0 || step < w * bpp || img.data.len() < step * h {
+        return None;
+    }
+    let mut out = Vec::with_capacity(w * h);
+    for row in img.data.chunks_exact(step).take(h) {
+        let row = &row[..w * bpp];
+        if bpp == 1 {
+            out.extend(row.iter().map(|&b| u16::from(b)));
+        } else if img.is_bigendian != 0 {
+            out.extend(row.chunks_exact(2).map(|c| u16::from_be_bytes([c[0], c[1]])));
+        } else {
+            out.extend(row.chunks_exact(2).map(|c| u16::from_le_bytes([c[0], c[1]])));
+        }
+    }
+    Some(out)
+}
+
+/// An 8-bit asinh stretch from the median to the 99.95th percentile (stars visible, background
+/// grey-black).
+pub fn stretch(dn: &[u16]) -> Vec<u8> {
+    if dn.is_empty() {
+        return Vec::new();
+    }
+    let mut sorted = dn.to_vec();
+    sorted.sort_unstable();
+    let lo = f64::from(sorted[sorted.len() / 2]);
+    let hi = f64::from(sorted[((sorted.len() as f64 * 0.9995) as usize).min(sorted.len() - 1)]).max(lo + 20.0);
+    let scale = (hi - lo) / 10.0;
+    let norm = 10f64.asinh();
+    dn.iter().map(|&v| ((((f64::from(v) - lo).max(0.0) / scale).asinh() / norm).min(1.0) * 255.0) as u8).collect()
+}
+
+/// The frame (raw and stretched) and its truth.
+pub fn log_frame(rec: &RecordingStream, img: &Image, truth: Option<&SkyTruth>) -> Result<()> {
+    let Some(dn) = pixels(img) else {
+        rec.log("frame/note", &rerun::TextLog::new(format!("image encoding {} not shown", img.encoding)))?;
+        return Ok(());
+    };
+    let wh = [img.width, img.height];
+    rec.log("frame/image", &rerun::Image::from_elements(&dn, wh, rerun::ColorModel::L))?;
+    rec.log("frame/stretched", &rerun::Image::from_l8(stretch(&dn), wh))?;
+    if let Some(t) = truth {
+        log_truth(rec, t)?;
+    }
+    Ok(())
+}
+
+/// True star positions (V ≤ 6.5) with their catalog ids.
+pub fn log_truth(rec: &RecordingStream, t: &SkyTruth) -> Result<()> {
+    let bright: Vec<_> = t.stars.iter().filter(|s| s.magnitude <= 6.5).collect();
+    rec.log(
+        "frame/truth",
+        &rerun::Points2D::new(bright.iter().map(|s| (s.u_px as f32, s.v_px as f32)))
+            .with_radii([6.0f32])
+            .with_colors([rerun::Color::from_unmultiplied_rgba(255, 255, 255, 90)])
+            .with_labels(bright.iter().map(|s| format!("HIP {}  V {:.1}", s.catalog_id, s.magnitude))),
+    )?;
+    Ok(())
+}
+
+/// One algorithm's detections, identifications and residuals.
+pub fn log_stars(
+    rec: &RecordingStream,
+    stars: &StarObservations,
+    sol: Option<&AttitudeSolution>,
+    truth: Option<&SkyTruth>,
+) -> Result<()> {
+    let alg = &stars.algorithm;
+    let [r, g, b] = colour(alg);
+    let ids: std::collections::HashMap<u32, u32> = sol
+        .map(|s| s.matched_observation_index.iter().copied().zip(s.matched_catalog_id.iter().copied()).collect())
+        .unwrap_or_default();
+    let clean: Vec<(usize, &sextant_msgs::sextant::StarObservation)> =
+        stars.stars.iter().enumerate().filter(|(_, s)| s.flags == 0).collect();
+    rec.log(
+        format!("frame/detections/{alg}"),
+        &rerun::Points2D::new(clean.iter().map(|(_, s)| (s.u_px as f32, s.v_px as f32)))
+            .with_radii([2.5f32])
+            .with_colors([rerun::Color::from_rgb(r, g, b)])
+            .with_labels(clean.iter().map(|(i, s)| match ids.get(&(*i as u32)) {
+                Some(id) => format!("HIP {id}  {:.1}", s.magnitude),
+                None => format!("{:.1}", s.magnitude),
+            })),
+    )?;
+    if let Some(t) = truth {
+        let mut origins = Vec::new();
+        let mut vectors = Vec::new();
+        for ts in &t.stars {
+            let best = clean
+                .iter()
+                .map(|(_, s)| (s, (s.u_px - ts.u_px).hypot(s.v_px - ts.v_px)))
+                .min_by(|a, b| a.1.total_cmp(&b.1));
+            if let Some((s, d)) = best {
+                if d < 1.5 {
+                    origins.push((ts.u_px as f32, ts.v_px as f32));
+                    vectors.push((
+                        ((s.u_px - ts.u_px) as f32) * RESIDUAL_SCALE,
+                        ((s.v_px - ts.v_px) as f32) * RESIDUAL_SCALE,
+                    ));
+                }
+            }
+        }
+        rec.log(
+            format!("frame/residuals/{alg}"),
+            &rerun::Arrows2D::from_vectors(vectors)
+                .with_origins(origins)
+                .with_colors([rerun::Color::from_rgb(r, g, b)]),
+        )?;
+    }
+    Ok(())
+}
+
+/// One algorithm's per-frame numbers as time series (the error parts when given).
+pub fn log_errors(
+    rec: &RecordingStream,
+    stars: &StarObservations,
+    sol: &AttitudeSolution,
+    centroid: Option<&CentroidError>,
+    attitude: Option<&AttitudeError>,
+) -> Result<()> {
+    let alg = &stars.algorithm;
+    scalar(rec, alg, "stars_detected", stars.stars.iter().filter(|s| s.flags == 0).count() as f64)?;
+    scalar(rec, alg, "stars_identified", sol.matched_catalog_id.len() as f64)?;
+    scalar(rec, alg, "solve_ms", sol.solve_time_ms)?;
+    scalar(rec, alg, "mode", f64::from(sol.mode))?;
+    if let Some(c) = centroid {
+        log_centroid_error(rec, c)?;
+    }
+    if let Some(a) = attitude {
+        log_attitude_error(rec, a)?;
+    }
+    Ok(())
+}
+
+fn scalar(rec: &RecordingStream, alg: &str, name: &str, v: f64) -> Result<()> {
+    if v.is_finite() {
+        rec.log(format!("errors/{alg}/{name}"), &rerun::Scalars::new([v]))?;
+    }
+    Ok(())
+}
+
+/// The evaluator's star-list score.
+pub fn log_centroid_error(rec: &RecordingStream, c: &CentroidError) -> Result<()> {
+    scalar(rec, &c.algorithm, "centroid_rms_px", c.rms_error_px)
+}
+
+/// The evaluator's attitude score (nothing for an unsolved frame).
+pub fn log_attitude_error(rec: &RecordingStream, a: &AttitudeError) -> Result<()> {
+    if a.valid {
+        scalar(rec, &a.algorithm, "cross_boresight_arcsec", a.cross_boresight_arcsec)?;
+        scalar(rec, &a.algorithm, "roll_arcsec", a.roll_arcsec)?;
+    }
+    Ok(())
+}
+
+/// Catalog stars to `mag_limit` on the unit sphere (static).
+pub fn log_sky(rec: &RecordingStream, catalog: &Catalog, mag_limit: f64) -> Result<()> {
+    let mut hits = Vec::new();
+    catalog.cone(&nalgebra_z(), std::f64::consts::PI, mag_limit, &mut hits);
+    rec.log_static(
+        "sky/catalog",
+        &rerun::Points3D::new(
+            hits.iter().map(|h| (h.direction_icrf.x as f32, h.direction_icrf.y as f32, h.direction_icrf.z as f32)),
+        )
+        .with_radii(hits.iter().map(|h| (0.012 - 0.0015 * h.star.v_mag.clamp(-1.0, 5.0)) as f32))
+        .with_colors([rerun::Color::from_rgb(235, 235, 255)]),
+    )?;
+    Ok(())
+}
+
+fn nalgebra_z() -> nalgebra::Vector3<f64> {
+    nalgebra::Vector3::new(0.0, 0.0, 1.0)
+}
+
+/// The boresight and field-of-view outline of an attitude (`inertial_from_sensor`, x y z w) with
+/// half-angles `half_fov_rad` (x, y), under `sky/boresight/NAME`.
+pub fn log_boresight(
+    rec: &RecordingStream,
+    name: &str,
+    q: [f64; 4],
+    half_fov_rad: [f64; 2],
+    rgb: [u8; 3],
+) -> Result<()> {
+    let [x, y, z, w] = q;
+    let rot = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, x, y, z));
+    let to = |v: nalgebra::Vector3<f64>| {
+        let d = rot * v;
+        [d.x as f32, d.y as f32, d.z as f32]
+    };
+    let (tx, ty) = (half_fov_rad[0].tan(), half_fov_rad[1].tan());
+    let corners: Vec<[f32; 3]> = [(-tx, -ty), (tx, -ty), (tx, ty), (-tx, ty), (-tx, -ty)]
+        .iter()
+        .map(|&(a, b)| to(nalgebra::Vector3::new(a, b, 1.0).normalize()))
+        .collect();
+    let colour = rerun::Color::from_rgb(rgb[0], rgb[1], rgb[2]);
+    rec.log(
+        format!("sky/boresight/{name}/axis"),
+        &rerun::Arrows3D::from_vectors([to(nalgebra::Vector3::z())])
+            .with_colors([colour])
+            .with_labels([name.to_string()]),
+    )?;
+    rec.log(format!("sky/boresight/{name}/fov"), &rerun::LineStrips3D::new([corners]).with_colors([colour]))?;
+    Ok(())
+}
+
+/// Flush and close a file recording.
+pub fn finish(rec: &RecordingStream, what: &Path) -> Result<()> {
+    rec.flush_blocking().map_err(|e| anyhow::anyhow!("writing {}: {e}", what.display()))?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_stretch_shows_faint_stars_and_keeps_the_background_dark() {
+        let mut dn = vec![57u16; 10_000];
+        dn[10] = 70;
+        dn[20] = 1023;
+        let s = stretch(&dn);
+        assert_eq!(s[0], 0);
+        assert!(s[10] > 100, "{}", s[10]);
+        assert_eq!(s[20], 255);
+        assert!(stretch(&[]).is_empty());
+    }
+
+    #[test]
+    fn pixels_reject_what_they_cannot_show() {
+        let img = Image {
+            width: 2,
+            height: 1,
+            step: 4,
+            encoding: "mono16".into(),
+            data: vec![1, 0, 0, 1],
+            ..Default::default()
+        };
+        assert_eq!(pixels(&img), Some(vec![1, 256]));
+        assert_eq!(pixels(&Image { encoding: "rgb8".into(), ..img.clone() }), None);
+        assert_eq!(pixels(&Image { data: vec![1], ..img }), None);
+    }
+}
