@@ -229,6 +229,9 @@ pub struct MonteCarloArgs {
     /// Skip the figures.
     #[arg(long)]
     pub no_plots: bool,
+    /// Also write the error curves and an example window per magnitude as a Rerun recording.
+    #[arg(long, value_name = "FILE.rrd")]
+    pub rerun: Option<PathBuf>,
 
     /// Window side, pixels (odd) [default: 7].
     #[arg(long, value_name = "PX", help_heading = "Model")]

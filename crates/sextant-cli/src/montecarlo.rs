@@ -265,6 +265,12 @@ pub fn run(a: &MonteCarloArgs) -> Result<()> {
     write(&a.out, "results.csv", &results_csv(&results))?;
     write(&a.out, "failures.csv", &failures_csv(&results))?;
     print!("{}", summary(&cfg, &results));
+    if let Some(path) = &a.rerun {
+        let rec = sextant_rerun::open("sextant_montecarlo", &sextant_rerun::Sink::Save(path.clone()))?;
+        sextant_rerun::log_montecarlo(&rec, &cfg, &results)?;
+        sextant_rerun::finish(&rec, path)?;
+        eprintln!("rerun: {} (open with `rerun {}`)", path.display(), path.display());
+    }
     if !a.no_plots {
         plot::fig3(&cfg, &results, &a.out)?;
         plot::fig4(&cfg, &results, &a.out)?;

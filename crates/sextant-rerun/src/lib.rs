@@ -24,6 +24,13 @@ use sextant_msgs::sensor_msgs::Image;
 use sextant_msgs::sextant::{AttitudeError, AttitudeSolution, CentroidError, SkyTruth, StarObservations};
 use std::path::Path;
 
+/// Sextant's pixel coordinates (the centre of pixel `u` at `u`, docs/conventions.md) in Rerun's
+/// image space, where pixel `u` covers `[u, u + 1)`: shifted by half a pixel so points sit on the
+/// pixels they belong to.
+pub fn px(v: f64) -> f32 {
+    (v + 0.5) as f32
+}
+
 /// Residual arrows are drawn this many times longer than the error.
 pub const RESIDUAL_SCALE: f32 = 100.0;
 
@@ -169,7 +176,7 @@ pub fn log_truth(rec: &RecordingStream, t: &SkyTruth) -> Result<()> {
     let bright: Vec<_> = t.stars.iter().filter(|s| s.magnitude <= 6.5).collect();
     rec.log(
         "frame/truth",
-        &rerun::Points2D::new(bright.iter().map(|s| (s.u_px as f32, s.v_px as f32)))
+        &rerun::Points2D::new(bright.iter().map(|s| (px(s.u_px), px(s.v_px))))
             .with_radii([6.0f32])
             .with_colors([rerun::Color::from_unmultiplied_rgba(255, 255, 255, 90)])
             .with_labels(bright.iter().map(|s| format!("HIP {}  V {:.1}", s.catalog_id, s.magnitude))),
@@ -193,7 +200,7 @@ pub fn log_stars(
         stars.stars.iter().enumerate().filter(|(_, s)| s.flags == 0).collect();
     rec.log(
         format!("frame/detections/{alg}"),
-        &rerun::Points2D::new(clean.iter().map(|(_, s)| (s.u_px as f32, s.v_px as f32)))
+        &rerun::Points2D::new(clean.iter().map(|(_, s)| (px(s.u_px), px(s.v_px))))
             .with_radii([2.5f32])
             .with_colors([rerun::Color::from_rgb(r, g, b)])
             .with_labels(clean.iter().map(|(i, s)| match ids.get(&(*i as u32)) {
@@ -211,7 +218,7 @@ pub fn log_stars(
                 .min_by(|a, b| a.1.total_cmp(&b.1));
             if let Some((s, d)) = best {
                 if d < 1.5 {
-                    origins.push((ts.u_px as f32, ts.v_px as f32));
+                    origins.push((px(ts.u_px), px(ts.v_px)));
                     vectors.push((
                         ((s.u_px - ts.u_px) as f32) * RESIDUAL_SCALE,
                         ((s.v_px - ts.v_px) as f32) * RESIDUAL_SCALE,
@@ -325,6 +332,72 @@ pub fn log_boresight(
 /// Flush and close a file recording.
 pub fn finish(rec: &RecordingStream, what: &Path) -> Result<()> {
     rec.flush_blocking().map_err(|e| anyhow::anyhow!("writing {}: {e}", what.display()))?;
+    Ok(())
+}
+
+/// The Monte Carlo as Rerun views, on the timeline `magnitude_x100` (the magnitude × 100):
+/// `montecarlo/centroid_rms_px/ALG` and `.../crlb` (the bound), `montecarlo/magnitude_error_mean/ALG`,
+/// `montecarlo/magnitude_error_std/ALG`, and an example window per magnitude
+/// (`montecarlo/window`, 8-bit stretched, with its true centroid `montecarlo/window/truth`).
+pub fn log_montecarlo(
+    rec: &RecordingStream,
+    cfg: &sextant_core::montecarlo::MonteCarloConfig,
+    r: &sextant_core::montecarlo::MonteCarloResults,
+) -> Result<()> {
+    use sextant_core::montecarlo::simulate_window;
+    use sextant_core::window::Window;
+    let key = |m: f64| (m * 100.0).round() as i64;
+    let layout = Horizontal::new([
+        Vertical::new([
+            TimeSeriesView::new("RMS centroid error (px) and the Cramér–Rao bound")
+                .with_contents(["montecarlo/centroid_rms_px/**"])
+                .into(),
+            TimeSeriesView::new("Magnitude error: mean (bias)")
+                .with_contents(["montecarlo/magnitude_error_mean/**"])
+                .into(),
+            TimeSeriesView::new("Magnitude error: standard deviation")
+                .with_contents(["montecarlo/magnitude_error_std/**"])
+                .into(),
+        ])
+        .into(),
+        Spatial2DView::new("Example window (run 0) at the selected magnitude").with_origin("montecarlo/window").into(),
+    ])
+    .with_column_shares([0.65, 0.35]);
+    Blueprint::new(layout).send(rec, BlueprintActivation { make_active: true, make_default: true })?;
+    for c in &r.cells {
+        rec.set_time_sequence("magnitude_x100", key(c.magnitude));
+        let alg = c.algorithm.name();
+        if let Some(v) = c.centroid_err_rms_px {
+            rec.log(format!("montecarlo/centroid_rms_px/{alg}"), &rerun::Scalars::new([v]))?;
+        }
+        if let Some(v) = c.mag_err_mean {
+            rec.log(format!("montecarlo/magnitude_error_mean/{alg}"), &rerun::Scalars::new([v]))?;
+        }
+        if let Some(v) = c.mag_err_std {
+            rec.log(format!("montecarlo/magnitude_error_std/{alg}"), &rerun::Scalars::new([v]))?;
+        }
+    }
+    let mut w = Window::zeros(cfg.model.size_px);
+    for &m in &cfg.magnitudes {
+        rec.set_time_sequence("magnitude_x100", key(m));
+        if let Some(c) = r.cells.iter().find(|c| (c.magnitude - m).abs() < 1e-9) {
+            rec.log("montecarlo/centroid_rms_px/crlb", &rerun::Scalars::new([c.crlb.centroid_rms_px]))?;
+        }
+        let truth = simulate_window(&cfg.model, r.seed, m, 0, &mut w);
+        let dn = w.pixels();
+        let (lo, hi) = dn.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
+        let scale = if hi > lo { 255.0 / (hi - lo) } else { 0.0 };
+        let bytes: Vec<u8> = dn.iter().map(|&v| ((v - lo) * scale) as u8).collect();
+        let n = cfg.model.size_px as u32;
+        rec.log("montecarlo/window", &rerun::Image::from_l8(bytes, [n, n]))?;
+        rec.log(
+            "montecarlo/window/truth",
+            &rerun::Points2D::new([(px(truth.x_px), px(truth.y_px))])
+                .with_radii([0.08f32])
+                .with_colors([rerun::Color::from_rgb(255, 80, 80)])
+                .with_labels([format!("m {m:.1}")]),
+        )?;
+    }
     Ok(())
 }
 
