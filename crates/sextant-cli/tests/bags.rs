@@ -407,6 +407,8 @@ fn play_republishes_a_bag_with_its_timing_for_the_nodes() {
     std::thread::sleep(Duration::from_millis(500));
     drain(&sub, &mut lists);
     let secs: Vec<f64> = lists.iter().map(|l| l.header.stamp.as_secs_f64()).collect();
-    assert!((4..=6).contains(&lists.len()) && secs.iter().all(|&s| (0.95..1.55).contains(&s)), "{secs:?}\n{log}");
+    // Bag time is the recorder's receive time, which trails the frame stamps by a few ms with
+    // jitter: allow one frame either side of the [1.0, 1.45] s window.
+    assert!((4..=7).contains(&lists.len()) && secs.iter().all(|&s| (0.85..1.6).contains(&s)), "{secs:?}\n{log}");
     drop(cen);
 }

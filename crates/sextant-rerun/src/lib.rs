@@ -147,13 +147,30 @@ pub fn stretch(dn: &[u16]) -> Vec<u8> {
     if dn.is_empty() {
         return Vec::new();
     }
-    let mut sorted = dn.to_vec();
-    sorted.sort_unstable();
-    let lo = f64::from(sorted[sorted.len() / 2]);
-    let hi = f64::from(sorted[((sorted.len() as f64 * 0.9995) as usize).min(sorted.len() - 1)]).max(lo + 20.0);
+    // Percentiles from a histogram (one pass, no sort: this runs on every live frame).
+    let mut hist = vec![0u32; 65_536];
+    for &v in dn {
+        hist[usize::from(v)] += 1;
+    }
+    let rank = |q: usize| -> f64 {
+        let mut seen = 0usize;
+        for (v, &n) in hist.iter().enumerate() {
+            seen += n as usize;
+            if seen > q {
+                return v as f64;
+            }
+        }
+        65_535.0
+    };
+    let lo = rank(dn.len() / 2);
+    let hi = rank(((dn.len() as f64 * 0.9995) as usize).min(dn.len() - 1)).max(lo + 20.0);
     let scale = (hi - lo) / 10.0;
     let norm = 10f64.asinh();
-    dn.iter().map(|&v| ((((f64::from(v) - lo).max(0.0) / scale).asinh() / norm).min(1.0) * 255.0) as u8).collect()
+    // One lookup per DN value.
+    let lut: Vec<u8> = (0..=u16::MAX)
+        .map(|v| ((((f64::from(v) - lo).max(0.0) / scale).asinh() / norm).min(1.0) * 255.0) as u8)
+        .collect();
+    dn.iter().map(|&v| lut[usize::from(v)]).collect()
 }
 
 /// The frame (raw and stretched) and its truth.
