@@ -54,6 +54,7 @@ fn simulator(domain: u16, dir: &std::path::Path, frames: u32, subscribers: usize
 
 #[test]
 fn slew_attitudes_agree_with_truth_within_their_covariance() {
+    let _one_graph_at_a_time = serial();
     if !isolated("slew_attitudes_agree_with_truth_within_their_covariance") {
         return;
     }
@@ -104,6 +105,7 @@ fn slew_attitudes_agree_with_truth_within_their_covariance() {
 
 #[test]
 fn algorithm_switch_through_the_parameter_service_loses_no_frame() {
+    let _one_graph_at_a_time = serial();
     if !isolated("algorithm_switch_through_the_parameter_service_loses_no_frame") {
         return;
     }
@@ -153,6 +155,7 @@ fn algorithm_switch_through_the_parameter_service_loses_no_frame() {
 
 #[test]
 fn side_by_side_chains_give_one_error_stream_per_algorithm() {
+    let _one_graph_at_a_time = serial();
     if !isolated("side_by_side_chains_give_one_error_stream_per_algorithm") {
         return;
     }
@@ -200,6 +203,7 @@ fn bad_messages_are_logged_and_skipped_and_lockstep_follows_commands() {
     use sextant_msgs::geometry_msgs::{Quaternion, QuaternionStamped};
     use sextant_msgs::sensor_msgs::Image;
     use sextant_msgs::std_msgs::Header;
+    let _one_graph_at_a_time = serial();
     if !isolated("bad_messages_are_logged_and_skipped_and_lockstep_follows_commands") {
         return;
     }
@@ -315,6 +319,7 @@ fn gnc_loop(domain: u16, steps: u32) -> String {
 
 #[test]
 fn the_closed_gnc_loop_converges_and_is_deterministic() {
+    let _one_graph_at_a_time = serial();
     if !isolated("the_closed_gnc_loop_converges_and_is_deterministic") {
         return;
     }

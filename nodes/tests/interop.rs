@@ -24,6 +24,7 @@ fn field<'a>(json: &'a str, key: &str) -> &'a str {
 
 #[test]
 fn cyclone_dds_reads_sextant_topics_and_commands_the_simulator() {
+    let _one_graph_at_a_time = serial();
     if !isolated("cyclone_dds_reads_sextant_topics_and_commands_the_simulator") {
         return;
     }

@@ -111,6 +111,7 @@ fn numbers_after(section: &str, key: &str) -> Vec<f64> {
 
 #[test]
 fn recorded_bags_read_everywhere_and_eval_reproduces_the_live_evaluator() {
+    let _one_graph_at_a_time = serial();
     if !isolated("recorded_bags_read_everywhere_and_eval_reproduces_the_live_evaluator") {
         return;
     }
@@ -349,6 +350,7 @@ fn recorded_bags_read_everywhere_and_eval_reproduces_the_live_evaluator() {
 #[test]
 fn play_republishes_a_bag_with_its_timing_for_the_nodes() {
     use sextant_nodes::qos;
+    let _one_graph_at_a_time = serial();
     if !isolated("play_republishes_a_bag_with_its_timing_for_the_nodes") {
         return;
     }
