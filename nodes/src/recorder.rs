@@ -174,24 +174,12 @@ pub fn record(ros: &mut RosNode, cfg: &RecorderConfig, mut stop: impl FnMut() ->
     let mut sources: Vec<Box<dyn Source>> = Vec::new();
     let mut known: HashMap<String, MsgType> = HashMap::new();
     for t in &cfg.topics {
-        let ty = crate::topics::MsgType::ALL
-            .into_iter()
-            .find(|ty| {
-                let last = t.rsplit('/').next().unwrap_or("");
-                matches!(
-                    (ty, last),
-                    (MsgType::Image, "image")
-                        | (MsgType::CameraInfo, "camera_info")
-                        | (MsgType::SkyTruth, "truth")
-                        | (MsgType::StarObservations, "stars")
-                        | (MsgType::AttitudeSolution, "attitude")
-                        | (MsgType::AttitudeError, "attitude_error")
-                        | (MsgType::CentroidError, "centroid_error")
-                        | (MsgType::QuaternionStamped, "command")
-                        | (MsgType::PoseStamped, "pose")
-                        | (MsgType::Clock, "clock")
-                )
-            })
+        // The type from the topic's last name segment, as in the graph's own table.
+        let last = t.rsplit('/').next().unwrap_or("");
+        let ty = DEFAULT_TOPICS
+            .iter()
+            .find(|(name, _)| name.rsplit('/').next() == Some(last))
+            .map(|(_, ty)| *ty)
             .with_context(|| {
                 format!("topic {t}: the type is not known from its name; record it by discovery (topics = [])")
             })?;

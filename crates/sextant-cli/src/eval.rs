@@ -302,9 +302,7 @@ fn log_rerun(
     let names: Vec<&str> = algorithms.iter().map(|a| a.name()).collect();
     sextant_rerun::send_blueprint(&rec, &names)?;
     sextant_rerun::log_sky(&rec, catalog, 5.0)?;
-    let cam = &model.camera;
-    let f = cam.focal_length_px();
-    let half = [(f64::from(cam.width_px) * 0.5 / f).atan(), (f64::from(cam.height_px) * 0.5 / f).atan()];
+    let half = sextant_rerun::half_fov_rad(&model.camera);
     let bar = ProgressBar::new(bag.images.len() as u64).with_message("rerun");
     for (fi, img) in bag.images.iter().enumerate() {
         let stamp = img.header.stamp;

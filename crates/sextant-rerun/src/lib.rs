@@ -118,27 +118,8 @@ pub fn set_time(rec: &RecordingStream, frame_index: i64, sim_time_s: f64) {
 
 /// The DN of a mono16 (little endian) or mono8 image; `None` for other encodings or sizes.
 fn pixels(img: &Image) -> Option<Vec<u16>> {
-    let (w, h, step) = (img.width as usize, img.height as usize, img.step as usize);
-    let bpp = match img.encoding.as_str() {
-        "mono16" | "16UC1" => 2,
-        "mono8" | "8UC1" => 1,
-        _ => return None,
-    };
-    if w == 0 || h == 0 || step < w * bpp || img.data.len() < step * h {
-        return None;
-    }
-    let mut out = Vec::with_capacity(w * h);
-    for row in img.data.chunks_exact(step).take(h) {
-        let row = &row[..w * bpp];
-        if bpp == 1 {
-            out.extend(row.iter().map(|&b| u16::from(b)));
-        } else if img.is_bigendian != 0 {
-            out.extend(row.chunks_exact(2).map(|c| u16::from_be_bytes([c[0], c[1]])));
-        } else {
-            out.extend(row.chunks_exact(2).map(|c| u16::from_le_bytes([c[0], c[1]])));
-        }
-    }
-    Some(out)
+    // The nodes' own decoder (encodings, byte order, step and size checks), not a second one.
+    sextant_nodes::convert::frame_from_image(img).ok().map(|f| f.dn)
 }
 
 /// An 8-bit asinh stretch from the median to the 99.95th percentile (stars visible, background
@@ -313,6 +294,12 @@ pub fn log_sky(rec: &RecordingStream, catalog: &Catalog, mag_limit: f64) -> Resu
 
 fn nalgebra_z() -> nalgebra::Vector3<f64> {
     nalgebra::Vector3::new(0.0, 0.0, 1.0)
+}
+
+/// Half the field of view across and down the image, radians (what [`log_boresight`] draws).
+pub fn half_fov_rad(cam: &sextant_core::camera::Camera) -> [f64; 2] {
+    let f = cam.focal_length_px();
+    [(f64::from(cam.width_px) * 0.5 / f).atan(), (f64::from(cam.height_px) * 0.5 / f).atan()]
 }
 
 /// The boresight and field-of-view outline of an attitude (`inertial_from_sensor`, x y z w) with

@@ -81,9 +81,7 @@ fn run() -> Result<()> {
     let mut algorithms: Vec<String> = Vec::new();
     let catalog = sextant_nodes::CatalogConfig::default().load()?;
     sextant_rerun::log_sky(&rec, &catalog, 5.0)?;
-    let cam = sextant_core::camera::Camera::default();
-    let f = cam.focal_length_px();
-    let half = [(f64::from(cam.width_px) * 0.5 / f).atan(), (f64::from(cam.height_px) * 0.5 / f).atan()];
+    let half = sextant_rerun::half_fov_rad(&sextant_core::camera::Camera::default());
     let mut frame_of: BTreeMap<i64, i64> = BTreeMap::new();
     let mut truth_at: HashMap<i64, SkyTruth> = HashMap::new();
     let mut stars_at: HashMap<(String, i64), StarObservations> = HashMap::new();
