@@ -87,7 +87,7 @@ pub struct StarObservations {
     pub background_dn: f64,
     /// Median background noise, DN.
     pub noise_dn: f64,
-    /// Frames skipped since start.
+    /// Frames skipped or never received since start (overload).
     pub frames_dropped: u64,
     /// Wall time spent on the frame, ms (diagnostic).
     pub processing_time_ms: f64,

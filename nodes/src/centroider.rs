@@ -25,6 +25,36 @@ pub struct CentroiderConfig {
     pub model: FrameModel,
     /// Follow `star_tracker/camera_info` (default true).
     pub use_camera_info: bool,
+    /// What to do with frames that queued up while a frame was processed.
+    pub when_behind: WhenBehind,
+}
+
+/// What the centroider does when frames arrive faster than it processes them. It also picks
+/// the reliability of the image reader (docs/nodes.md, "Topics", says why).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum WhenBehind {
+    /// Live use (default): process the newest queued frame and count the older ones as skipped
+    /// (`frames_dropped` of every later star list), so latency stays bounded. Images are read
+    /// best effort: a frame with a lost fragment is dropped (and counted), and a starved node
+    /// recovers as soon as it gets the CPU back.
+    #[default]
+    SkipToNewest,
+    /// Re-runs on a bag (`sextant play`) and tests that count frames: every frame in order,
+    /// read reliably; latency grows while behind. A reader more than the image QoS depth (4
+    /// frames) behind still loses the oldest, and with rustdds 0.15.1 a reliable reader starved
+    /// of CPU for a second or more can stop receiving images altogether.
+    ProcessAll,
+}
+
+impl WhenBehind {
+    /// The QoS of the image reader this mode needs.
+    pub fn image_qos(self) -> ros2_client::QosProfile {
+        match self {
+            WhenBehind::SkipToNewest => crate::qos::image_reader(),
+            WhenBehind::ProcessAll => crate::qos::image(),
+        }
+    }
 }
 
 impl Default for CentroiderConfig {
@@ -34,6 +64,7 @@ impl Default for CentroiderConfig {
             detection: DetectionConfig::default(),
             model: FrameModel::default(),
             use_camera_info: true,
+            when_behind: WhenBehind::SkipToNewest,
         }
     }
 }
@@ -46,6 +77,27 @@ pub fn algorithm_names() -> String {
 /// Parse an algorithm name; the error lists the valid ones.
 pub fn parse_algorithm(name: &str) -> Result<AlgorithmId, String> {
     name.parse::<AlgorithmId>().map_err(|_| format!("unknown algorithm '{name}'; valid: {}", algorithm_names()))
+}
+
+/// Frames lost before they reached the node, from gaps in each publisher's sequence numbers
+/// (DDS drops the oldest samples of a reader that falls more than its history depth behind).
+/// The first sample of a publisher starts its count: what it sent before the match is not lost.
+#[derive(Clone, Debug, Default)]
+pub struct SequenceGaps<K> {
+    last: std::collections::HashMap<K, i64>,
+}
+
+impl<K: std::hash::Hash + Eq> SequenceGaps<K> {
+    /// Note sample `seq` of `publisher`; returns how many of its samples went missing just before
+    /// it. A sequence number that goes back (a restarted publisher) restarts the count.
+    pub fn observe(&mut self, publisher: K, seq: i64) -> u64 {
+        let missing = match self.last.get(&publisher) {
+            Some(&prev) if seq > prev => (seq - prev - 1) as u64,
+            _ => 0,
+        };
+        self.last.insert(publisher, seq);
+        missing
+    }
 }
 
 /// The centroider.
@@ -82,7 +134,8 @@ impl Centroider {
         self.frames_dropped
     }
 
-    /// Count `n` frames skipped by the caller (reported in every later star list).
+    /// Count `n` frames skipped or lost before the caller saw them (reported in every later star
+    /// list).
     pub fn count_dropped(&mut self, n: u64) {
         self.frames_dropped += n;
     }
@@ -170,6 +223,18 @@ mod tests {
     use sextant_core::attitude::Attitude;
     use sextant_core::catalog::synthetic_catalog;
     use sextant_msgs::builtin_interfaces::Time;
+
+    #[test]
+    fn sequence_gaps_count_missing_samples_per_publisher() {
+        let mut g = SequenceGaps::default();
+        assert_eq!(g.observe('a', 5), 0, "samples before the first one seen are not lost");
+        assert_eq!(g.observe('a', 6), 0);
+        assert_eq!(g.observe('b', 1), 0);
+        assert_eq!(g.observe('a', 9), 2);
+        assert_eq!(g.observe('b', 2), 0);
+        assert_eq!(g.observe('a', 1), 0, "a restarted publisher restarts the count");
+        assert_eq!(g.observe('a', 3), 1);
+    }
 
     fn frame() -> crate::sky_simulator::SimFrame {
         let mut sim =

@@ -22,6 +22,11 @@ pub fn image() -> QosProfile {
     reliable(4)
 }
 
+/// Readers of `star_tracker/image`: best effort (it matches the reliable writer), depth 4.
+pub fn image_reader() -> QosProfile {
+    image().reliability(Reliability::BestEffort)
+}
+
 /// `star_tracker/camera_info`: transient-local, so a late joiner gets the current calibration.
 pub fn camera_info() -> QosProfile {
     reliable(1).durability(Durability::TransientLocal)

@@ -17,6 +17,8 @@ use std::sync::OnceLock;
 /// `rustdds::discovery::discovery_db` off: ros2-client's spinner subscribes `/clock` as
 /// `builtin_interfaces/Time` (the same bytes as `rosgraph_msgs/Clock`, the type ROS 2 uses and the
 /// simulator publishes), and rustdds logs that type-name clash as an error on every discovery.
+///
+/// The logger also watches for the DDS stack's own event loops ending (see [`dds_failure`]).
 pub fn init_logging(level: Option<&str>) {
     let level = level.unwrap_or("info").to_ascii_lowercase();
     let level = match level.as_str() {
@@ -25,7 +27,80 @@ pub fn init_logging(level: Option<&str>) {
     };
     let default = format!("{level},rustdds=error,rustdds::discovery::discovery_db=off,ros2_client=warn,mio=warn");
     let env = env_logger::Env::default().default_filter_or(default);
-    let _ = env_logger::Builder::from_env(env).format_timestamp_millis().try_init();
+    let inner = env_logger::Builder::from_env(env).format_timestamp_millis().build();
+    // Errors always reach the watchdog, whatever the filter lets through to the output.
+    let max = inner.filter().max(log::LevelFilter::Error);
+    if log::set_boxed_logger(Box::new(DdsWatchdog { inner })).is_ok() {
+        log::set_max_level(max);
+    }
+}
+
+static DDS_FAILURE: OnceLock<String> = OnceLock::new();
+
+/// Why the DDS stack stopped working, if it did: rustdds 0.15 ends its event loop (and its
+/// discovery loop) on any error from `poll`, including the `EINTR` that Linux returns from
+/// `epoll_wait` after the process was stopped and continued (SIGSTOP/SIGCONT, e.g. Ctrl-Z then
+/// `fg`). The node then receives nothing more, so rather than hang silently it shuts down and
+/// exits with this error ([`exit_code`]).
+pub fn dds_failure() -> Option<&'static str> {
+    DDS_FAILURE.get().map(String::as_str)
+}
+
+#[cfg(test)]
+mod watchdog_tests {
+    use super::is_dds_loop_failure;
+
+    #[test]
+    fn recognises_the_two_rustdds_loop_failures_only() {
+        let eintr = "Os { code: 4, kind: Interrupted, message: \"Interrupted system call\" }";
+        assert!(is_dds_loop_failure("rustdds::rtps::dp_event_loop", &format!("dp_event_loop poll failed: {eintr}")));
+        assert!(is_dds_loop_failure(
+            "rustdds::discovery::discovery",
+            &format!("Failed in waiting of poll in discovery. {eintr}")
+        ));
+        assert!(!is_dds_loop_failure("rustdds::dds::pubsub", "Cannot remove Reader GUID"));
+        assert!(!is_dds_loop_failure("centroider", "dp_event_loop poll failed"));
+    }
+}
+
+/// Whether a log record says a rustdds event loop ended.
+fn is_dds_loop_failure(target: &str, message: &str) -> bool {
+    (target.starts_with("rustdds::rtps::dp_event_loop") && message.contains("dp_event_loop poll failed"))
+        || (target.starts_with("rustdds::discovery") && message.contains("Failed in waiting of poll"))
+}
+
+/// env_logger, plus the watch for [`dds_failure`].
+struct DdsWatchdog {
+    inner: env_logger::Logger,
+}
+
+impl log::Log for DdsWatchdog {
+    fn enabled(&self, metadata: &log::Metadata) -> bool {
+        metadata.level() == log::Level::Error || self.inner.enabled(metadata)
+    }
+
+    fn log(&self, record: &log::Record) {
+        if record.level() == log::Level::Error && DDS_FAILURE.get().is_none() {
+            let message = record.args().to_string();
+            if is_dds_loop_failure(record.target(), &message) {
+                let why = format!(
+                    "a DDS event loop stopped ({message}); rustdds ends its loops on an interrupted \
+                     poll, which stopping and continuing the process (SIGSTOP/SIGCONT, Ctrl-Z) \
+                     causes, and the node would go deaf: restart it"
+                );
+                if DDS_FAILURE.set(why).is_ok() {
+                    if let Some(s) = SHUTDOWN.get() {
+                        s.trigger();
+                    }
+                }
+            }
+        }
+        self.inner.log(record);
+    }
+
+    fn flush(&self) {
+        self.inner.flush();
+    }
 }
 
 /// The DDS domain: `ROS_DOMAIN_ID` (0–232; unset or empty is 0). ros2-client does not read it.
@@ -47,6 +122,7 @@ pub fn domain_id() -> Result<u16> {
 pub struct Shutdown {
     sender: smol::channel::Sender<()>,
     receiver: smol::channel::Receiver<()>,
+    handler_installed: bool,
 }
 
 static SHUTDOWN: OnceLock<Shutdown> = OnceLock::new();
@@ -57,17 +133,46 @@ impl Shutdown {
         SHUTDOWN
             .get_or_init(|| {
                 let (sender, receiver) = smol::channel::bounded(1);
-                let s = Shutdown { sender, receiver };
+                let mut s = Shutdown { sender, receiver, handler_installed: false };
                 let handler = s.clone();
-                if let Err(e) = ctrlc::set_handler(move || {
+                match ctrlc::set_handler(move || {
                     log::info!("signal received: shutting down");
                     handler.trigger();
                 }) {
-                    log::warn!("could not install the SIGINT/SIGTERM handler: {e}");
+                    Ok(()) => s.handler_installed = true,
+                    Err(e) => log::warn!("could not install the SIGINT/SIGTERM handler: {e}"),
                 }
                 s
             })
             .clone()
+    }
+
+    /// Run `f` (which starts the DDS stack's threads) with SIGINT/SIGTERM blocked in the calling
+    /// thread, so the threads it starts inherit the block and the signals go to the other
+    /// threads (the handler's, the caller's). rustdds ends its event loop on an interrupted
+    /// `poll`, so a signal landing in one of its threads would stop DDS (see [`dds_failure`]).
+    /// The caller's mask is restored afterwards, so processes it starts later get its mask, not
+    /// the block. Without the handler installed, `f` just runs.
+    pub fn shielded<T>(&self, f: impl FnOnce() -> T) -> T {
+        use nix::sys::signal::{SigSet, Signal};
+        if !self.handler_installed {
+            return f();
+        }
+        let mut set = SigSet::empty();
+        set.add(Signal::SIGINT);
+        set.add(Signal::SIGTERM);
+        let before = match set.thread_swap_mask(nix::sys::signal::SigmaskHow::SIG_BLOCK) {
+            Ok(m) => m,
+            Err(e) => {
+                log::warn!("could not block SIGINT/SIGTERM in the DDS threads: {e}");
+                return f();
+            }
+        };
+        let out = f();
+        if let Err(e) = before.thread_set_mask() {
+            log::warn!("could not restore the signal mask: {e}");
+        }
+        out
     }
 
     /// Ask every loop to stop.
@@ -151,7 +256,8 @@ impl RosNode {
             std::env::set_var("ROS_DISTRO", "jazzy");
         }
         let shutdown = Shutdown::global();
-        let context = Context::with_options(ContextOptions::new().domain_id(domain_id))
+        let context = shutdown
+            .shielded(|| Context::with_options(ContextOptions::new().domain_id(domain_id)))
             .context("joining the DDS domain (on a shared machine, run inside launch-scripts/isolated)")?;
         let node_name = NodeName::new(&names.namespace, &names.node)
             .map_err(|e| anyhow::anyhow!("node name {}: {e:?}", names.fully_qualified()))?;
@@ -238,10 +344,14 @@ pub async fn next<M: Message + RosMessage + 'static>(
 
 /// A binary's exit: status 0, or the error with its causes on stderr (`NAME: error: ...`) and 1.
 pub fn exit_code(name: &str, result: Result<()>) -> std::process::ExitCode {
-    match result {
-        Ok(()) => std::process::ExitCode::SUCCESS,
-        Err(e) => {
+    match (result, dds_failure()) {
+        (Ok(()), None) => std::process::ExitCode::SUCCESS,
+        (Err(e), _) => {
             eprintln!("{name}: error: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+        (Ok(()), Some(why)) => {
+            eprintln!("{name}: error: {why}");
             std::process::ExitCode::FAILURE
         }
     }

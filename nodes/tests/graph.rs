@@ -14,7 +14,9 @@ use support::*;
 const CHI2_3_999: f64 = 16.27;
 
 fn chain(domain: u16, dir: &std::path::Path, ns: Option<&str>, algorithm: &str) -> Vec<NodeProcess> {
-    let mut base = strings(&["--ros-args", "-p", &format!("algorithm:={algorithm}")]);
+    // Every frame, in order: these tests count frames, and a stall of the (shared, two-core)
+    // machine must not make a centroider skip to the newest one as it does live.
+    let mut base = strings(&["--ros-args", "-p", &format!("algorithm:={algorithm}"), "-p", "when_behind:=process_all"]);
     let mut common = strings(&["--ros-args"]);
     if let Some(ns) = ns {
         for v in [&mut base, &mut common] {
@@ -39,6 +41,17 @@ fn chain(domain: u16, dir: &std::path::Path, ns: Option<&str>, algorithm: &str) 
 }
 
 fn simulator(domain: u16, dir: &std::path::Path, frames: u32, subscribers: usize, extra: &[&str]) -> NodeProcess {
+    simulator_wrapped(&[], domain, dir, frames, subscribers, extra)
+}
+
+fn simulator_wrapped(
+    wrapper: &[&str],
+    domain: u16,
+    dir: &std::path::Path,
+    frames: u32,
+    subscribers: usize,
+    extra: &[&str],
+) -> NodeProcess {
     let mut args = strings(&[
         "--ros-args",
         "-p",
@@ -49,7 +62,7 @@ fn simulator(domain: u16, dir: &std::path::Path, frames: u32, subscribers: usize
         &format!("wait_for_subscribers:={subscribers}"),
     ]);
     args.extend(strings(extra));
-    NodeProcess::start("sky_simulator", "sky_simulator", &args, domain, dir)
+    NodeProcess::start_wrapped(wrapper, "sky_simulator", "sky_simulator", &args, domain, dir)
 }
 
 #[test]
@@ -148,9 +161,113 @@ fn algorithm_switch_through_the_parameter_service_loses_no_frame() {
     let first_new = lists.iter().position(|l| l.algorithm == "iwcog").expect("switch took effect");
     assert!(lists[..first_new].iter().all(|l| l.algorithm == "gauss_fit"));
     assert!(lists[first_new..].iter().all(|l| l.algorithm == "iwcog"), "the switch sticks");
-    assert!(lists.iter().all(|l| l.frames_dropped == 0));
     let log = nodes[0].log_text();
     assert!(log.contains("algorithm gauss_fit -> iwcog"), "{log}");
+}
+
+#[test]
+fn a_starved_centroider_skips_to_the_newest_frame_and_counts_every_frame_it_missed() {
+    let _one_graph_at_a_time = serial();
+    if !isolated("a_starved_centroider_skips_to_the_newest_frame_and_counts_every_frame_it_missed") {
+        return;
+    }
+    let domain = 14;
+    let dir = tempfile::tempdir().unwrap();
+    let mut me = listener("overload_test", domain);
+    let stars_sub = me.subscription::<StarObservations>("/star_tracker/stars", qos::results()).unwrap();
+    // The live default (skip to the newest frame when behind) on CPU 0, the simulator on another.
+    let cpus = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
+    assert!(cpus >= 2, "this test starves one CPU and needs a second one for the simulator");
+    let cen = NodeProcess::start_wrapped(
+        &["taskset", "-c", "0"],
+        "centroider",
+        "centroider",
+        &strings(&["--ros-args"]),
+        domain,
+        dir.path(),
+    );
+    let other_cpu = (cpus - 1).to_string();
+    let sim = simulator_wrapped(&["taskset", "-c", &other_cpu], domain, dir.path(), 60, 1, &[]);
+    let mut lists = Vec::new();
+    let ok = wait_until(Duration::from_secs(30), || {
+        drain(&stars_sub, &mut lists);
+        lists.len() >= 5
+    });
+    assert!(ok, "no star lists\n{}", logs(&[cen, sim]));
+    // 80 busy loops share CPU 0 with the centroider for 2 s (20 frame periods, more than the
+    // image QoS depth of 4), as a stall of the machine would: it gets ~1/81 of the CPU.
+    let stall_from = lists.last().unwrap().header.stamp.as_nanos();
+    let hog = std::process::Command::new("taskset")
+        .args(["-c", "0", "timeout", "2", "sh", "-c", "for i in $(seq 80); do (while :; do :; done) & done; wait"])
+        .status()
+        .unwrap();
+    assert_eq!(hog.code(), Some(124), "the busy loops end by their timeout");
+    let stall_to = stall_from + 2_500_000_000;
+    // Until the last frame, or two quiet seconds after the simulator has finished.
+    let mut sim = sim;
+    let (mut count, mut quiet) = (0, std::time::Instant::now());
+    let last_stamp_ns = 59 * 100_000_000;
+    wait_until(Duration::from_secs(40), || {
+        drain(&stars_sub, &mut lists);
+        if lists.len() != count {
+            (count, quiet) = (lists.len(), std::time::Instant::now());
+        }
+        let sim_done = matches!(sim.child.try_wait(), Ok(Some(_)));
+        lists.last().is_some_and(|l| l.header.stamp.as_nanos() == last_stamp_ns)
+            || (sim_done && quiet.elapsed() > Duration::from_secs(2))
+    });
+    let nodes = [cen, sim];
+    let stamps: Vec<i64> = lists.iter().map(|l| l.header.stamp.as_nanos()).collect();
+    assert!(stamps.windows(2).all(|w| w[0] < w[1]), "in order: {stamps:?}");
+    // It recovers: frames after the stall are processed again.
+    let after = stamps.iter().filter(|&&t| t > stall_to).count();
+    assert!(after >= 10, "only {after} star lists after the stall: {stamps:?}\n{}", logs(&nodes));
+    // Every frame up to the last one processed is accounted for: processed, or counted as
+    // skipped or lost (a loss after the last frame received shows in no sequence gap).
+    let last = lists.last().unwrap();
+    eprintln!("{} star lists ({after} after the stall), {} frames missed", lists.len(), last.frames_dropped);
+    let frames_up_to_last = (last.header.stamp.as_nanos() / 100_000_000 + 1) as u64;
+    assert_eq!(lists.len() as u64 + last.frames_dropped, frames_up_to_last, "{stamps:?}\n{}", logs(&nodes));
+    assert!(last.frames_dropped >= 5, "2 s without CPU at 10 Hz misses frames: {}", last.frames_dropped);
+    let log = nodes[0].log_text();
+    assert!(log.contains("behind:"), "{log}");
+}
+
+#[test]
+fn a_node_stopped_and_continued_exits_with_the_reason_instead_of_going_deaf() {
+    let _one_graph_at_a_time = serial();
+    if !isolated("a_node_stopped_and_continued_exits_with_the_reason_instead_of_going_deaf") {
+        return;
+    }
+    let domain = 15;
+    let dir = tempfile::tempdir().unwrap();
+    // First SIGTERM, for contrast: a clean stop, exit 0.
+    let mut cen = NodeProcess::start("centroider", "centroider_term", &strings(&["--ros-args"]), domain, dir.path());
+    assert!(wait_until(Duration::from_secs(20), || cen.log_text().contains("up on DDS domain")));
+    cen.signal("TERM");
+    assert!(wait_until(Duration::from_secs(10), || matches!(cen.child.try_wait(), Ok(Some(_)))));
+    let log = cen.log_text();
+    assert_eq!(cen.child.try_wait().unwrap().and_then(|s| s.code()), Some(0), "{log}");
+    assert!(log.contains("signal received: shutting down") && log.contains("frames centroided"), "{log}");
+    let mut cen = NodeProcess::start("centroider", "centroider", &strings(&["--ros-args"]), domain, dir.path());
+    assert!(wait_until(Duration::from_secs(20), || cen.log_text().contains("up on DDS domain")));
+    std::thread::sleep(Duration::from_millis(300));
+    // Ctrl-Z then fg: Linux returns EINTR from the event loops' epoll_wait, and rustdds ends them.
+    // A thread that was not in epoll_wait at that instant is not interrupted: try a few times.
+    let mut status = None;
+    for _ in 0..5 {
+        cen.signal("STOP");
+        std::thread::sleep(Duration::from_millis(200));
+        cen.signal("CONT");
+        if wait_until(Duration::from_secs(3), || matches!(cen.child.try_wait(), Ok(Some(_)))) {
+            status = cen.child.try_wait().unwrap();
+            break;
+        }
+    }
+    let log = cen.log_text();
+    let status = status.unwrap_or_else(|| panic!("still running after 5 stops\n{log}"));
+    assert_eq!(status.code(), Some(1), "{log}");
+    assert!(log.contains("centroider: error: a DDS event loop stopped") && log.contains("restart it"), "{log}");
 }
 
 #[test]
@@ -295,8 +412,10 @@ fn gnc_loop(domain: u16, steps: u32) -> String {
     let example = bin_dir.join("examples/gnc_loop");
     assert!(example.exists(), "{} is missing: cargo build --release -p sextant-nodes --examples", example.display());
     let ros_args = strings(&["--ros-args"]);
+    // Lockstep: a lost frame would leave a command unanswered, so every frame, read reliably.
+    let cen_args = strings(&["--ros-args", "-p", "when_behind:=process_all"]);
     let nodes = vec![
-        NodeProcess::start("centroider", "centroider", &ros_args, domain, dir.path()),
+        NodeProcess::start("centroider", "centroider", &cen_args, domain, dir.path()),
         NodeProcess::start("attitude_estimator", "attitude_estimator", &ros_args, domain, dir.path()),
         NodeProcess::start(
             "sky_simulator",

@@ -54,7 +54,10 @@ fn record(dir: &Path, domain: u16) -> PathBuf {
         domain,
         dir,
     ));
-    nodes.push(NodeProcess::start("centroider", "centroider", &ros, domain, dir));
+    // Every frame (these tests compare frame for frame), read reliably.
+    let mut cen_args = ros.clone();
+    cen_args.extend(strings(&["-p", "when_behind:=process_all"]));
+    nodes.push(NodeProcess::start("centroider", "centroider", &cen_args, domain, dir));
     nodes.push(NodeProcess::start("attitude_estimator", "attitude_estimator", &ros, domain, dir));
     nodes.push(NodeProcess::start("evaluator", "evaluator", &ros, domain, dir));
     // Three image readers: the centroider, the recorder and the Rerun bridge.
@@ -368,7 +371,9 @@ fn play_republishes_a_bag_with_its_timing_for_the_nodes() {
     let domain = 33;
     let mut me = listener("play_test", domain);
     let sub = me.subscription::<StarObservations>("/star_tracker/stars", qos::results()).unwrap();
-    let cen = NodeProcess::start("centroider", "centroider", &strings(&["--ros-args"]), domain, dir.path());
+    // Every frame, in order: a stall of the machine must not make it skip to the newest frame.
+    let cen_args = strings(&["--ros-args", "-p", "when_behind:=process_all"]);
+    let cen = NodeProcess::start("centroider", "centroider", &cen_args, domain, dir.path());
     assert!(wait_until(Duration::from_secs(20), || me.node.publisher_count("/star_tracker/stars") >= 1));
     std::thread::sleep(Duration::from_millis(500));
     let t0 = std::time::Instant::now();
@@ -389,10 +394,11 @@ fn play_republishes_a_bag_with_its_timing_for_the_nodes() {
     // 20 frames recorded over ~1.9 s, played at twice the speed: about a second, not instantly.
     assert!(took > 0.9, "played in {took} s");
     let mut lists = Vec::new();
-    assert!(wait_until(Duration::from_secs(10), || {
+    let all = wait_until(Duration::from_secs(10), || {
         drain(&sub, &mut lists);
         lists.len() >= 20
-    }));
+    });
+    assert!(all, "{} of 20 star lists\n{log}\n{}", lists.len(), cen.log_text());
     // Byte for byte (NaN covariances of flagged blobs compare equal as bytes), timing zeroed.
     let bytes = |l: &StarObservations| cdr::encode(&StarObservations { processing_time_ms: 0.0, ..l.clone() }).unwrap();
     assert_eq!(lists.len(), recorded.len());

@@ -5,10 +5,19 @@ use anyhow::Result;
 use ros2_client::{NodeOptions, ParameterValue};
 use sextant_msgs::sensor_msgs::{CameraInfo, Image};
 use sextant_msgs::sextant::StarObservations;
-use sextant_nodes::centroider::{parse_algorithm, Centroider, CentroiderConfig};
+use sextant_nodes::centroider::{parse_algorithm, Centroider, CentroiderConfig, SequenceGaps, WhenBehind};
 use sextant_nodes::runtime::{init_logging, names_from_args, next, parse_args, publish_or_log, RosNode};
 use sextant_nodes::{config, qos};
 use std::process::ExitCode;
+
+/// Count the images lost in DDS before `info`'s (the reader fell more than its depth behind).
+fn note_lost(gaps: &mut SequenceGaps<ros2_client::Gid>, cen: &mut Centroider, info: &ros2_client::MessageInfo) {
+    let lost = gaps.observe(info.publisher_gid(), info.sequence_number());
+    if lost > 0 {
+        cen.count_dropped(lost);
+        log::warn!("behind: {lost} frame(s) lost before they were received");
+    }
+}
 
 fn run() -> Result<()> {
     let args = parse_args("centroider", "detects and centroids stars with a run-time selectable algorithm")?;
@@ -32,26 +41,33 @@ fn run() -> Result<()> {
             Ok(())
         }));
     let mut ros = RosNode::start(names, options)?;
-    let images = ros.subscription::<Image>("star_tracker/image", qos::image())?;
+    let images = ros.subscription::<Image>("star_tracker/image", cfg.when_behind.image_qos())?;
     let infos = ros.subscription::<CameraInfo>("star_tracker/camera_info", qos::camera_info())?;
     let stars = ros.publisher::<StarObservations>("star_tracker/stars", qos::results())?;
     log::info!("algorithm {}", cen.algorithm().name());
     let (mut frames, mut failed) = (0u64, 0u64);
+    let mut gaps = SequenceGaps::default();
     smol::block_on(async {
         loop {
             let Some(first) = next(&images, &ros.shutdown).await else { break };
             let mut img = match first {
-                Ok((m, _)) => m,
+                Ok((m, info)) => {
+                    note_lost(&mut gaps, &mut cen, &info);
+                    m
+                }
                 Err(e) => {
                     log::warn!("skipping an unreadable image: {e:?}");
                     continue;
                 }
             };
-            // Overload: process the newest frame, count the ones skipped.
+            // Overload: process the newest frame, count the ones skipped (unless asked for all).
             let mut skipped = 0;
-            while let Ok(Some((newer, _))) = images.take() {
-                img = newer;
-                skipped += 1;
+            if cfg.when_behind == WhenBehind::SkipToNewest {
+                while let Ok(Some((newer, info))) = images.take() {
+                    note_lost(&mut gaps, &mut cen, &info);
+                    img = newer;
+                    skipped += 1;
+                }
             }
             if skipped > 0 {
                 cen.count_dropped(skipped);

@@ -77,10 +77,31 @@ pub struct NodeProcess {
 impl NodeProcess {
     /// Start `bin` (a binary of this package) with `args` on `domain`, logging to `dir/name.log`.
     pub fn start(bin: &str, name: &str, args: &[String], domain: u16, dir: &Path) -> NodeProcess {
+        Self::start_wrapped(&[], bin, name, args, domain, dir)
+    }
+
+    /// [`NodeProcess::start`] under a wrapper command (`taskset -c 0 nice -n 19`, say); the
+    /// process is then the wrapper's, which execs the node.
+    pub fn start_wrapped(
+        wrapper: &[&str],
+        bin: &str,
+        name: &str,
+        args: &[String],
+        domain: u16,
+        dir: &Path,
+    ) -> NodeProcess {
         let log = dir.join(format!("{name}.log"));
         let file = std::fs::File::create(&log).expect("log file");
         let exe = bin_path(bin);
-        let child = Command::new(exe)
+        let mut cmd = match wrapper.split_first() {
+            Some((first, rest)) => {
+                let mut c = Command::new(first);
+                c.args(rest).arg(exe);
+                c
+            }
+            None => Command::new(exe),
+        };
+        let child = cmd
             .args(args)
             .env("ROS_DOMAIN_ID", domain.to_string())
             .env("RUST_LOG", "info")
@@ -94,7 +115,12 @@ impl NodeProcess {
 
     /// Send SIGINT.
     pub fn interrupt(&self) {
-        let _ = Command::new("kill").args(["-INT", &self.child.id().to_string()]).status();
+        self.signal("INT");
+    }
+
+    /// Send the signal named `sig` (`STOP`, `CONT`, `TERM`, ...).
+    pub fn signal(&self, sig: &str) {
+        let _ = Command::new("kill").args([&format!("-{sig}"), &self.child.id().to_string()]).status();
     }
 
     /// Interrupt and wait (up to 10 s) for a clean exit; returns the exit status success.
