@@ -171,7 +171,7 @@ fn a_starved_centroider_skips_to_the_newest_frame_and_counts_every_frame_it_miss
     if !isolated("a_starved_centroider_skips_to_the_newest_frame_and_counts_every_frame_it_missed") {
         return;
     }
-    let domain = 14;
+    let domain = 17;
     let dir = tempfile::tempdir().unwrap();
     let mut me = listener("overload_test", domain);
     let stars_sub = me.subscription::<StarObservations>("/star_tracker/stars", qos::results()).unwrap();
@@ -239,7 +239,7 @@ fn a_node_stopped_and_continued_exits_with_the_reason_instead_of_going_deaf() {
     if !isolated("a_node_stopped_and_continued_exits_with_the_reason_instead_of_going_deaf") {
         return;
     }
-    let domain = 15;
+    let domain = 18;
     let dir = tempfile::tempdir().unwrap();
     // First SIGTERM, for contrast: a clean stop, exit 0.
     let mut cen = NodeProcess::start("centroider", "centroider_term", &strings(&["--ros-args"]), domain, dir.path());
