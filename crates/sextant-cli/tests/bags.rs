@@ -2,7 +2,9 @@
 //! independent Python readers (rosbags, mcap + mcap-ros2-support) with the right values, evaluated
 //! by `sextant eval` with the live evaluator's numbers; a bag written by rosbags evaluated too;
 //! truncated, damaged and empty bags handled without a crash. Inside launch-scripts/isolated.
-//! Needs `pip install rosbags==0.11.9 mcap==1.6.0 mcap-ros2-support==0.6.0` (`.ci/run` does).
+//! The Rerun bridge's `--save` and `--connect` outputs are read with the Rerun SDK.
+//! Needs `pip install rosbags==0.11.9 mcap==1.6.0 mcap-ros2-support==0.6.0 rerun-sdk==0.36.3`
+//! (`.ci/run` does).
 
 #![allow(clippy::unwrap_used)] // test helpers outside #[test] functions
 
@@ -76,6 +78,14 @@ fn record(dir: &Path, domain: u16) -> PathBuf {
     }
     assert!(nodes[0].log_text().contains("wrote"), "{}", nodes[0].log_text());
     bag
+}
+
+/// The row count of `entity` in check_rrd.py's JSON.
+fn rrd_rows(json: &str, entity: &str) -> usize {
+    let at = json.find(&format!("\"{entity}\": {{")).unwrap_or_else(|| panic!("{entity} missing: {json}"));
+    let rest = &json[at..];
+    let r = rest.find("\"rows\": ").unwrap() + 8;
+    rest[r..].split(|c: char| !c.is_ascii_digit()).next().unwrap().parse().unwrap()
 }
 
 /// Everything our own reader decodes: per topic, the values the Python readers report.
@@ -251,12 +261,7 @@ fn recorded_bags_read_everywhere_and_eval_reproduces_the_live_evaluator() {
         let json = python_json("check_rrd.py", &[file.to_str().unwrap()]);
         assert!(json.contains("\"verify_rc\": 0"), "{file:?}: {json}");
         assert!(!json.contains("\"blueprints\": 0"), "{file:?}: a blueprint is sent");
-        let rows = |entity: &str| -> usize {
-            let at = json.find(&format!("\"{entity}\": {{")).unwrap_or_else(|| panic!("{file:?}: {entity} missing"));
-            let rest = &json[at..];
-            let r = rest.find("\"rows\": ").unwrap() + 8;
-            rest[r..].split(|c: char| !c.is_ascii_digit()).next().unwrap().parse().unwrap()
-        };
+        let rows = |entity: &str| rrd_rows(&json, entity);
         assert_eq!(rows("/frame/image"), 20, "{file:?}");
         assert_eq!(rows("/frame/stretched"), 20, "{file:?}");
         assert_eq!(rows("/frame/truth"), 20, "{file:?}");
@@ -419,4 +424,88 @@ fn play_republishes_a_bag_with_its_timing_for_the_nodes() {
     // jitter: allow one frame either side of the [1.0, 1.45] s window.
     assert!((4..=7).contains(&lists.len()) && secs.iter().all(|&s| (0.85..1.6).contains(&s)), "{secs:?}\n{log}");
     drop(cen);
+}
+
+#[test]
+fn rerun_bridge_connect_streams_the_run_to_a_running_viewer() {
+    let _one_graph_at_a_time = serial();
+    if !isolated("rerun_bridge_connect_streams_the_run_to_a_running_viewer") {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let domain = 34;
+    let _ = Command::new("rerun").args(["analytics", "disable"]).output();
+    // A Rerun server (PyPI rerun-sdk, the viewer binary without a window) that saves what it gets.
+    let saved = dir.path().join("viewer.rrd");
+    let viewer_log = std::fs::File::create(dir.path().join("viewer.log")).unwrap();
+    struct KillOnDrop(std::process::Child);
+    impl Drop for KillOnDrop {
+        fn drop(&mut self) {
+            let _ = self.0.kill();
+            let _ = self.0.wait();
+        }
+    }
+    let viewer = Command::new("rerun")
+        .args(["--port", "9877", "--save", saved.to_str().unwrap()])
+        .stdout(viewer_log.try_clone().unwrap())
+        .stderr(viewer_log)
+        .spawn()
+        .expect("the rerun viewer (pip install rerun-sdk==0.36.3)");
+    let viewer = KillOnDrop(viewer);
+    let viewer_text = || std::fs::read_to_string(dir.path().join("viewer.log")).unwrap_or_default();
+    assert!(wait_until(Duration::from_secs(20), || viewer_text().contains("Listening for gRPC")), "{}", viewer_text());
+    let ros = strings(&["--ros-args"]);
+    let mut bridge = NodeProcess::start(
+        "rerun_bridge",
+        "rerun_bridge",
+        &strings(&["--connect", "rerun+http://127.0.0.1:9877/proxy"]),
+        domain,
+        dir.path(),
+    );
+    let cen_args = strings(&["--ros-args", "-p", "when_behind:=process_all"]);
+    let mut chain = [
+        NodeProcess::start("centroider", "centroider", &cen_args, domain, dir.path()),
+        NodeProcess::start("attitude_estimator", "attitude_estimator", &ros, domain, dir.path()),
+        NodeProcess::start("evaluator", "evaluator", &ros, domain, dir.path()),
+    ];
+    let mut sim = NodeProcess::start(
+        "sky_simulator",
+        "sky_simulator",
+        &strings(&["--ros-args", "-p", "frames:=10", "-p", "wait_for_subscribers:=2"]),
+        domain,
+        dir.path(),
+    );
+    assert!(wait_until(Duration::from_secs(60), || matches!(sim.child.try_wait(), Ok(Some(_)))), "{}", sim.log_text());
+    std::thread::sleep(Duration::from_millis(1500));
+    assert!(bridge.stop(), "{}", bridge.log_text());
+    assert!(bridge.log_text().contains("10 frames logged"), "{}", bridge.log_text());
+    for n in chain.iter_mut() {
+        n.stop();
+    }
+    // The server writes as it receives: wait until the file stops growing, then end it (its
+    // file has no footer then, which `rerun rrd verify` reports; the chunks read all the same).
+    let size = || std::fs::metadata(&saved).map(|m| m.len()).unwrap_or(0);
+    let mut last = 0;
+    assert!(wait_until(Duration::from_secs(20), || {
+        std::thread::sleep(Duration::from_millis(500));
+        let now = size();
+        let stable = now > 0 && now == last;
+        last = now;
+        stable
+    }));
+    drop(viewer);
+    let json = python_json("check_rrd.py", &[saved.to_str().unwrap()]);
+    assert!(!json.contains("\"blueprints\": 0"), "a blueprint is sent: {json}");
+    for entity in [
+        "/frame/image",
+        "/frame/stretched",
+        "/frame/truth",
+        "/sky/boresight/truth/fov",
+        "/sky/boresight/gauss_fit/axis",
+        "/errors/gauss_fit/cross_boresight_arcsec",
+        "/errors/gauss_fit/stars_identified",
+    ] {
+        assert_eq!(rrd_rows(&json, entity), 10, "{entity}: {json}");
+    }
+    assert_eq!(rrd_rows(&json, "/sky/catalog"), 1);
 }
