@@ -111,7 +111,10 @@ fn run() -> Result<()> {
             }
         }
     });
-    log::info!("{frames} frames centroided, {failed} refused, {} skipped", cen.frames_dropped());
+    log::info!(
+        "{frames} frames centroided, {failed} refused, {} missed (skipped or lost in DDS)",
+        cen.frames_dropped()
+    );
     Ok(())
 }
 
