@@ -79,27 +79,6 @@ pub fn parse_algorithm(name: &str) -> Result<AlgorithmId, String> {
     name.parse::<AlgorithmId>().map_err(|_| format!("unknown algorithm '{name}'; valid: {}", algorithm_names()))
 }
 
-/// Frames lost before they reached the node, from gaps in each publisher's sequence numbers
-/// (DDS drops the oldest samples of a reader that falls more than its history depth behind).
-/// The first sample of a publisher starts its count: what it sent before the match is not lost.
-#[derive(Clone, Debug, Default)]
-pub struct SequenceGaps<K> {
-    last: std::collections::HashMap<K, i64>,
-}
-
-impl<K: std::hash::Hash + Eq> SequenceGaps<K> {
-    /// Note sample `seq` of `publisher`; returns how many of its samples went missing just before
-    /// it. A sequence number that goes back (a restarted publisher) restarts the count.
-    pub fn observe(&mut self, publisher: K, seq: i64) -> u64 {
-        let missing = match self.last.get(&publisher) {
-            Some(&prev) if seq > prev => (seq - prev - 1) as u64,
-            _ => 0,
-        };
-        self.last.insert(publisher, seq);
-        missing
-    }
-}
-
 /// The centroider.
 #[derive(Clone, Debug)]
 pub struct Centroider {
@@ -223,18 +202,6 @@ mod tests {
     use sextant_core::attitude::Attitude;
     use sextant_core::catalog::synthetic_catalog;
     use sextant_msgs::builtin_interfaces::Time;
-
-    #[test]
-    fn sequence_gaps_count_missing_samples_per_publisher() {
-        let mut g = SequenceGaps::default();
-        assert_eq!(g.observe('a', 5), 0, "samples before the first one seen are not lost");
-        assert_eq!(g.observe('a', 6), 0);
-        assert_eq!(g.observe('b', 1), 0);
-        assert_eq!(g.observe('a', 9), 2);
-        assert_eq!(g.observe('b', 2), 0);
-        assert_eq!(g.observe('a', 1), 0, "a restarted publisher restarts the count");
-        assert_eq!(g.observe('a', 3), 1);
-    }
 
     fn frame() -> crate::sky_simulator::SimFrame {
         let mut sim =

@@ -5,7 +5,7 @@
 //! instead of stalling DDS. On SIGINT/SIGTERM the queue is drained and the bag finished (summary
 //! and index written).
 
-use crate::runtime::RosNode;
+use crate::runtime::{RosNode, SequenceGaps};
 use crate::topics::{ros_topic_name, MsgType};
 use crate::with_msg_type;
 use anyhow::{bail, Context, Result};
@@ -74,6 +74,22 @@ pub struct RecordSummary {
     pub per_topic: Vec<(String, u64)>,
     /// Messages dropped because the writer was behind.
     pub dropped: u64,
+    /// Messages the recorder never received, per topic where there were any: gaps in each
+    /// publisher's sequence numbers (a reader that fell more than its QoS depth behind). A loss
+    /// after a publisher's last message received shows in no gap.
+    pub lost: Vec<(String, u64)>,
+}
+
+impl RecordSummary {
+    /// `", 3 lost before they were received (/star_tracker/image 3)"`, or empty if none was.
+    pub fn lost_text(&self) -> String {
+        let total: u64 = self.lost.iter().map(|(_, n)| n).sum();
+        if total == 0 {
+            return String::new();
+        }
+        let each: Vec<String> = self.lost.iter().map(|(t, n)| format!("{t} {n}")).collect();
+        format!(", {total} lost before they were received ({})", each.join(", "))
+    }
 }
 
 trait Source {
@@ -81,12 +97,16 @@ trait Source {
     fn ty(&self) -> MsgType;
     /// Serialized messages waiting on the subscription.
     fn drain(&self, out: &mut Vec<Vec<u8>>);
+    /// Messages lost before they were received, so far.
+    fn lost(&self) -> u64;
 }
 
 struct Typed<M: RosMessage + ros2_client::Message> {
     topic: String,
     ty: MsgType,
     sub: Subscription<M>,
+    gaps: std::cell::RefCell<SequenceGaps<ros2_client::Gid>>,
+    lost: std::cell::Cell<u64>,
 }
 
 impl<M: RosMessage + ros2_client::Message + 'static> Source for Typed<M> {
@@ -99,21 +119,32 @@ impl<M: RosMessage + ros2_client::Message + 'static> Source for Typed<M> {
     fn drain(&self, out: &mut Vec<Vec<u8>>) {
         for _ in 0..64 {
             match self.sub.take() {
-                Ok(Some((m, _))) => match cdr::encode(&m) {
-                    Ok(b) => out.push(b),
-                    Err(e) => log::warn!("{}: cannot serialise a message: {e}", self.topic),
-                },
+                Ok(Some((m, info))) => {
+                    let missing = self.gaps.borrow_mut().observe(info.publisher_gid(), info.sequence_number());
+                    if missing > 0 {
+                        self.lost.set(self.lost.get() + missing);
+                        log::warn!("{}: {missing} message(s) lost before they were received", self.topic);
+                    }
+                    match cdr::encode(&m) {
+                        Ok(b) => out.push(b),
+                        Err(e) => log::warn!("{}: cannot serialise a message: {e}", self.topic),
+                    }
+                }
                 Ok(None) => break,
                 Err(e) => log::warn!("{}: unreadable message skipped: {e:?}", self.topic),
             }
         }
+    }
+    fn lost(&self) -> u64 {
+        self.lost.get()
     }
 }
 
 fn subscribe(ros: &mut RosNode, topic: &str, ty: MsgType) -> Result<Box<dyn Source>> {
     with_msg_type!(ty, T => {
         let sub = ros.subscription::<T>(topic, ty.qos())?;
-        Ok(Box::new(Typed::<T> { topic: topic.to_string(), ty, sub }) as Box<dyn Source>)
+        let (gaps, lost) = (Default::default(), Default::default());
+        Ok(Box::new(Typed::<T> { topic: topic.to_string(), ty, sub, gaps, lost }) as Box<dyn Source>)
     })
 }
 
@@ -252,7 +283,10 @@ pub fn record(ros: &mut RosNode, cfg: &RecorderConfig, mut stop: impl FnMut() ->
     let (files, counts) = writer.join().map_err(|_| anyhow::anyhow!("the bag writer thread panicked"))??;
     let mut per_topic: Vec<(String, u64)> = counts.into_iter().collect();
     per_topic.sort();
-    Ok(RecordSummary { files, per_topic, dropped })
+    let mut lost: Vec<(String, u64)> =
+        sources.iter().filter(|s| s.lost() > 0).map(|s| (s.topic().to_string(), s.lost())).collect();
+    lost.sort();
+    Ok(RecordSummary { files, per_topic, dropped, lost })
 }
 
 #[cfg(test)]
@@ -301,6 +335,14 @@ mod tests {
             assert!(report.problems.is_empty() && !report.truncated, "{f:?}: {report:?}");
         }
         assert_eq!(total, 5);
+    }
+
+    #[test]
+    fn the_summary_names_what_was_lost_per_topic() {
+        let mut s = RecordSummary::default();
+        assert_eq!(s.lost_text(), "");
+        s.lost = vec![("/star_tracker/image".into(), 3), ("/star_tracker/truth".into(), 1)];
+        assert_eq!(s.lost_text(), ", 4 lost before they were received (/star_tracker/image 3, /star_tracker/truth 1)");
     }
 
     #[test]

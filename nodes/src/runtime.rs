@@ -48,7 +48,19 @@ pub fn dds_failure() -> Option<&'static str> {
 
 #[cfg(test)]
 mod watchdog_tests {
-    use super::is_dds_loop_failure;
+    use super::{is_dds_loop_failure, SequenceGaps};
+
+    #[test]
+    fn sequence_gaps_count_missing_samples_per_publisher() {
+        let mut g = SequenceGaps::default();
+        assert_eq!(g.observe('a', 5), 0, "samples before the first one seen are not lost");
+        assert_eq!(g.observe('a', 6), 0);
+        assert_eq!(g.observe('b', 1), 0);
+        assert_eq!(g.observe('a', 9), 2);
+        assert_eq!(g.observe('b', 2), 0);
+        assert_eq!(g.observe('a', 1), 0, "a restarted publisher restarts the count");
+        assert_eq!(g.observe('a', 3), 1);
+    }
 
     #[test]
     fn recognises_the_two_rustdds_loop_failures_only() {
@@ -315,6 +327,28 @@ impl Drop for RosNode {
 
 /// How often [`next`] looks for a sample the reader's waker did not announce.
 pub const POLL_INTERVAL: std::time::Duration = std::time::Duration::from_millis(2);
+
+/// Frames lost before they reached the node, from gaps in each publisher's sequence numbers
+/// (DDS drops the oldest samples of a reader that falls more than its history depth behind, and
+/// a best-effort reader the samples it did not receive whole).
+/// The first sample of a publisher starts its count: what it sent before the match is not lost.
+#[derive(Clone, Debug, Default)]
+pub struct SequenceGaps<K> {
+    last: std::collections::HashMap<K, i64>,
+}
+
+impl<K: std::hash::Hash + Eq> SequenceGaps<K> {
+    /// Note sample `seq` of `publisher`; returns how many of its samples went missing just before
+    /// it. A sequence number that goes back (a restarted publisher) restarts the count.
+    pub fn observe(&mut self, publisher: K, seq: i64) -> u64 {
+        let missing = match self.last.get(&publisher) {
+            Some(&prev) if seq > prev => (seq - prev - 1) as u64,
+            _ => 0,
+        };
+        self.last.insert(publisher, seq);
+        missing
+    }
+}
 
 /// The next sample of `sub`, or `None` at shutdown. It waits on the subscription's async stream
 /// and also looks every [`POLL_INTERVAL`], so a sample never waits for a wake-up that does not

@@ -30,9 +30,10 @@ pub fn record(a: &RecordArgs) -> Result<()> {
         eprintln!("  {topic}: {n}");
     }
     eprintln!(
-        "wrote {} ({} messages dropped by a slow writer)",
+        "wrote {} ({} messages dropped by a slow writer{})",
         s.files.iter().map(|f| f.display().to_string()).collect::<Vec<_>>().join(", "),
-        s.dropped
+        s.dropped,
+        s.lost_text()
     );
     Ok(())
 }

@@ -5,8 +5,8 @@ use anyhow::Result;
 use ros2_client::{NodeOptions, ParameterValue};
 use sextant_msgs::sensor_msgs::{CameraInfo, Image};
 use sextant_msgs::sextant::StarObservations;
-use sextant_nodes::centroider::{parse_algorithm, Centroider, CentroiderConfig, SequenceGaps, WhenBehind};
-use sextant_nodes::runtime::{init_logging, names_from_args, next, parse_args, publish_or_log, RosNode};
+use sextant_nodes::centroider::{parse_algorithm, Centroider, CentroiderConfig, WhenBehind};
+use sextant_nodes::runtime::{init_logging, names_from_args, next, parse_args, publish_or_log, RosNode, SequenceGaps};
 use sextant_nodes::{config, qos};
 use std::process::ExitCode;
 

@@ -22,10 +22,11 @@ fn run() -> Result<()> {
     let s = record(&mut ros, &cfg, || false)?;
     let total: u64 = s.per_topic.iter().map(|(_, n)| n).sum();
     log::info!(
-        "wrote {total} messages on {} topics to {} ({} dropped)",
+        "wrote {total} messages on {} topics to {} ({} dropped{})",
         s.per_topic.len(),
         s.files.iter().map(|f| f.display().to_string()).collect::<Vec<_>>().join(", "),
-        s.dropped
+        s.dropped,
+        s.lost_text()
     );
     Ok(())
 }
