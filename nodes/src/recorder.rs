@@ -99,6 +99,8 @@ trait Source {
     fn drain(&self, out: &mut Vec<Vec<u8>>);
     /// Messages lost before they were received, so far.
     fn lost(&self) -> u64;
+    /// Replace the DDS reader by a new one (keeping the counts and the sequence tracking).
+    fn resubscribe(&mut self, ros: &mut RosNode) -> Result<()>;
 }
 
 struct Typed<M: RosMessage + ros2_client::Message> {
@@ -120,7 +122,10 @@ impl<M: RosMessage + ros2_client::Message + 'static> Source for Typed<M> {
         for _ in 0..64 {
             match self.sub.take() {
                 Ok(Some((m, info))) => {
-                    let missing = self.gaps.borrow_mut().observe(info.publisher_gid(), info.sequence_number());
+                    let Some(missing) = self.gaps.borrow_mut().observe(info.publisher_gid(), info.sequence_number())
+                    else {
+                        continue; // recorded already (a replaced reader can be sent it again)
+                    };
                     if missing > 0 {
                         self.lost.set(self.lost.get() + missing);
                         log::warn!("{}: {missing} message(s) lost before they were received", self.topic);
@@ -138,6 +143,32 @@ impl<M: RosMessage + ros2_client::Message + 'static> Source for Typed<M> {
     fn lost(&self) -> u64 {
         self.lost.get()
     }
+    fn resubscribe(&mut self, ros: &mut RosNode) -> Result<()> {
+        self.sub = ros.subscription::<M>(&self.topic, self.ty.qos())?;
+        Ok(())
+    }
+}
+
+/// How long an image topic may be silent while the other topics flow before its reader is
+/// replaced: rustdds 0.15.1's reliable reader of 2 MiB frames can wedge for good after the
+/// process was starved of CPU (docs/nodes.md, "Topics"); a new reader matches afresh.
+const WEDGED_AFTER: Duration = Duration::from_secs(2);
+
+/// The image sources that look wedged: silent for [`WEDGED_AFTER`] after having received,
+/// while some other source received within the last half second.
+fn wedged(kinds: &[(MsgType, Option<Instant>)], now: Instant) -> Vec<usize> {
+    let others_flowing = kinds.iter().any(|(ty, last)| {
+        *ty != MsgType::Image && last.is_some_and(|t| now.duration_since(t) < Duration::from_millis(500))
+    });
+    if !others_flowing {
+        return Vec::new();
+    }
+    kinds
+        .iter()
+        .enumerate()
+        .filter(|(_, (ty, last))| *ty == MsgType::Image && last.is_some_and(|t| now.duration_since(t) > WEDGED_AFTER))
+        .map(|(i, _)| i)
+        .collect()
 }
 
 fn subscribe(ros: &mut RosNode, topic: &str, ty: MsgType) -> Result<Box<dyn Source>> {
@@ -228,6 +259,9 @@ pub fn record(ros: &mut RosNode, cfg: &RecorderConfig, mut stop: impl FnMut() ->
         }
     }
     let mut last_discovery = Instant::now() - Duration::from_secs(10);
+    // Per source: its type and when it last received (for the wedge watch).
+    let mut last_rx: Vec<Option<Instant>> = vec![None; sources.len()];
+    let mut last_wedge_check = Instant::now();
     let mut buf = Vec::new();
     let mut dropped = 0u64;
     let mut writer_gone = false;
@@ -243,15 +277,32 @@ pub fn record(ros: &mut RosNode, cfg: &RecorderConfig, mut stop: impl FnMut() ->
                 }
                 log::info!("recording {name} ({})", ty.ros_name());
                 sources.push(subscribe(ros, &name, ty)?);
+                last_rx.push(None);
                 known.insert(name, ty);
             }
         }
+        if last_wedge_check.elapsed() > Duration::from_millis(500) {
+            let now = Instant::now();
+            last_wedge_check = now;
+            let kinds: Vec<(MsgType, Option<Instant>)> = sources.iter().map(|s| s.ty()).zip(last_rx.clone()).collect();
+            for i in wedged(&kinds, now) {
+                log::warn!(
+                    "{}: nothing for {} s while the other topics flow; replacing its reader (a wedged \
+                     rustdds reliable reader, docs/nodes.md)",
+                    sources[i].topic(),
+                    WEDGED_AFTER.as_secs()
+                );
+                sources[i].resubscribe(ros)?;
+                last_rx[i] = Some(now);
+            }
+        }
         let mut any = false;
-        for s in &sources {
+        for (s, last) in sources.iter().zip(last_rx.iter_mut()) {
             s.drain(&mut buf);
             if buf.is_empty() {
                 continue;
             }
+            *last = Some(Instant::now());
             any = true;
             let now = SystemTime::now().duration_since(UNIX_EPOCH).unwrap_or_default().as_nanos() as u64;
             for data in buf.drain(..) {
@@ -335,6 +386,23 @@ mod tests {
             assert!(report.problems.is_empty() && !report.truncated, "{f:?}: {report:?}");
         }
         assert_eq!(total, 5);
+    }
+
+    #[test]
+    fn an_image_topic_silent_while_others_flow_counts_as_wedged() {
+        let now = Instant::now() + Duration::from_secs(10);
+        let ago = |ms: u64| Some(now - Duration::from_millis(ms));
+        let truth = (MsgType::SkyTruth, ago(100));
+        // Silent for 3 s while truth flows: wedged.
+        assert_eq!(wedged(&[(MsgType::Image, ago(3000)), truth], now), vec![0]);
+        // Silent for 1 s: not yet.
+        assert!(wedged(&[(MsgType::Image, ago(1000)), truth], now).is_empty());
+        // Everything silent (the run ended): not wedged.
+        assert!(wedged(&[(MsgType::Image, ago(3000)), (MsgType::SkyTruth, ago(2900))], now).is_empty());
+        // Never received anything: not wedged (nothing published yet).
+        assert!(wedged(&[(MsgType::Image, None), truth], now).is_empty());
+        // Only image topics are watched.
+        assert!(wedged(&[(MsgType::SkyTruth, ago(3000)), (MsgType::Clock, ago(10))], now).is_empty());
     }
 
     #[test]

@@ -53,13 +53,14 @@ mod watchdog_tests {
     #[test]
     fn sequence_gaps_count_missing_samples_per_publisher() {
         let mut g = SequenceGaps::default();
-        assert_eq!(g.observe('a', 5), 0, "samples before the first one seen are not lost");
-        assert_eq!(g.observe('a', 6), 0);
-        assert_eq!(g.observe('b', 1), 0);
-        assert_eq!(g.observe('a', 9), 2);
-        assert_eq!(g.observe('b', 2), 0);
-        assert_eq!(g.observe('a', 1), 0, "a restarted publisher restarts the count");
-        assert_eq!(g.observe('a', 3), 1);
+        assert_eq!(g.observe('a', 5), Some(0), "samples before the first one seen are not lost");
+        assert_eq!(g.observe('a', 6), Some(0));
+        assert_eq!(g.observe('b', 1), Some(0));
+        assert_eq!(g.observe('a', 9), Some(2));
+        assert_eq!(g.observe('b', 2), Some(0));
+        assert_eq!(g.observe('a', 8), None, "seen already (or older than the newest): a repeat");
+        assert_eq!(g.observe('a', 9), None);
+        assert_eq!(g.observe('a', 11), Some(1), "a repeat does not disturb the count");
     }
 
     #[test]
@@ -339,14 +340,16 @@ pub struct SequenceGaps<K> {
 
 impl<K: std::hash::Hash + Eq> SequenceGaps<K> {
     /// Note sample `seq` of `publisher`; returns how many of its samples went missing just before
-    /// it. A sequence number that goes back (a restarted publisher) restarts the count.
-    pub fn observe(&mut self, publisher: K, seq: i64) -> u64 {
+    /// it, or `None` if it was seen already (a new reader on the same writer can be sent samples
+    /// an earlier one got: skip them). A restarted publisher has a new GID, so a new count.
+    pub fn observe(&mut self, publisher: K, seq: i64) -> Option<u64> {
         let missing = match self.last.get(&publisher) {
-            Some(&prev) if seq > prev => (seq - prev - 1) as u64,
-            _ => 0,
+            Some(&prev) if seq <= prev => return None,
+            Some(&prev) => (seq - prev - 1) as u64,
+            None => 0,
         };
         self.last.insert(publisher, seq);
-        missing
+        Some(missing)
     }
 }
 

@@ -509,3 +509,77 @@ fn rerun_bridge_connect_streams_the_run_to_a_running_viewer() {
     }
     assert_eq!(rrd_rows(&json, "/sky/catalog"), 1);
 }
+
+#[test]
+fn a_starved_recorder_recovers_and_records_every_frame_once_or_counts_it_lost() {
+    let _one_graph_at_a_time = serial();
+    if !isolated("a_starved_recorder_recovers_and_records_every_frame_once_or_counts_it_lost") {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let domain = 35;
+    let cpus = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
+    assert!(cpus >= 2, "this test starves one CPU and needs a second one for the simulator");
+    let bag = dir.path().join("starved.mcap");
+    let mut rec = NodeProcess::start_wrapped(
+        &["taskset", "-c", "0"],
+        "recorder",
+        "recorder",
+        &strings(&["--ros-args", "-p", &format!("output:={}", bag.display())]),
+        domain,
+        dir.path(),
+    );
+    let other_cpu = (cpus - 1).to_string();
+    let mut sim = NodeProcess::start_wrapped(
+        &["taskset", "-c", &other_cpu],
+        "sky_simulator",
+        "sky_simulator",
+        &strings(&["--ros-args", "-p", "frames:=80", "-p", "rate_hz:=10", "-p", "wait_for_subscribers:=1"]),
+        domain,
+        dir.path(),
+    );
+    std::thread::sleep(Duration::from_millis(1500));
+    // 80 busy loops share the recorder's CPU for 2 s (as in the centroider's starvation test).
+    let hog = Command::new("taskset")
+        .args(["-c", "0", "timeout", "2", "sh", "-c", "for i in $(seq 80); do (while :; do :; done) & done; wait"])
+        .status()
+        .unwrap();
+    assert_eq!(hog.code(), Some(124), "the busy loops end by their timeout");
+    assert!(wait_until(Duration::from_secs(60), || matches!(sim.child.try_wait(), Ok(Some(_)))), "{}", sim.log_text());
+    std::thread::sleep(Duration::from_millis(2000));
+    assert!(rec.stop(), "{}", rec.log_text());
+    let log = rec.log_text();
+    let mut stamps = Vec::new();
+    let mut truths = 0;
+    read_bag(&bag, |m| {
+        if m.topic == "/star_tracker/image" {
+            stamps.push(cdr::decode::<Image>(&m.data).unwrap().header.stamp.as_nanos());
+        } else if m.topic == "/star_tracker/truth" {
+            truths += 1;
+        }
+        Flow::Continue
+    })
+    .unwrap();
+    let lost: u64 = log
+        .split("lost before they were received (")
+        .nth(1)
+        .and_then(|rest| rest.split(')').next())
+        .map(|list| list.split(", ").filter_map(|e| e.rsplit(' ').next()?.parse::<u64>().ok()).sum())
+        .unwrap_or(0);
+    eprintln!(
+        "{} images recorded, {lost} lost, reader replaced {} time(s)",
+        stamps.len(),
+        log.matches("replacing its reader").count()
+    );
+    assert_eq!(truths, 80, "{log}");
+    assert!(stamps.windows(2).all(|w| w[0] < w[1]), "each frame once, in order: {stamps:?}");
+    // It recovers. The stall can wedge rustdds' reliable image reader for good (by hand, the same
+    // setup without the recorder's reader replacement recorded 18 and 16 of 60 images in two runs;
+    // not every run wedges): the recorder then replaces the reader, and repeats sent to the new reader are
+    // skipped. The stall ends by about 4 s of frame time.
+    let late = stamps.iter().filter(|&&t| t >= 6_000_000_000).count();
+    assert!(late >= 10, "only {late} of the 20 images from 6 s on: {stamps:?}\n{log}");
+    // Every frame is in the bag or counted as lost (the last frame is recorded, so no loss hides).
+    assert_eq!(stamps.last(), Some(&7_900_000_000), "{stamps:?}");
+    assert_eq!(stamps.len() as u64 + lost, 80, "{stamps:?}\n{log}");
+}

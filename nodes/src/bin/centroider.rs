@@ -10,12 +10,17 @@ use sextant_nodes::runtime::{init_logging, names_from_args, next, parse_args, pu
 use sextant_nodes::{config, qos};
 use std::process::ExitCode;
 
-/// Count the images lost in DDS before `info`'s (the reader fell more than its depth behind).
-fn note_lost(gaps: &mut SequenceGaps<ros2_client::Gid>, cen: &mut Centroider, info: &ros2_client::MessageInfo) {
-    let lost = gaps.observe(info.publisher_gid(), info.sequence_number());
-    if lost > 0 {
-        cen.count_dropped(lost);
-        log::warn!("behind: {lost} frame(s) lost before they were received");
+/// Count the images lost in DDS before `info`'s (the reader fell more than its depth behind);
+/// `false` for a repeat of a frame seen already.
+fn note_lost(gaps: &mut SequenceGaps<ros2_client::Gid>, cen: &mut Centroider, info: &ros2_client::MessageInfo) -> bool {
+    match gaps.observe(info.publisher_gid(), info.sequence_number()) {
+        None => false,
+        Some(0) => true,
+        Some(lost) => {
+            cen.count_dropped(lost);
+            log::warn!("behind: {lost} frame(s) lost before they were received");
+            true
+        }
     }
 }
 
@@ -52,7 +57,9 @@ fn run() -> Result<()> {
             let Some(first) = next(&images, &ros.shutdown).await else { break };
             let mut img = match first {
                 Ok((m, info)) => {
-                    note_lost(&mut gaps, &mut cen, &info);
+                    if !note_lost(&mut gaps, &mut cen, &info) {
+                        continue;
+                    }
                     m
                 }
                 Err(e) => {
@@ -64,9 +71,10 @@ fn run() -> Result<()> {
             let mut skipped = 0;
             if cfg.when_behind == WhenBehind::SkipToNewest {
                 while let Ok(Some((newer, info))) = images.take() {
-                    note_lost(&mut gaps, &mut cen, &info);
-                    img = newer;
-                    skipped += 1;
+                    if note_lost(&mut gaps, &mut cen, &info) {
+                        img = newer;
+                        skipped += 1;
+                    }
                 }
             }
             if skipped > 0 {
