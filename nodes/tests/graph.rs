@@ -176,8 +176,7 @@ fn a_starved_centroider_skips_to_the_newest_frame_and_counts_every_frame_it_miss
     let mut me = listener("overload_test", domain);
     let stars_sub = me.subscription::<StarObservations>("/star_tracker/stars", qos::results()).unwrap();
     // The live default (skip to the newest frame when behind) on CPU 0, the simulator on another.
-    let cpus = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
-    assert!(cpus >= 2, "this test starves one CPU and needs a second one for the simulator");
+    let other_cpu = cpu_beside_cpu0();
     let cen = NodeProcess::start_wrapped(
         &["taskset", "-c", "0"],
         "centroider",
@@ -186,7 +185,6 @@ fn a_starved_centroider_skips_to_the_newest_frame_and_counts_every_frame_it_miss
         domain,
         dir.path(),
     );
-    let other_cpu = (cpus - 1).to_string();
     let sim = simulator_wrapped(&["taskset", "-c", &other_cpu], domain, dir.path(), 60, 1, &[]);
     let mut lists = Vec::new();
     let ok = wait_until(Duration::from_secs(30), || {
@@ -194,14 +192,9 @@ fn a_starved_centroider_skips_to_the_newest_frame_and_counts_every_frame_it_miss
         lists.len() >= 5
     });
     assert!(ok, "no star lists\n{}", logs(&[cen, sim]));
-    // 80 busy loops share CPU 0 with the centroider for 2 s (20 frame periods, more than the
-    // image QoS depth of 4), as a stall of the machine would: it gets ~1/81 of the CPU.
+    // CPU 0 starved for 2 s (20 frame periods, more than the image QoS depth of 4).
     let stall_from = lists.last().unwrap().header.stamp.as_nanos();
-    let hog = std::process::Command::new("taskset")
-        .args(["-c", "0", "timeout", "2", "sh", "-c", "for i in $(seq 80); do (while :; do :; done) & done; wait"])
-        .status()
-        .unwrap();
-    assert_eq!(hog.code(), Some(124), "the busy loops end by their timeout");
+    starve_cpu0(2);
     let stall_to = stall_from + 2_500_000_000;
     // Until the last frame, or two quiet seconds after the simulator has finished.
     let mut sim = sim;

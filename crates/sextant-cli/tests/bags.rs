@@ -518,8 +518,7 @@ fn a_starved_recorder_recovers_and_records_every_frame_once_or_counts_it_lost() 
     }
     let dir = tempfile::tempdir().unwrap();
     let domain = 35;
-    let cpus = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
-    assert!(cpus >= 2, "this test starves one CPU and needs a second one for the simulator");
+    let other_cpu = cpu_beside_cpu0();
     let bag = dir.path().join("starved.mcap");
     let mut rec = NodeProcess::start_wrapped(
         &["taskset", "-c", "0"],
@@ -529,7 +528,6 @@ fn a_starved_recorder_recovers_and_records_every_frame_once_or_counts_it_lost() 
         domain,
         dir.path(),
     );
-    let other_cpu = (cpus - 1).to_string();
     let mut sim = NodeProcess::start_wrapped(
         &["taskset", "-c", &other_cpu],
         "sky_simulator",
@@ -539,12 +537,8 @@ fn a_starved_recorder_recovers_and_records_every_frame_once_or_counts_it_lost() 
         dir.path(),
     );
     std::thread::sleep(Duration::from_millis(1500));
-    // 80 busy loops share the recorder's CPU for 2 s (as in the centroider's starvation test).
-    let hog = Command::new("taskset")
-        .args(["-c", "0", "timeout", "2", "sh", "-c", "for i in $(seq 80); do (while :; do :; done) & done; wait"])
-        .status()
-        .unwrap();
-    assert_eq!(hog.code(), Some(124), "the busy loops end by their timeout");
+    // The recorder's CPU starved for 2 s (as in the centroider's starvation test).
+    starve_cpu0(2);
     assert!(wait_until(Duration::from_secs(60), || matches!(sim.child.try_wait(), Ok(Some(_)))), "{}", sim.log_text());
     std::thread::sleep(Duration::from_millis(2000));
     assert!(rec.stop(), "{}", rec.log_text());

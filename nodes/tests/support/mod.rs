@@ -187,3 +187,21 @@ pub fn wait_until(timeout: Duration, mut f: impl FnMut() -> bool) -> bool {
 pub fn strings(s: &[&str]) -> Vec<String> {
     s.iter().map(|x| x.to_string()).collect()
 }
+
+/// The CPU to keep a process on while CPU 0 is starved by [`starve_cpu0`] (the last one).
+pub fn cpu_beside_cpu0() -> String {
+    let cpus = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
+    assert!(cpus >= 2, "a starvation test starves CPU 0 and needs a second CPU");
+    (cpus - 1).to_string()
+}
+
+/// 80 busy loops on CPU 0 for `seconds`: what runs there gets ~1/81 of it, as in a stall of the
+/// machine. Returns when they have ended.
+pub fn starve_cpu0(seconds: u32) {
+    let hog = Command::new("taskset")
+        .args(["-c", "0", "timeout", &seconds.to_string(), "sh", "-c"])
+        .arg("for i in $(seq 80); do (while :; do :; done) & done; wait")
+        .status()
+        .expect("taskset and timeout (util-linux, coreutils)");
+    assert_eq!(hog.code(), Some(124), "the busy loops end by their timeout");
+}
