@@ -99,6 +99,8 @@ trait Source {
     fn drain(&self, out: &mut Vec<Vec<u8>>);
     /// Messages lost before they were received, so far.
     fn lost(&self) -> u64;
+    /// When a message was last taken (or the reader last replaced), for the wedge watch.
+    fn last_received(&self) -> Option<Instant>;
     /// Replace the DDS reader by a new one (keeping the counts and the sequence tracking).
     fn resubscribe(&mut self, ros: &mut RosNode) -> Result<()>;
 }
@@ -109,6 +111,7 @@ struct Typed<M: RosMessage + ros2_client::Message> {
     sub: Subscription<M>,
     gaps: std::cell::RefCell<SequenceGaps<ros2_client::Gid>>,
     lost: std::cell::Cell<u64>,
+    last_received: std::cell::Cell<Option<Instant>>,
 }
 
 impl<M: RosMessage + ros2_client::Message + 'static> Source for Typed<M> {
@@ -130,6 +133,7 @@ impl<M: RosMessage + ros2_client::Message + 'static> Source for Typed<M> {
                         self.lost.set(self.lost.get() + missing);
                         log::warn!("{}: {missing} message(s) lost before they were received", self.topic);
                     }
+                    self.last_received.set(Some(Instant::now()));
                     match cdr::encode(&m) {
                         Ok(b) => out.push(b),
                         Err(e) => log::warn!("{}: cannot serialise a message: {e}", self.topic),
@@ -143,8 +147,12 @@ impl<M: RosMessage + ros2_client::Message + 'static> Source for Typed<M> {
     fn lost(&self) -> u64 {
         self.lost.get()
     }
+    fn last_received(&self) -> Option<Instant> {
+        self.last_received.get()
+    }
     fn resubscribe(&mut self, ros: &mut RosNode) -> Result<()> {
         self.sub = ros.subscription::<M>(&self.topic, self.ty.qos())?;
+        self.last_received.set(Some(Instant::now()));
         Ok(())
     }
 }
@@ -174,8 +182,8 @@ fn wedged(kinds: &[(MsgType, Option<Instant>)], now: Instant) -> Vec<usize> {
 fn subscribe(ros: &mut RosNode, topic: &str, ty: MsgType) -> Result<Box<dyn Source>> {
     with_msg_type!(ty, T => {
         let sub = ros.subscription::<T>(topic, ty.qos())?;
-        let (gaps, lost) = (Default::default(), Default::default());
-        Ok(Box::new(Typed::<T> { topic: topic.to_string(), ty, sub, gaps, lost }) as Box<dyn Source>)
+        let (gaps, lost, last_received) = Default::default();
+        Ok(Box::new(Typed::<T> { topic: topic.to_string(), ty, sub, gaps, lost, last_received }) as Box<dyn Source>)
     })
 }
 
@@ -259,8 +267,6 @@ pub fn record(ros: &mut RosNode, cfg: &RecorderConfig, mut stop: impl FnMut() ->
         }
     }
     let mut last_discovery = Instant::now() - Duration::from_secs(10);
-    // Per source: its type and when it last received (for the wedge watch).
-    let mut last_rx: Vec<Option<Instant>> = vec![None; sources.len()];
     let mut last_wedge_check = Instant::now();
     let mut buf = Vec::new();
     let mut dropped = 0u64;
@@ -277,14 +283,13 @@ pub fn record(ros: &mut RosNode, cfg: &RecorderConfig, mut stop: impl FnMut() ->
                 }
                 log::info!("recording {name} ({})", ty.ros_name());
                 sources.push(subscribe(ros, &name, ty)?);
-                last_rx.push(None);
                 known.insert(name, ty);
             }
         }
         if last_wedge_check.elapsed() > Duration::from_millis(500) {
             let now = Instant::now();
             last_wedge_check = now;
-            let kinds: Vec<(MsgType, Option<Instant>)> = sources.iter().map(|s| s.ty()).zip(last_rx.clone()).collect();
+            let kinds: Vec<(MsgType, Option<Instant>)> = sources.iter().map(|s| (s.ty(), s.last_received())).collect();
             for i in wedged(&kinds, now) {
                 log::warn!(
                     "{}: nothing for {} s while the other topics flow; replacing its reader (a wedged \
@@ -293,16 +298,14 @@ pub fn record(ros: &mut RosNode, cfg: &RecorderConfig, mut stop: impl FnMut() ->
                     WEDGED_AFTER.as_secs()
                 );
                 sources[i].resubscribe(ros)?;
-                last_rx[i] = Some(now);
             }
         }
         let mut any = false;
-        for (s, last) in sources.iter().zip(last_rx.iter_mut()) {
+        for s in &sources {
             s.drain(&mut buf);
             if buf.is_empty() {
                 continue;
             }
-            *last = Some(Instant::now());
             any = true;
             let now = SystemTime::now().duration_since(UNIX_EPOCH).unwrap_or_default().as_nanos() as u64;
             for data in buf.drain(..) {

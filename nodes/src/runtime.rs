@@ -46,36 +46,6 @@ pub fn dds_failure() -> Option<&'static str> {
     DDS_FAILURE.get().map(String::as_str)
 }
 
-#[cfg(test)]
-mod watchdog_tests {
-    use super::{is_dds_loop_failure, SequenceGaps};
-
-    #[test]
-    fn sequence_gaps_count_missing_samples_per_publisher() {
-        let mut g = SequenceGaps::default();
-        assert_eq!(g.observe('a', 5), Some(0), "samples before the first one seen are not lost");
-        assert_eq!(g.observe('a', 6), Some(0));
-        assert_eq!(g.observe('b', 1), Some(0));
-        assert_eq!(g.observe('a', 9), Some(2));
-        assert_eq!(g.observe('b', 2), Some(0));
-        assert_eq!(g.observe('a', 8), None, "seen already (or older than the newest): a repeat");
-        assert_eq!(g.observe('a', 9), None);
-        assert_eq!(g.observe('a', 11), Some(1), "a repeat does not disturb the count");
-    }
-
-    #[test]
-    fn recognises_the_two_rustdds_loop_failures_only() {
-        let eintr = "Os { code: 4, kind: Interrupted, message: \"Interrupted system call\" }";
-        assert!(is_dds_loop_failure("rustdds::rtps::dp_event_loop", &format!("dp_event_loop poll failed: {eintr}")));
-        assert!(is_dds_loop_failure(
-            "rustdds::discovery::discovery",
-            &format!("Failed in waiting of poll in discovery. {eintr}")
-        ));
-        assert!(!is_dds_loop_failure("rustdds::dds::pubsub", "Cannot remove Reader GUID"));
-        assert!(!is_dds_loop_failure("centroider", "dp_event_loop poll failed"));
-    }
-}
-
 /// Whether a log record says a rustdds event loop ended.
 fn is_dds_loop_failure(target: &str, message: &str) -> bool {
     (target.starts_with("rustdds::rtps::dp_event_loop") && message.contains("dp_event_loop poll failed"))
@@ -398,5 +368,35 @@ pub fn exit_code(name: &str, result: Result<()>) -> std::process::ExitCode {
 pub fn publish_or_log<M: Message + RosMessage>(publisher: &Publisher<M>, msg: M, what: &str) {
     if let Err(e) = publisher.publish(msg) {
         log::warn!("publishing {what} failed: {e}");
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{is_dds_loop_failure, SequenceGaps};
+
+    #[test]
+    fn sequence_gaps_count_missing_samples_per_publisher() {
+        let mut g = SequenceGaps::default();
+        assert_eq!(g.observe('a', 5), Some(0), "samples before the first one seen are not lost");
+        assert_eq!(g.observe('a', 6), Some(0));
+        assert_eq!(g.observe('b', 1), Some(0));
+        assert_eq!(g.observe('a', 9), Some(2));
+        assert_eq!(g.observe('b', 2), Some(0));
+        assert_eq!(g.observe('a', 8), None, "seen already (or older than the newest): a repeat");
+        assert_eq!(g.observe('a', 9), None);
+        assert_eq!(g.observe('a', 11), Some(1), "a repeat does not disturb the count");
+    }
+
+    #[test]
+    fn recognises_the_two_rustdds_loop_failures_only() {
+        let eintr = "Os { code: 4, kind: Interrupted, message: \"Interrupted system call\" }";
+        assert!(is_dds_loop_failure("rustdds::rtps::dp_event_loop", &format!("dp_event_loop poll failed: {eintr}")));
+        assert!(is_dds_loop_failure(
+            "rustdds::discovery::discovery",
+            &format!("Failed in waiting of poll in discovery. {eintr}")
+        ));
+        assert!(!is_dds_loop_failure("rustdds::dds::pubsub", "Cannot remove Reader GUID"));
+        assert!(!is_dds_loop_failure("centroider", "dp_event_loop poll failed"));
     }
 }

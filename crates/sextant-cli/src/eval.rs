@@ -329,6 +329,12 @@ fn log_rerun(
     Ok(())
 }
 
+/// The half-magnitude bin of `mag` (keyed by its centre × 100), created on first use.
+fn bin_at(bins: &mut BTreeMap<i64, Bin>, mag: f64) -> &mut Bin {
+    let centre = (mag * 2.0).floor() / 2.0 + 0.25;
+    bins.entry((centre * 100.0) as i64).or_insert_with(|| Bin { mag: centre, ..Default::default() })
+}
+
 #[derive(Default)]
 struct Summary {
     frames: usize,
@@ -364,7 +370,6 @@ fn write_outputs(
     let mut curves = Vec::new();
     let mut completeness = Vec::new();
     let wm = WindowModel { size_px: 7, psf: model.psf, sampling: model.sampling, sensor: model.sensor };
-    let bin_of = |m: f64| (m * 2.0).floor() / 2.0 + 0.25;
     for (ai, alg) in algorithms.iter().enumerate() {
         let mut s = Summary::default();
         let mut bins: BTreeMap<i64, Bin> = BTreeMap::new();
@@ -406,9 +411,7 @@ fn write_outputs(
             if let Some(t) = bag.truth.get(&r.stars.header.stamp.as_nanos()) {
                 let m = matches(t, &r.stars, ecfg.match_radius_px);
                 for star in &t.stars {
-                    bins.entry((bin_of(star.magnitude) * 100.0) as i64)
-                        .or_insert_with(|| Bin { mag: bin_of(star.magnitude), ..Default::default() })
-                        .n_true += 1;
+                    bin_at(&mut bins, star.magnitude).n_true += 1;
                 }
                 let mut used = vec![false; r.stars.stars.len()];
                 for &(_, si) in &m {
@@ -416,15 +419,12 @@ fn write_outputs(
                 }
                 for (si, os) in r.stars.stars.iter().enumerate() {
                     if os.flags == 0 && !used[si] && os.magnitude.is_finite() {
-                        let b = bin_of(os.magnitude);
-                        bins.entry((b * 100.0) as i64)
-                            .or_insert_with(|| Bin { mag: b, ..Default::default() })
-                            .spurious += 1;
+                        bin_at(&mut bins, os.magnitude).spurious += 1;
                     }
                 }
                 for (ti, si) in m {
                     let (ts, os) = (&t.stars[ti], &r.stars.stars[si]);
-                    let b = bins.entry((bin_of(ts.magnitude) * 100.0) as i64).or_default();
+                    let b = bin_at(&mut bins, ts.magnitude);
                     b.n_matched += 1;
                     b.sum_err2 += (os.u_px - ts.u_px).powi(2) + (os.v_px - ts.v_px).powi(2);
                     if os.magnitude.is_finite() {

@@ -20,12 +20,9 @@ use std::process::Command;
 use std::time::Duration;
 use support::*;
 
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
-
 fn python_json(script: &str, args: &[&str]) -> String {
-    let out = Command::new("python3").arg(root().join("tests/interop").join(script)).args(args).output().unwrap();
+    let out =
+        Command::new("python3").arg(workspace_root().join("tests/interop").join(script)).args(args).output().unwrap();
     assert!(
         out.status.success(),
         "{script} failed (pip install rosbags==0.11.9 mcap==1.6.0 mcap-ros2-support==0.6.0):\n{}",
@@ -35,7 +32,7 @@ fn python_json(script: &str, args: &[&str]) -> String {
 }
 
 fn sextant(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_sextant")).args(args).current_dir(root()).output().unwrap()
+    Command::new(env!("CARGO_BIN_EXE_sextant")).args(args).current_dir(workspace_root()).output().unwrap()
 }
 
 /// Record 20 frames of the default graph; returns the bag's path.
@@ -317,16 +314,21 @@ fn recorded_bags_read_everywhere_and_eval_reproduces_the_live_evaluator() {
     let bytes = std::fs::read(&bag).unwrap();
     let cut = dir.path().join("cut.mcap");
     std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
-    let o = sextant(&[
-        "eval",
-        cut.to_str().unwrap(),
-        "--algorithms",
-        "gauss_fit",
-        "--out",
-        dir.path().join("e4").to_str().unwrap(),
-    ]);
-    let err = String::from_utf8_lossy(&o.stderr).to_string();
-    assert!(o.status.success(), "{err}");
+    // `sextant eval` of a damaged bag succeeds; its stderr.
+    let eval_damaged = |bag: &Path, out: &str| {
+        let o = sextant(&[
+            "eval",
+            bag.to_str().unwrap(),
+            "--algorithms",
+            "gauss_fit",
+            "--out",
+            dir.path().join(out).to_str().unwrap(),
+        ]);
+        let err = String::from_utf8_lossy(&o.stderr).to_string();
+        assert!(o.status.success(), "{err}");
+        err
+    };
+    let err = eval_damaged(&cut, "e4");
     assert!(err.contains("truncated") && err.contains("% of the file"), "{err}");
     // A flipped byte in the middle: a damaged chunk is named by offset and skipped.
     let mut flipped = bytes.clone();
@@ -336,16 +338,7 @@ fn recorded_bags_read_everywhere_and_eval_reproduces_the_live_evaluator() {
     }
     let fl = dir.path().join("flip.mcap");
     std::fs::write(&fl, &flipped).unwrap();
-    let o = sextant(&[
-        "eval",
-        fl.to_str().unwrap(),
-        "--algorithms",
-        "gauss_fit",
-        "--out",
-        dir.path().join("e5").to_str().unwrap(),
-    ]);
-    let err = String::from_utf8_lossy(&o.stderr).to_string();
-    assert!(o.status.success(), "{err}");
+    let err = eval_damaged(&fl, "e5");
     assert!(err.contains("offset "), "{err}");
     // Empty file: an error, no crash.
     let empty = dir.path().join("empty.mcap");

@@ -207,22 +207,13 @@ pub fn log_stars(
             })),
     )?;
     if let Some(t) = truth {
-        let mut origins = Vec::new();
-        let mut vectors = Vec::new();
-        for ts in &t.stars {
-            let best = clean
-                .iter()
-                .map(|(_, s)| (s, (s.u_px - ts.u_px).hypot(s.v_px - ts.v_px)))
-                .min_by(|a, b| a.1.total_cmp(&b.1));
-            if let Some((s, d)) = best {
-                if d < 1.5 {
-                    origins.push((px(ts.u_px), px(ts.v_px)));
-                    vectors.push((
-                        ((s.u_px - ts.u_px) as f32) * RESIDUAL_SCALE,
-                        ((s.v_px - ts.v_px) as f32) * RESIDUAL_SCALE,
-                    ));
-                }
-            }
+        // The pairs the evaluator scores (one to one, nearest first, within its match radius).
+        let radius = sextant_nodes::evaluator::EvaluatorConfig::default().match_radius_px;
+        let (mut origins, mut vectors) = (Vec::new(), Vec::new());
+        for (ti, si) in sextant_nodes::evaluator::matches(t, stars, radius) {
+            let (ts, s) = (&t.stars[ti], &stars.stars[si]);
+            origins.push((px(ts.u_px), px(ts.v_px)));
+            vectors.push((((s.u_px - ts.u_px) as f32) * RESIDUAL_SCALE, ((s.v_px - ts.v_px) as f32) * RESIDUAL_SCALE));
         }
         rec.log(
             format!("frame/residuals/{alg}"),
