@@ -57,7 +57,10 @@ fn client<Req: Message + Clone + 'static, Resp: Message + 'static>(
     )?)
 }
 
-async fn call<Req: Message + 'static, Resp: Message + 'static>(
+/// How long to wait for an answer before sending the request again.
+const RESEND_AFTER: Duration = Duration::from_secs(1);
+
+async fn call<Req: Message + Clone + 'static, Resp: Message + 'static>(
     node: &Node,
     c: &Client<Req, Resp>,
     req: Req,
@@ -65,11 +68,25 @@ async fn call<Req: Message + 'static, Resp: Message + 'static>(
 ) -> anyhow::Result<Option<Resp>> {
     let go = async {
         c.wait_for_service(node).await;
-        // The server's reader can be discovered a moment before it is ready.
+        // The server's reader can be discovered a moment before it is ready, and its reply writer
+        // can match this client's reader after the reply went out (volatile: the reply is lost).
+        // So the request is sent again each second until an answer comes; get, set and list are
+        // idempotent.
         smol::Timer::after(Duration::from_millis(100)).await;
-        let id = c.async_send_request(req).await.map_err(|e| anyhow::anyhow!("sending the request: {e}"))?;
-        let resp = c.async_receive_response(id).await.map_err(|e| anyhow::anyhow!("receiving the response: {e:?}"))?;
-        Ok::<_, anyhow::Error>(Some(resp))
+        loop {
+            let id =
+                c.async_send_request(req.clone()).await.map_err(|e| anyhow::anyhow!("sending the request: {e}"))?;
+            let answer = smol::future::or(async { Some(c.async_receive_response(id).await) }, async {
+                smol::Timer::after(RESEND_AFTER).await;
+                None
+            })
+            .await;
+            if let Some(resp) = answer {
+                let resp = resp.map_err(|e| anyhow::anyhow!("receiving the response: {e:?}"))?;
+                return Ok::<_, anyhow::Error>(Some(resp));
+            }
+            log::debug!("no answer within {RESEND_AFTER:?}: sending the request again");
+        }
     };
     smol::future::or(go, async {
         smol::Timer::after(timeout).await;
