@@ -74,6 +74,16 @@ impl StarObservation {
     pub const FLAG_CENTROID_FAILED: u32 = 16;
     /// Below the reliable-detection threshold.
     pub const FLAG_FAINT: u32 = 32;
+    /// Every flag with its `.msg` constant name, in bit order (tied to the detector's own
+    /// `sextant_core::measure::detect::flags::ALL` by a test in sextant-pipeline).
+    pub const FLAGS: [(&'static str, u32); 6] = [
+        ("FLAG_HOT_PIXEL", Self::FLAG_HOT_PIXEL),
+        ("FLAG_SATURATED", Self::FLAG_SATURATED),
+        ("FLAG_MERGED", Self::FLAG_MERGED),
+        ("FLAG_EDGE", Self::FLAG_EDGE),
+        ("FLAG_CENTROID_FAILED", Self::FLAG_CENTROID_FAILED),
+        ("FLAG_FAINT", Self::FLAG_FAINT),
+    ];
 }
 
 /// `sextant_msgs/msg/StarObservations`: the centroider's output for one frame.

@@ -9,17 +9,17 @@
 
 use anyhow::{Context, Result};
 use sextant_msgs::builtin_interfaces::Time;
-use sextant_nodes::centroider::{Centroider, CentroiderConfig};
-use sextant_nodes::estimator::{Estimator, EstimatorConfig};
-use sextant_nodes::evaluator::{attitude_error, EvaluatorConfig};
-use sextant_nodes::scenario::{Scenario, Trajectory};
-use sextant_nodes::sky_simulator::{SkySimulator, SkySimulatorConfig};
+use sextant_pipeline::centroider::{Centroider, CentroiderConfig};
+use sextant_pipeline::estimator::{Estimator, EstimatorConfig};
+use sextant_pipeline::evaluator::{attitude_error, EvaluatorConfig};
+use sextant_pipeline::scenario::{Scenario, Trajectory};
+use sextant_pipeline::sky_simulator::{SkySimulator, SkySimulatorConfig};
 
 fn main() -> Result<()> {
     let mut args = std::env::args().skip(1);
     let floor: f64 = args.next().map(|s| s.parse()).transpose().context("FLOOR_PX")?.unwrap_or(0.0);
     let frames: u32 = args.next().map(|s| s.parse()).transpose().context("FRAMES")?.unwrap_or(30);
-    let catalog = sextant_nodes::CatalogConfig::default().load()?;
+    let catalog = sextant_pipeline::CatalogConfig::default().load()?;
     let slew = |rate_deg_s| Scenario::Slew { ra_deg: 83.8, dec_deg: -1.2, roll_deg: 0.0, rate_deg_s };
     println!("centroid_floor_px {floor}, {frames} frames per scenario, 10 Hz, Orion");
     println!("{:<34} {:>7} {:>6} {:>10} {:>6}", "scenario", "solved", "NEES", "xb RMS \"", "stars");

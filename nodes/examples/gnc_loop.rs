@@ -28,14 +28,14 @@ use sextant_msgs::builtin_interfaces::Time;
 use sextant_msgs::geometry_msgs::QuaternionStamped;
 use sextant_msgs::sextant::AttitudeSolution;
 use sextant_msgs::std_msgs::Header;
-use sextant_nodes::convert::{attitude_from_msg, msg_from_attitude};
+use sextant_nodes::graph;
 use sextant_nodes::names::Names;
-use sextant_nodes::qos;
 use sextant_nodes::runtime::{init_logging, RosNode};
+use sextant_pipeline::convert::{attitude_from_msg, msg_from_attitude};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
-const ARCSEC: f64 = 180.0 / std::f64::consts::PI * 3600.0;
+use sextant_core::units::ARCSEC_PER_RAD as ARCSEC;
 
 /// Rigid-body state: attitude (inertial_from_body) and body rate.
 #[derive(Clone, Copy)]
@@ -130,8 +130,8 @@ fn main() -> Result<()> {
     }
     std::fs::create_dir_all(&out)?;
     let mut ros = RosNode::start(Names::new("/", "gnc_loop", vec![])?, NodeOptions::new())?;
-    let command = ros.publisher::<QuaternionStamped>("attitude/command", qos::results())?;
-    let attitude = ros.subscription::<AttitudeSolution>("star_tracker/attitude", qos::results())?;
+    let command = ros.publisher_on::<QuaternionStamped>(&graph::ATTITUDE_COMMAND)?;
+    let attitude = ros.subscribe_to::<AttitudeSolution>(&graph::ATTITUDE)?;
     // Wait for the simulator's command reader, then a moment for the rest of the graph.
     let t0 = Instant::now();
     while ros.node.subscription_count("/attitude/command") == 0 {

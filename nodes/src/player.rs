@@ -1,7 +1,7 @@
 //! The player: republishes a bag with its recorded timing, like `ros2 bag play`.
 
+use crate::graph::MsgType;
 use crate::runtime::RosNode;
-use crate::topics::MsgType;
 use crate::with_msg_type;
 use anyhow::{ensure, Result};
 use ros2_client::Publisher;

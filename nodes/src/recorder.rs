@@ -5,8 +5,8 @@
 //! instead of stalling DDS. On SIGINT/SIGTERM the queue is drained and the bag finished (summary
 //! and index written).
 
+use crate::graph::{ros_topic_name, topic_of, MsgType, GRAPH};
 use crate::runtime::{RosNode, SequenceGaps};
-use crate::topics::{ros_topic_name, MsgType};
 use crate::with_msg_type;
 use anyhow::{bail, Context, Result};
 use ros2_client::Subscription;
@@ -51,19 +51,10 @@ impl Default for RecorderConfig {
     }
 }
 
-/// The graph's topics at the root namespace.
-pub const DEFAULT_TOPICS: [(&str, MsgType); 10] = [
-    ("/star_tracker/image", MsgType::Image),
-    ("/star_tracker/camera_info", MsgType::CameraInfo),
-    ("/star_tracker/truth", MsgType::SkyTruth),
-    ("/star_tracker/stars", MsgType::StarObservations),
-    ("/star_tracker/attitude", MsgType::AttitudeSolution),
-    ("/star_tracker/pose", MsgType::PoseStamped),
-    ("/star_tracker/attitude_error", MsgType::AttitudeError),
-    ("/star_tracker/centroid_error", MsgType::CentroidError),
-    ("/attitude/command", MsgType::QuaternionStamped),
-    ("/clock", MsgType::Clock),
-];
+/// The graph's topics at the root namespace (from [`GRAPH`]).
+pub fn default_topics() -> Vec<(String, MsgType)> {
+    GRAPH.iter().map(|t| (t.root_name(), t.ty)).collect()
+}
 
 /// What was recorded.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -244,15 +235,10 @@ pub fn record(ros: &mut RosNode, cfg: &RecorderConfig, mut stop: impl FnMut() ->
     let mut sources: Vec<Box<dyn Source>> = Vec::new();
     let mut known: HashMap<String, MsgType> = HashMap::new();
     for t in &cfg.topics {
-        // The type from the topic's last name segment, as in the graph's own table.
-        let last = t.rsplit('/').next().unwrap_or("");
-        let ty = DEFAULT_TOPICS
-            .iter()
-            .find(|(name, _)| name.rsplit('/').next() == Some(last))
-            .map(|(_, ty)| *ty)
-            .with_context(|| {
-                format!("topic {t}: the type is not known from its name; record it by discovery (topics = [])")
-            })?;
+        // The type from the graph's table: the topic in any namespace (relative names) or exactly.
+        let ty = topic_of(t).map(|g| g.ty).with_context(|| {
+            format!("topic {t} is not one of the graph's (nodes/src/graph.rs); record it by discovery (topics = [])")
+        })?;
         sources.push(subscribe(ros, t, ty)?);
         known.insert(t.clone(), ty);
     }
@@ -261,9 +247,9 @@ pub fn record(ros: &mut RosNode, cfg: &RecorderConfig, mut stop: impl FnMut() ->
         // The graph's own topics from the start (before discovery sees them: no first frame lost);
         // everything else (namespaced chains) as discovery finds its writers, which the nodes
         // create at start-up, well before the first frame.
-        for (t, ty) in DEFAULT_TOPICS {
-            sources.push(subscribe(ros, t, ty)?);
-            known.insert(t.to_string(), ty);
+        for (t, ty) in default_topics() {
+            sources.push(subscribe(ros, &t, ty)?);
+            known.insert(t, ty);
         }
     }
     let mut last_discovery = Instant::now() - Duration::from_secs(10);

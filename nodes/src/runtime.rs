@@ -2,6 +2,7 @@
 //! publishers and subscriptions by resolved name, the spinner, and shutdown on SIGINT/SIGTERM.
 
 use crate::args::{NodeArgs, RosArgs};
+use crate::graph::Topic;
 use crate::names::Names;
 use anyhow::{bail, Context as _, Result};
 use ros2_client::{
@@ -269,6 +270,45 @@ impl RosNode {
         Ok((topic, resolved))
     }
 
+    /// A publisher on a topic of the graph, with the graph's QoS. Errors if `M` is not the
+    /// topic's type (a mismatch would otherwise be silence).
+    pub fn publisher_on<M: RosMessage + Message>(&mut self, topic: &Topic) -> Result<Publisher<M>> {
+        check_type::<M>(topic)?;
+        self.publisher(topic.name, topic.qos())
+    }
+
+    /// A subscription to a topic of the graph, with the graph's QoS.
+    pub fn subscribe_to<M: RosMessage + Message + 'static>(&mut self, topic: &Topic) -> Result<Subscription<M>> {
+        self.subscribe_with::<M>(topic, topic.qos())
+    }
+
+    /// A subscription to a topic of the graph with a reader QoS of the caller's (the live
+    /// centroider's best-effort image reader).
+    pub fn subscribe_with<M: RosMessage + Message + 'static>(
+        &mut self,
+        topic: &Topic,
+        qos: QosProfile,
+    ) -> Result<Subscription<M>> {
+        check_type::<M>(topic)?;
+        self.subscription(topic.name, qos)
+    }
+
+    /// A subscription to a graph topic under another namespace prefix (`/alg/iwcog` +
+    /// `star_tracker/stars`; the Rerun bridge follows every chain).
+    pub fn subscribe_under<M: RosMessage + Message + 'static>(
+        &mut self,
+        prefix: &str,
+        topic: &Topic,
+    ) -> Result<Subscription<M>> {
+        check_type::<M>(topic)?;
+        let name = if topic.name.starts_with('/') {
+            topic.name.to_string()
+        } else {
+            format!("{}/{}", prefix.trim_end_matches('/'), topic.name)
+        };
+        self.subscription(&name, topic.qos())
+    }
+
     /// A publisher of `M` on `name` (resolved and remapped).
     pub fn publisher<M: RosMessage + Message>(&mut self, name: &str, qos: QosProfile) -> Result<Publisher<M>> {
         let (topic, resolved) = self.topic::<M>(name, &qos)?;
@@ -286,6 +326,13 @@ impl RosNode {
         log::debug!("subscribing {} on {resolved}", M::ros_name());
         self.node.create_subscription(&topic, None).with_context(|| format!("subscription on {resolved}"))
     }
+}
+
+fn check_type<M: RosMessage>(topic: &Topic) -> Result<()> {
+    if M::ros_name() != topic.ty.ros_name() {
+        bail!("topic {} carries {}, not {} (nodes/src/graph.rs)", topic.name, topic.ty.ros_name(), M::ros_name());
+    }
+    Ok(())
 }
 
 impl Drop for RosNode {

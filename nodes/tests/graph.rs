@@ -3,12 +3,11 @@
 //! own ROS_DOMAIN_ID.
 
 #![allow(clippy::unwrap_used)] // test helpers outside #[test] functions
-mod support;
 
 use sextant_msgs::sextant::{AttitudeError, AttitudeSolution, CentroidError, SkyTruth, StarObservations};
-use sextant_nodes::qos;
+use sextant_nodes::graph::QosClass;
+use sextant_testkit::*;
 use std::time::Duration;
-use support::*;
 
 /// χ²(3) 99.9 % quantile: a per-frame NEES above it is a 1-in-1000 event for honest covariances.
 const CHI2_3_999: f64 = 16.27;
@@ -74,9 +73,10 @@ fn slew_attitudes_agree_with_truth_within_their_covariance() {
     let domain = 11;
     let dir = tempfile::tempdir().unwrap();
     let mut me = listener("slew_test", domain);
-    let att_sub = me.subscription::<AttitudeSolution>("/star_tracker/attitude", qos::results()).unwrap();
-    let err_sub = me.subscription::<AttitudeError>("/star_tracker/attitude_error", qos::results()).unwrap();
-    let truth_sub = me.subscription::<SkyTruth>("/star_tracker/truth", qos::results()).unwrap();
+    let att_sub = me.subscription::<AttitudeSolution>("/star_tracker/attitude", QosClass::Results.profile()).unwrap();
+    let err_sub =
+        me.subscription::<AttitudeError>("/star_tracker/attitude_error", QosClass::Results.profile()).unwrap();
+    let truth_sub = me.subscription::<SkyTruth>("/star_tracker/truth", QosClass::Results.profile()).unwrap();
     let mut nodes = chain(domain, dir.path(), None, "gauss_fit");
     // Image readers: the centroider and (to be sure the chain is up) wait for it.
     nodes.push(simulator(domain, dir.path(), 40, 1, &[]));
@@ -125,7 +125,7 @@ fn algorithm_switch_through_the_parameter_service_loses_no_frame() {
     let domain = 12;
     let dir = tempfile::tempdir().unwrap();
     let mut me = listener("switch_test", domain);
-    let stars_sub = me.subscription::<StarObservations>("/star_tracker/stars", qos::results()).unwrap();
+    let stars_sub = me.subscription::<StarObservations>("/star_tracker/stars", QosClass::Results.profile()).unwrap();
     let mut nodes = chain(domain, dir.path(), None, "gauss_fit");
     nodes.push(simulator(domain, dir.path(), 60, 1, &[]));
     let mut lists = Vec::new();
@@ -174,7 +174,7 @@ fn a_starved_centroider_skips_to_the_newest_frame_and_counts_every_frame_it_miss
     let domain = 17;
     let dir = tempfile::tempdir().unwrap();
     let mut me = listener("overload_test", domain);
-    let stars_sub = me.subscription::<StarObservations>("/star_tracker/stars", qos::results()).unwrap();
+    let stars_sub = me.subscription::<StarObservations>("/star_tracker/stars", QosClass::Results.profile()).unwrap();
     // The live default (skip to the newest frame when behind) on CPU 0, the simulator on another.
     let other_cpu = cpu_beside_cpu0();
     let cen = NodeProcess::start_wrapped(
@@ -275,10 +275,18 @@ fn side_by_side_chains_give_one_error_stream_per_algorithm() {
     let mut me = listener("side_by_side_test", domain);
     let mut subs = Vec::new();
     for a in algorithms {
-        let att =
-            me.subscription::<AttitudeError>(&format!("/alg/{a}/star_tracker/attitude_error"), qos::results()).unwrap();
-        let cen =
-            me.subscription::<CentroidError>(&format!("/alg/{a}/star_tracker/centroid_error"), qos::results()).unwrap();
+        let att = me
+            .subscription::<AttitudeError>(
+                &format!("/alg/{a}/star_tracker/attitude_error"),
+                QosClass::Results.profile(),
+            )
+            .unwrap();
+        let cen = me
+            .subscription::<CentroidError>(
+                &format!("/alg/{a}/star_tracker/centroid_error"),
+                QosClass::Results.profile(),
+            )
+            .unwrap();
         subs.push((a, att, cen, Vec::new(), Vec::new()));
     }
     let mut nodes = Vec::new();
@@ -320,10 +328,10 @@ fn bad_messages_are_logged_and_skipped_and_lockstep_follows_commands() {
     let domain = 14;
     let dir = tempfile::tempdir().unwrap();
     let mut me = listener("bad_input_test", domain);
-    let images = me.publisher::<Image>("/star_tracker/image", qos::image()).unwrap();
-    let commands = me.publisher::<QuaternionStamped>("/attitude/command", qos::results()).unwrap();
-    let stars_sub = me.subscription::<StarObservations>("/star_tracker/stars", qos::results()).unwrap();
-    let truth_sub = me.subscription::<SkyTruth>("/star_tracker/truth", qos::results()).unwrap();
+    let images = me.publisher::<Image>("/star_tracker/image", QosClass::Image.profile()).unwrap();
+    let commands = me.publisher::<QuaternionStamped>("/attitude/command", QosClass::Results.profile()).unwrap();
+    let stars_sub = me.subscription::<StarObservations>("/star_tracker/stars", QosClass::Results.profile()).unwrap();
+    let truth_sub = me.subscription::<SkyTruth>("/star_tracker/truth", QosClass::Results.profile()).unwrap();
     let mut nodes = chain(domain, dir.path(), None, "gauss_fit");
     nodes.push(NodeProcess::start(
         "sky_simulator",

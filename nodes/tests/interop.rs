@@ -4,15 +4,14 @@
 //! simulator obeys (tests/interop/cyclone_peer.py).
 
 #![allow(clippy::unwrap_used)] // test helpers outside #[test] functions
-mod support;
 
 use sextant_core::attitude::Attitude;
 use sextant_msgs::sensor_msgs::Image;
 use sextant_msgs::sextant::StarObservations;
-use sextant_nodes::qos;
+use sextant_nodes::graph::QosClass;
+use sextant_testkit::*;
 use std::path::Path;
 use std::process::Command;
-use support::*;
 
 fn field<'a>(json: &'a str, key: &str) -> &'a str {
     let start =
@@ -36,8 +35,8 @@ fn cyclone_dds_reads_sextant_topics_and_commands_the_simulator() {
     let domain = 21;
     let dir = tempfile::tempdir().unwrap();
     let mut me = listener("interop_test", domain);
-    let images = me.subscription::<Image>("/star_tracker/image", qos::image()).unwrap();
-    let stars = me.subscription::<StarObservations>("/star_tracker/stars", qos::results()).unwrap();
+    let images = me.subscription::<Image>("/star_tracker/image", QosClass::Image.profile()).unwrap();
+    let stars = me.subscription::<StarObservations>("/star_tracker/stars", QosClass::Results.profile()).unwrap();
     let ros_args = strings(&["--ros-args"]);
     let mut nodes = vec![
         NodeProcess::start("centroider", "centroider", &ros_args, domain, dir.path()),

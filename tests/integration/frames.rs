@@ -9,10 +9,10 @@
 //! beyond 5 sigma of the truth under their own covariance.
 
 use sextant_core::attitude::Attitude;
-use sextant_core::catalog::{synthetic_catalog, Catalog};
-use sextant_core::detect::{detect, flags, Detection, DetectionConfig};
-use sextant_core::frame::{FixedPattern, FrameModel};
-use sextant_core::sky::stars_in_view;
+use sextant_core::catalog::{default_synthetic_catalog, Catalog};
+use sextant_core::measure::detect::{detect, flags, Detection, DetectionConfig};
+use sextant_core::sim::frame::{FixedPattern, FrameModel};
+use sextant_core::sim::sky::stars_in_view;
 
 /// The Hipparcos catalog of `data/` (V <= 7.5), propagated to 2026.0.
 pub fn hipparcos() -> Catalog {
@@ -23,7 +23,7 @@ pub fn hipparcos() -> Catalog {
 
 #[test]
 fn hundred_attitudes_complete_and_clean_synthetic() {
-    hundred_attitudes(&synthetic_catalog(23_268, -1.5, 7.5, 2026).expect("catalog"), "synthetic");
+    hundred_attitudes(&default_synthetic_catalog().expect("catalog"), "synthetic");
 }
 
 #[test]
@@ -43,7 +43,7 @@ fn hundred_attitudes(catalog: &Catalog, name: &str) {
         let truth = stars_in_view(catalog, &model, &att, [0.0; 3], 7.5, 6.0).expect("view");
         let stars: Vec<_> = truth.iter().map(|t| t.pixel_star()).collect();
         let frame = model.render(&stars, &pattern, 5, k).expect("render");
-        let dets = detect(&frame, &model, &cfg).expect("detect");
+        let dets = detect(&frame, &model.instrument(), &cfg).expect("detect");
         let usable: Vec<_> = dets.iter().filter_map(|d| d.usable()).collect();
         usable_total += usable.len() as u32;
         // Stars whose ROI fits on the frame and that have no brighter-than-V 7.5 neighbour

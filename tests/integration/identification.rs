@@ -8,11 +8,12 @@
 
 use rand::Rng;
 use sextant_core::attitude::Attitude;
-use sextant_core::detect::DetectionConfig;
-use sextant_core::frame::{FixedPattern, FrameModel};
-use sextant_core::identify::{lost_in_space, observe, Database, IdentifyConfig, Observed};
-use sextant_core::sky::stars_in_view;
-use sextant_core::wahba::attitude_error_arcsec;
+use sextant_core::measure::detect::DetectionConfig;
+use sextant_core::measure::identify::{lost_in_space, Database, IdentifyConfig, Observed};
+use sextant_core::measure::observe;
+use sextant_core::measure::wahba::attitude_error_arcsec;
+use sextant_core::sim::frame::{FixedPattern, FrameModel};
+use sextant_core::sim::sky::stars_in_view;
 
 fn run(false_stars: usize, seed: u64) -> (u32, u32, u32, f64) {
     let catalog = crate::frames::hipparcos();
@@ -31,7 +32,7 @@ fn run(false_stars: usize, seed: u64) -> (u32, u32, u32, f64) {
             .map(|t| t.pixel_star())
             .collect();
         let frame = model.render(&stars, &pattern, seed, k).expect("render");
-        let mut obs: Vec<Observed> = observe(&frame, &model, &DetectionConfig::default()).expect("detect");
+        let mut obs: Vec<Observed> = observe(&frame, &model.instrument(), &DetectionConfig::default()).expect("detect");
         if obs.len() < 4 {
             continue;
         }

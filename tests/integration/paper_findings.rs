@@ -7,7 +7,7 @@
 //! `Z = 4` a correct implementation fails a single comparison with probability < 1e-4; the seed
 //! is fixed, so the outcome is reproducible.
 
-use sextant_core::centroid::AlgorithmId::{self, *};
+use sextant_core::measure::centroid::AlgorithmId::{self, *};
 use sextant_core::montecarlo::{magnitude_range, run, CellStats, MonteCarloConfig, MonteCarloResults};
 use std::sync::OnceLock;
 

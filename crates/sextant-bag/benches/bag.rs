@@ -6,14 +6,14 @@
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use sextant_bag::{read_bag, BagWriter, Compression, Flow, Qos, WriterOptions};
 use sextant_core::attitude::Attitude;
-use sextant_core::catalog::synthetic_catalog;
-use sextant_core::frame::{FixedPattern, FrameModel};
-use sextant_core::sky::stars_in_view;
+use sextant_core::catalog::default_synthetic_catalog;
+use sextant_core::sim::frame::{FixedPattern, FrameModel};
+use sextant_core::sim::sky::stars_in_view;
 use sextant_msgs::sensor_msgs::Image;
 
 fn frame() -> Image {
     let model = FrameModel::default();
-    let cat = synthetic_catalog(23_268, -1.5, 7.5, 2026).unwrap();
+    let cat = default_synthetic_catalog().unwrap();
     let att = Attitude::from_ra_dec_roll_deg(83.8, -1.2, 0.0).unwrap();
     let stars: Vec<_> =
         stars_in_view(&cat, &model, &att, [0.0; 3], 7.5, 6.0).unwrap().iter().map(|t| t.pixel_star()).collect();

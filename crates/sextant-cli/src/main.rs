@@ -4,6 +4,7 @@
 //! exit with status 1 (2 for usage errors, from clap).
 
 mod args;
+#[cfg(feature = "dds")]
 mod bagcmd;
 mod eval;
 mod montecarlo;
@@ -30,7 +31,29 @@ fn run(cli: args::Cli) -> anyhow::Result<()> {
         args::Command::Render(a) => render::run(&a),
         args::Command::Solve(a) => solve::run(&a),
         args::Command::Eval(a) => eval::run(&a),
+        #[cfg(feature = "dds")]
         args::Command::Record(a) => bagcmd::record(&a),
+        #[cfg(feature = "dds")]
         args::Command::Play(a) => bagcmd::play(&a),
+        #[cfg(not(feature = "dds"))]
+        args::Command::Record(_) | args::Command::Play(_) => Err(missing_feature("record and play", "dds")),
     }
+}
+
+/// Refuse a `--rerun FILE` output up front when this build has no Rerun.
+pub(crate) fn no_rerun_in_this_build(rerun: Option<&std::path::Path>) -> anyhow::Result<()> {
+    match rerun {
+        Some(path) if !cfg!(feature = "rerun") => Err(missing_feature(&format!("--rerun {}", path.display()), "rerun")),
+        _ => Ok(()),
+    }
+}
+
+/// The error of a command or output this build leaves out (the default build has no DDS and no
+/// Rerun, so `sextant montecarlo` builds in a couple of minutes).
+#[allow(dead_code)]
+pub(crate) fn missing_feature(what: &str, feature: &str) -> anyhow::Error {
+    anyhow::anyhow!(
+        "{what} need(s) the `{feature}` feature, which this build of `sextant` leaves out: \
+         cargo build --release -p sextant-cli --features {feature} (or --features full for everything)"
+    )
 }

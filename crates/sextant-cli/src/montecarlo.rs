@@ -5,10 +5,10 @@ use crate::args::MonteCarloArgs;
 use crate::plot;
 use anyhow::{bail, Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
-use sextant_core::centroid::{centroid, AlgorithmId, CentroidFailure};
+use sextant_core::image::Window;
+use sextant_core::measure::centroid::{centroid, AlgorithmId, CentroidFailure};
 use sextant_core::montecarlo::{self, magnitude_range, simulate_window, MonteCarloConfig, MonteCarloResults};
 use sextant_core::psf::PixelSampling;
-use sextant_core::window::Window;
 use std::fmt::Write as _;
 use std::path::Path;
 use std::time::Instant;
@@ -243,6 +243,7 @@ fn summary(cfg: &MonteCarloConfig, r: &MonteCarloResults) -> String {
 
 /// Entry point of `sextant montecarlo`.
 pub fn run(a: &MonteCarloArgs) -> Result<()> {
+    crate::no_rerun_in_this_build(a.rerun.as_deref())?;
     let cfg = build_config(a)?;
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating output directory {}", a.out.display()))?;
     write(&a.out, "config.toml", &toml::to_string(&cfg).context("serialising the effective config")?)?;
@@ -265,6 +266,8 @@ pub fn run(a: &MonteCarloArgs) -> Result<()> {
     write(&a.out, "results.csv", &results_csv(&results))?;
     write(&a.out, "failures.csv", &failures_csv(&results))?;
     print!("{}", summary(&cfg, &results));
+    // Without the `rerun` feature a --rerun FILE was refused before the run.
+    #[cfg(feature = "rerun")]
     if let Some(path) = &a.rerun {
         let rec = sextant_rerun::open("sextant_montecarlo", &sextant_rerun::Sink::Save(path.clone()))?;
         sextant_rerun::log_montecarlo(&rec, &cfg, &results)?;

@@ -6,7 +6,7 @@
 use anyhow::{anyhow, Result};
 use plotters::coord::{CoordTranslate, Shift};
 use plotters::prelude::*;
-use sextant_core::centroid::AlgorithmId;
+use sextant_core::measure::centroid::AlgorithmId;
 use sextant_core::montecarlo::{CellStats, MonteCarloConfig, MonteCarloResults};
 use std::path::Path;
 use std::sync::Once;

@@ -4,11 +4,12 @@ use crate::args::RenderArgs;
 use anyhow::{bail, Context, Result};
 use image::{ImageBuffer, Luma, Rgb};
 use sextant_core::attitude::Attitude;
-use sextant_core::catalog::{synthetic_catalog, Catalog};
-use sextant_core::centroid::AlgorithmId;
-use sextant_core::detect::{detect, Detection, DetectionConfig};
-use sextant_core::frame::{FixedPattern, Frame, FrameModel};
-use sextant_core::sky::{stars_in_view, TrueStar};
+use sextant_core::catalog::{default_synthetic_catalog, Catalog};
+use sextant_core::image::Frame;
+use sextant_core::measure::centroid::AlgorithmId;
+use sextant_core::measure::detect::{detect, Detection, DetectionConfig};
+use sextant_core::sim::frame::{FixedPattern, FrameModel};
+use sextant_core::sim::sky::{stars_in_view, TrueStar};
 use std::fmt::Write as _;
 use std::path::Path;
 
@@ -30,7 +31,7 @@ fn parse_rate(s: &str) -> Result<[f64; 3]> {
 /// propagated from `catalog_epoch` to `epoch`.
 pub fn load_catalog(catalog: Option<&Path>, synthetic: bool, catalog_epoch: f64, epoch: f64) -> Result<Catalog> {
     if synthetic {
-        return Ok(synthetic_catalog(23_268, -1.5, 7.5, 2026)?);
+        return Ok(default_synthetic_catalog()?);
     }
     let path = catalog.map(Path::to_path_buf).unwrap_or_else(|| DEFAULT_CATALOG.into());
     let text = std::fs::read_to_string(&path).with_context(|| {
@@ -161,7 +162,7 @@ pub fn run(a: &RenderArgs) -> Result<()> {
     let render_ms = t0.elapsed().as_secs_f64() * 1e3;
     let cfg = DetectionConfig { algorithm, ..DetectionConfig::default() };
     let t1 = std::time::Instant::now();
-    let dets = detect(&frame, &model, &cfg)?;
+    let dets = detect(&frame, &model.instrument(), &cfg)?;
     let detect_ms = t1.elapsed().as_secs_f64() * 1e3;
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     write_frame_png(&frame, &a.out.join("frame.png"))?;

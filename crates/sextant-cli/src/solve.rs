@@ -6,16 +6,18 @@ use crate::render::{load_catalog, load_model};
 use anyhow::{bail, Context, Result};
 use sextant_core::attitude::Attitude;
 use sextant_core::catalog::Catalog;
-use sextant_core::centroid::AlgorithmId;
-use sextant_core::detect::DetectionConfig;
-use sextant_core::frame::{FixedPattern, Frame, FrameModel};
-use sextant_core::identify::{lost_in_space, observe, Database, Identification, IdentifyConfig, Observed};
+use sextant_core::image::Frame;
+use sextant_core::measure::centroid::AlgorithmId;
+use sextant_core::measure::detect::DetectionConfig;
+use sextant_core::measure::identify::{lost_in_space, Database, Identification, IdentifyConfig, Observed};
+use sextant_core::measure::observe;
+use sextant_core::measure::wahba::attitude_error_arcsec;
 use sextant_core::rng::stream;
-use sextant_core::sky::stars_in_view;
-use sextant_core::wahba::attitude_error_arcsec;
+use sextant_core::sim::frame::{FixedPattern, FrameModel};
+use sextant_core::sim::sky::stars_in_view;
 use std::time::Instant;
 
-const ARCSEC_PER_RAD: f64 = 180.0 / std::f64::consts::PI * 3600.0;
+use sextant_core::units::ARCSEC_PER_RAD;
 
 fn database(a: &SolveArgs, catalog: &Catalog, model: &FrameModel) -> Result<Database> {
     let cam = &model.camera;
@@ -51,7 +53,7 @@ fn database(a: &SolveArgs, catalog: &Catalog, model: &FrameModel) -> Result<Data
 }
 
 fn observations(frame: &Frame, model: &FrameModel, algorithm: AlgorithmId) -> Result<Vec<Observed>> {
-    Ok(observe(frame, model, &DetectionConfig { algorithm, ..DetectionConfig::default() })?)
+    Ok(observe(frame, &model.instrument(), &DetectionConfig { algorithm, ..DetectionConfig::default() })?)
 }
 
 fn read_frame(path: &std::path::Path, model: &FrameModel) -> Result<Frame> {

@@ -8,17 +8,14 @@
 
 #![allow(clippy::unwrap_used)] // test helpers outside #[test] functions
 
-#[path = "../../../nodes/tests/support/mod.rs"]
-mod support;
-
 use sextant_bag::{cdr, read_bag, Flow};
 use sextant_msgs::sensor_msgs::Image;
 use sextant_msgs::sextant::{AttitudeSolution, SkyTruth, StarObservations};
+use sextant_testkit::*;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Duration;
-use support::*;
 
 fn python_json(script: &str, args: &[&str]) -> String {
     let out =
@@ -350,7 +347,7 @@ fn recorded_bags_read_everywhere_and_eval_reproduces_the_live_evaluator() {
 
 #[test]
 fn play_republishes_a_bag_with_its_timing_for_the_nodes() {
-    use sextant_nodes::qos;
+    use sextant_nodes::graph::QosClass;
     let _one_graph_at_a_time = serial();
     if !isolated("play_republishes_a_bag_with_its_timing_for_the_nodes") {
         return;
@@ -368,7 +365,7 @@ fn play_republishes_a_bag_with_its_timing_for_the_nodes() {
     // A fresh centroider on another domain, fed by `sextant play`.
     let domain = 33;
     let mut me = listener("play_test", domain);
-    let sub = me.subscription::<StarObservations>("/star_tracker/stars", qos::results()).unwrap();
+    let sub = me.subscription::<StarObservations>("/star_tracker/stars", QosClass::Results.profile()).unwrap();
     // Every frame, in order: a stall of the machine must not make it skip to the newest frame.
     let cen_args = strings(&["--ros-args", "-p", "when_behind:=process_all"]);
     let cen = NodeProcess::start("centroider", "centroider", &cen_args, domain, dir.path());

@@ -8,12 +8,13 @@
 #![allow(missing_docs)] // criterion_group! generates an undocumented function
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion, Throughput};
-use sextant_core::background::edge_background;
-use sextant_core::centroid::{centroid, AlgorithmId, CentroidConfig};
-use sextant_core::crlb::crlb;
+use sextant_core::image::Window;
+use sextant_core::measure::background::edge_background;
+use sextant_core::measure::centroid::{centroid, AlgorithmId, CentroidConfig};
+use sextant_core::measure::crlb::crlb;
 use sextant_core::montecarlo::simulate_window;
-use sextant_core::poisson::sample_poisson;
-use sextant_core::window::{Window, WindowModel};
+use sextant_core::sim::poisson::sample_poisson;
+use sextant_core::window::WindowModel;
 use std::hint::black_box;
 
 fn windows(model: &WindowModel, n: u64, mags: &[f64]) -> Vec<Window> {

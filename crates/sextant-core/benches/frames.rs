@@ -12,9 +12,9 @@ use nalgebra::Vector3;
 use rand::Rng;
 use sextant_core::camera::Camera;
 use sextant_core::catalog::synthetic_catalog;
-use sextant_core::centroid::AlgorithmId;
-use sextant_core::detect::{detect, DetectionConfig};
-use sextant_core::frame::{FixedPattern, FrameModel, PixelStar};
+use sextant_core::measure::centroid::AlgorithmId;
+use sextant_core::measure::detect::{detect, DetectionConfig};
+use sextant_core::sim::frame::{FixedPattern, FrameModel, PixelStar};
 use std::hint::black_box;
 
 fn cone(c: &mut Criterion) {
@@ -71,10 +71,11 @@ fn detection(c: &mut Criterion) {
     let pattern = FixedPattern::new(&model);
     let stars = sixty_stars(&model, 13);
     let frame = model.render(&stars, &pattern, 2, 0).expect("render");
+    let instrument = model.instrument();
     for alg in [AlgorithmId::GaussFit, AlgorithmId::FastGauss, AlgorithmId::CogThreshold] {
         let cfg = DetectionConfig { algorithm: alg, ..DetectionConfig::default() };
         c.bench_function(&format!("detect_1024x1024_60_stars_{}", alg.name()), |b| {
-            b.iter(|| black_box(detect(black_box(&frame), &model, &cfg).expect("detect")))
+            b.iter(|| black_box(detect(black_box(&frame), &instrument, &cfg).expect("detect")))
         });
     }
 }
@@ -97,18 +98,19 @@ fn detection_orion(c: &mut Criterion) {
     let cat = sextant_core::catalog::Catalog::parse_csv(&text, 1991.25, 2026.0).expect("parse");
     let model = FrameModel::default();
     let att = sextant_core::attitude::Attitude::from_ra_dec_roll_deg(83.8, -5.4, 0.0).expect("attitude");
-    let truth = sextant_core::sky::stars_in_view(&cat, &model, &att, [0.0; 3], 7.5, 6.0).expect("view");
+    let truth = sextant_core::sim::sky::stars_in_view(&cat, &model, &att, [0.0; 3], 7.5, 6.0).expect("view");
     let stars: Vec<PixelStar> = truth.iter().map(|t| t.pixel_star()).collect();
     let pattern = FixedPattern::new(&model);
     c.bench_function(&format!("render_1024x1024_orion_{}_stars", stars.len()), |b| {
         b.iter(|| black_box(model.render(black_box(&stars), &pattern, 1, 0).expect("render")))
     });
     let frame = model.render(&stars, &pattern, 1, 0).expect("render");
+    let instrument = model.instrument();
     for alg in [AlgorithmId::GaussFit, AlgorithmId::FastGauss] {
         let cfg = DetectionConfig { algorithm: alg, ..DetectionConfig::default() };
-        let n = detect(&frame, &model, &cfg).expect("detect").iter().filter(|d| d.usable().is_some()).count();
+        let n = detect(&frame, &instrument, &cfg).expect("detect").iter().filter(|d| d.usable().is_some()).count();
         c.bench_function(&format!("detect_1024x1024_orion_{n}_measured_{}", alg.name()), |b| {
-            b.iter(|| black_box(detect(black_box(&frame), &model, &cfg).expect("detect")))
+            b.iter(|| black_box(detect(black_box(&frame), &instrument, &cfg).expect("detect")))
         });
     }
 }

@@ -8,15 +8,16 @@
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use sextant_core::attitude::Attitude;
-use sextant_core::catalog::synthetic_catalog;
-use sextant_core::detect::DetectionConfig;
-use sextant_core::frame::{FixedPattern, FrameModel};
-use sextant_core::identify::{lost_in_space, observe, track, Database, IdentifyConfig, Observed};
-use sextant_core::sky::stars_in_view;
+use sextant_core::catalog::default_synthetic_catalog;
+use sextant_core::measure::detect::DetectionConfig;
+use sextant_core::measure::identify::{lost_in_space, track, Database, IdentifyConfig, Observed};
+use sextant_core::measure::observe;
+use sextant_core::sim::frame::{FixedPattern, FrameModel};
+use sextant_core::sim::sky::stars_in_view;
 use std::hint::black_box;
 
 fn identification(c: &mut Criterion) {
-    let catalog = synthetic_catalog(23_268, -1.5, 7.5, 2026).expect("catalog");
+    let catalog = default_synthetic_catalog().expect("catalog");
     let model = FrameModel::default();
     let cam = model.camera;
     let cfg = IdentifyConfig::for_camera(cam.half_diagonal_fov_rad(), cam.focal_length_px());
@@ -39,7 +40,7 @@ fn identification(c: &mut Criterion) {
                 .map(|t| t.pixel_star())
                 .collect();
             let frame = model.render(&stars, &pattern, 1, k).expect("render");
-            let obs = observe(&frame, &model, &DetectionConfig::default()).expect("detect");
+            let obs = observe(&frame, &model.instrument(), &DetectionConfig::default()).expect("detect");
             (obs, truth)
         })
         .collect();

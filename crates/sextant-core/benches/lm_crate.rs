@@ -13,12 +13,13 @@
 use criterion::{criterion_group, criterion_main, Criterion};
 use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt};
 use nalgebra::{Owned, SMatrix, SVector, Vector4, U4, U49};
-use sextant_core::background::edge_background;
-use sextant_core::centroid::{centroid, AlgorithmId, CentroidConfig};
+use sextant_core::image::Window;
+use sextant_core::measure::background::edge_background;
+use sextant_core::measure::centroid::{centroid, AlgorithmId, CentroidConfig};
 use sextant_core::montecarlo::simulate_window;
 use sextant_core::psf::{AxisProfile, GaussianPsf, Outputs, PixelSampling};
 use sextant_core::sensor::SensorModel;
-use sextant_core::window::{Window, WindowModel};
+use sextant_core::window::WindowModel;
 use std::hint::black_box;
 
 #[derive(Clone, Copy)]

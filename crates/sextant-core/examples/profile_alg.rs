@@ -1,8 +1,9 @@
 //! Run one algorithm in a loop for profiling (callgrind, perf) and report its mean iterations:
 //! `cargo run --release --example profile_alg -- ALGORITHM|generate [CALLS] [MAGNITUDE]`.
-use sextant_core::centroid::{centroid, AlgorithmId, CentroidConfig};
+use sextant_core::image::Window;
+use sextant_core::measure::centroid::{centroid, AlgorithmId, CentroidConfig};
 use sextant_core::montecarlo::simulate_window;
-use sextant_core::window::{Window, WindowModel};
+use sextant_core::window::WindowModel;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut args = std::env::args().skip(1);

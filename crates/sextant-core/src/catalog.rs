@@ -17,7 +17,7 @@ use crate::error::{Error, Result};
 use nalgebra::Vector3;
 
 /// Milliarcseconds to radians.
-const MAS_TO_RAD: f64 = std::f64::consts::PI / (180.0 * 3600.0 * 1000.0);
+use crate::units::RAD_PER_MAS as MAS_TO_RAD;
 
 /// One catalog entry.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -195,6 +195,12 @@ impl Catalog {
             }
         }
     }
+}
+
+/// The synthetic sky Sextant uses wherever a catalog path says `synthetic` (and in tests and
+/// benchmarks): 23,268 stars (as many as Hipparcos to Hp 7.5) from V −1.5 to 7.5, seed 2026.
+pub fn default_synthetic_catalog() -> Result<Catalog> {
+    synthetic_catalog(23_268, -1.5, 7.5, 2026)
 }
 
 /// A synthetic sky for tests and demos: `n` stars uniform on the sphere at epoch 2000, with the

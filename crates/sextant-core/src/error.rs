@@ -1,7 +1,7 @@
 //! The library's error type.
 
 /// Everything that can go wrong in `sextant-core` outside of a centroiding failure (those are
-/// data, see [`crate::centroid::CentroidFailure`]).
+/// data, see [`crate::measure::centroid::CentroidFailure`]).
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum Error {
     /// A configuration value is out of its valid range.
@@ -27,7 +27,7 @@ pub enum Error {
         reason: String,
     },
     /// An algorithm name that is not one of Sextant's.
-    #[error("unknown centroiding algorithm '{name}'; valid names: {valid}")]
+    #[error("unknown algorithm '{name}'; valid names: {valid}")]
     UnknownAlgorithm {
         /// The name given.
         name: String,

@@ -1,15 +1,22 @@
 //! # sextant-core
 //!
-//! The ROS-free core of Sextant: camera and attitude conventions, PSF and sensor models, the synthetic star window of the
-//! AST-INPE centroiding study, the study's six centroiding algorithms and Sextant's own, the
-//! Cramér–Rao bound, and the Monte Carlo that compares them. No DDS, no files, no clocks:
-//! randomness comes in as a caller-seeded RNG, time never enters.
+//! The ROS-free core of Sextant: the models and algorithms of a star tracker, and the
+//! simulator that feeds them. No DDS, no files, no clocks: randomness comes in as a
+//! caller-seeded RNG, time never enters.
 //!
-//! Conventions (pixels, frames, magnitudes) are documented on the types that carry them and
-//! collected in `docs/conventions.md`.
+//! | room | modules | what |
+//! |---|---|---|
+//! | shared models | [`attitude`], [`camera`], [`catalog`], [`psf`], [`sensor`], [`instrument`], [`window`], [`image`], [`units`], [`rng`], [`error`] | conventions (pixels, frames, quaternions, magnitudes), the optics and noise models, pixel containers |
+//! | [`measure`] (flight code) | background, detection, centroiding, Cramér–Rao bound, identification, Wahba | what runs on the spacecraft; never imports `sim` |
+//! | [`sim`] (simulator) | synthetic windows, full frames, sensor effects, the sky in view | what makes the images |
+//! | [`montecarlo`] | the AST-INPE study's experiment | `sim` windows through `measure` algorithms, scored against the bound |
+//!
+//! Where a new piece goes: `docs/architecture.md`. Conventions (pixels, frames, magnitudes) are
+//! documented on the types that carry them and collected in `docs/conventions.md`.
 //!
 //! ```
-//! use sextant_core::{centroid::{centroid, AlgorithmId, CentroidConfig}, window::{Window, WindowModel}};
+//! use sextant_core::{image::Window, measure::centroid::{centroid, AlgorithmId, CentroidConfig}};
+//! use sextant_core::{sim::window::RenderWindow, window::WindowModel};
 //! let model = WindowModel::default();
 //! let mut rng = sextant_core::rng::stream(42, &[0]);
 //! let truth = model.random_truth(&mut rng, 4.0);
@@ -20,22 +27,18 @@
 //! ```
 
 pub mod attitude;
-pub mod background;
 pub mod camera;
 pub mod catalog;
-pub mod centroid;
-pub mod crlb;
-pub mod detect;
 pub mod error;
-pub mod frame;
-pub mod identify;
+pub mod image;
+pub mod instrument;
+pub mod measure;
 pub mod montecarlo;
-pub mod poisson;
 pub mod psf;
 pub mod rng;
 pub mod sensor;
-pub mod sky;
-pub mod wahba;
+pub mod sim;
+pub mod units;
 pub mod window;
 
 pub use error::{Error, Result};

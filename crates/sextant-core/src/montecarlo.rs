@@ -9,12 +9,14 @@
 //! same numbers as the `m = 5` row of the default sweep). Threads process fixed chunks of runs and
 //! the per-run results are reduced in run order: same seed, same bytes.
 
-use crate::background::edge_background;
-use crate::centroid::{centroid_with_background, check_window, AlgorithmId, CentroidConfig, CentroidFailure};
-use crate::crlb::{crlb, Crlb};
 use crate::error::{check, Result};
+use crate::image::Window;
+use crate::measure::background::edge_background;
+use crate::measure::centroid::{centroid_with_background, check_window, AlgorithmId, CentroidConfig, CentroidFailure};
+use crate::measure::crlb::{crlb, Crlb};
 use crate::rng::stream;
-use crate::window::{StarTruth, Window, WindowModel};
+use crate::sim::window::{RenderWindow, StarTruth};
+use crate::window::WindowModel;
 use serde::{Deserialize, Serialize};
 use std::sync::atomic::{AtomicUsize, Ordering};
 

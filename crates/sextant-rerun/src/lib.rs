@@ -1,5 +1,6 @@
-//! Sextant's Rerun views. One layout for live runs (the `rerun_bridge` is planned), bags
-//! (`sextant eval --rerun`) and the Monte Carlo (planned):
+//! Sextant's Rerun views, and only the views: one layout for live runs (the `rerun_bridge` node
+//! of `nodes/`, built with its `rerun` feature), bags (`sextant eval --rerun`) and the Monte Carlo
+//! (`sextant montecarlo --rerun`; both need the `sextant` command's `rerun` feature):
 //!
 //! | entity | what |
 //! |---|---|
@@ -119,7 +120,7 @@ pub fn set_time(rec: &RecordingStream, frame_index: i64, sim_time_s: f64) {
 /// The DN of a mono16 (little endian) or mono8 image; `None` for other encodings or sizes.
 fn pixels(img: &Image) -> Option<Vec<u16>> {
     // The nodes' own decoder (encodings, byte order, step and size checks), not a second one.
-    sextant_nodes::convert::frame_from_image(img).ok().map(|f| f.dn)
+    sextant_pipeline::convert::frame_from_image(img).ok().map(|f| f.dn)
 }
 
 /// An 8-bit asinh stretch from the median to the 99.95th percentile (stars visible, background
@@ -208,9 +209,9 @@ pub fn log_stars(
     )?;
     if let Some(t) = truth {
         // The pairs the evaluator scores (one to one, nearest first, within its match radius).
-        let radius = sextant_nodes::evaluator::EvaluatorConfig::default().match_radius_px;
+        let radius = sextant_pipeline::evaluator::EvaluatorConfig::default().match_radius_px;
         let (mut origins, mut vectors) = (Vec::new(), Vec::new());
-        for (ti, si) in sextant_nodes::evaluator::matches(t, stars, radius) {
+        for (ti, si) in sextant_pipeline::evaluator::matches(t, stars, radius) {
             let (ts, s) = (&t.stars[ti], &stars.stars[si]);
             origins.push((px(ts.u_px), px(ts.v_px)));
             vectors.push((((s.u_px - ts.u_px) as f32) * RESIDUAL_SCALE, ((s.v_px - ts.v_px) as f32) * RESIDUAL_SCALE));
@@ -339,8 +340,8 @@ pub fn log_montecarlo(
     cfg: &sextant_core::montecarlo::MonteCarloConfig,
     r: &sextant_core::montecarlo::MonteCarloResults,
 ) -> Result<()> {
+    use sextant_core::image::Window;
     use sextant_core::montecarlo::simulate_window;
-    use sextant_core::window::Window;
     let key = |m: f64| (m * 100.0).round() as i64;
     let layout = Horizontal::new([
         Vertical::new([

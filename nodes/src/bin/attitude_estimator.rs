@@ -6,9 +6,10 @@ use ros2_client::NodeOptions;
 use sextant_msgs::geometry_msgs::{Pose, PoseStamped};
 use sextant_msgs::sensor_msgs::CameraInfo;
 use sextant_msgs::sextant::{AttitudeSolution, StarObservations};
-use sextant_nodes::estimator::{Estimator, EstimatorConfig};
+use sextant_nodes::config;
+use sextant_nodes::graph;
 use sextant_nodes::runtime::{init_logging, names_from_args, next, parse_args, publish_or_log, RosNode};
-use sextant_nodes::{config, qos};
+use sextant_pipeline::estimator::{Estimator, EstimatorConfig};
 use std::process::ExitCode;
 
 fn run() -> Result<()> {
@@ -25,10 +26,10 @@ fn run() -> Result<()> {
     let mut est = Estimator::new(cfg, catalog)?;
     log::info!("identification database ready in {:.2} s", t0.elapsed().as_secs_f64());
     let mut ros = RosNode::start(names, NodeOptions::new())?;
-    let stars = ros.subscription::<StarObservations>("star_tracker/stars", qos::results())?;
-    let infos = ros.subscription::<CameraInfo>("star_tracker/camera_info", qos::camera_info())?;
-    let attitude = ros.publisher::<AttitudeSolution>("star_tracker/attitude", qos::results())?;
-    let pose = ros.publisher::<PoseStamped>("star_tracker/pose", qos::results())?;
+    let stars = ros.subscribe_to::<StarObservations>(&graph::STARS)?;
+    let infos = ros.subscribe_to::<CameraInfo>(&graph::CAMERA_INFO)?;
+    let attitude = ros.publisher_on::<AttitudeSolution>(&graph::ATTITUDE)?;
+    let pose = ros.publisher_on::<PoseStamped>(&graph::POSE)?;
     let (mut solved, mut unsolved, mut unreadable) = (0u64, 0u64, 0u64);
     smol::block_on(async {
         loop {

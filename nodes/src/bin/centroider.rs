@@ -3,11 +3,13 @@
 
 use anyhow::Result;
 use ros2_client::{NodeOptions, ParameterValue};
+use sextant_core::measure::centroid::AlgorithmId;
 use sextant_msgs::sensor_msgs::{CameraInfo, Image};
 use sextant_msgs::sextant::StarObservations;
-use sextant_nodes::centroider::{parse_algorithm, Centroider, CentroiderConfig, WhenBehind};
+use sextant_nodes::config;
+use sextant_nodes::graph::{self, QosClass};
 use sextant_nodes::runtime::{init_logging, names_from_args, next, parse_args, publish_or_log, RosNode, SequenceGaps};
-use sextant_nodes::{config, qos};
+use sextant_pipeline::centroider::{Centroider, CentroiderConfig, WhenBehind};
 use std::process::ExitCode;
 
 /// Count the images lost in DDS before `info`'s (the reader fell more than its depth behind);
@@ -37,7 +39,7 @@ fn run() -> Result<()> {
     let options = NodeOptions::new()
         .declare_parameter("algorithm", ParameterValue::String(cen.algorithm().name().to_string()))
         .parameter_validator(Box::new(|name, value| match (name, value) {
-            ("algorithm", ParameterValue::String(s)) => parse_algorithm(s).map(|_| ()),
+            ("algorithm", ParameterValue::String(s)) => s.parse::<AlgorithmId>().map(|_| ()).map_err(|e| e.to_string()),
             ("algorithm", other) => Err(format!("algorithm must be a string, got {other:?}")),
             (other, _) => Err(format!("'{other}' is not a parameter of the centroider (only: algorithm)")),
         }))
@@ -46,9 +48,15 @@ fn run() -> Result<()> {
             Ok(())
         }));
     let mut ros = RosNode::start(names, options)?;
-    let images = ros.subscription::<Image>("star_tracker/image", cfg.when_behind.image_qos())?;
-    let infos = ros.subscription::<CameraInfo>("star_tracker/camera_info", qos::camera_info())?;
-    let stars = ros.publisher::<StarObservations>("star_tracker/stars", qos::results())?;
+    // Live: best effort, so a starved reader recovers (docs/nodes.md, "Topics"); replays and
+    // lockstep loops read every frame reliably.
+    let image_qos = match cfg.when_behind {
+        WhenBehind::SkipToNewest => QosClass::Image.best_effort_reader(),
+        WhenBehind::ProcessAll => QosClass::Image.profile(),
+    };
+    let images = ros.subscribe_with::<Image>(&graph::IMAGE, image_qos)?;
+    let infos = ros.subscribe_to::<CameraInfo>(&graph::CAMERA_INFO)?;
+    let stars = ros.publisher_on::<StarObservations>(&graph::STARS)?;
     log::info!("algorithm {}", cen.algorithm().name());
     let (mut frames, mut failed) = (0u64, 0u64);
     let mut gaps = SequenceGaps::default();
@@ -92,7 +100,7 @@ fn run() -> Result<()> {
             }
             if let Some(ParameterValue::String(name)) = ros.node.get_parameter("algorithm") {
                 if name != cen.algorithm().name() {
-                    match parse_algorithm(&name) {
+                    match name.parse::<AlgorithmId>() {
                         Ok(a) => {
                             log::info!("algorithm {} -> {}", cen.algorithm().name(), a.name());
                             cen.set_algorithm(a);

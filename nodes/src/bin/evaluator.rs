@@ -1,12 +1,14 @@
-//! `evaluator`: scores star lists and attitudes against the simulator's truth and publishes
-//! `star_tracker/centroid_error` and `star_tracker/attitude_error` per frame.
+//! `evaluator`: scores star lists and attitudes against the simulator's truth and publishes a
+//! centroid error and an attitude error per frame (`graph::CENTROID_ERROR`,
+//! `graph::ATTITUDE_ERROR`); its closing line is `sextant_pipeline::evaluator::Scores`.
 
 use anyhow::Result;
 use ros2_client::NodeOptions;
 use sextant_msgs::sextant::{AttitudeError, AttitudeSolution, CentroidError, SkyTruth, StarObservations};
-use sextant_nodes::evaluator::{Evaluator, EvaluatorConfig, Outputs};
+use sextant_nodes::config;
+use sextant_nodes::graph;
 use sextant_nodes::runtime::{init_logging, names_from_args, parse_args, publish_or_log, RosNode};
-use sextant_nodes::{config, qos};
+use sextant_pipeline::evaluator::{Evaluator, EvaluatorConfig, Outputs, Scores};
 use std::process::ExitCode;
 
 enum In {
@@ -14,18 +16,6 @@ enum In {
     Stars(StarObservations),
     Attitude(AttitudeSolution),
     Bad(String),
-}
-
-#[derive(Default)]
-struct Summary {
-    frames: u64,
-    solved: u64,
-    wrong: u64,
-    sum_xb2: f64,
-    sum_roll2: f64,
-    sum_nees: f64,
-    sum_centroid2: f64,
-    centroid_frames: u64,
 }
 
 fn run() -> Result<()> {
@@ -39,12 +29,12 @@ fn run() -> Result<()> {
     }
     let mut ev = Evaluator::new(cfg);
     let mut ros = RosNode::start(names, NodeOptions::new())?;
-    let truth = ros.subscription::<SkyTruth>("star_tracker/truth", qos::results())?;
-    let stars = ros.subscription::<StarObservations>("star_tracker/stars", qos::results())?;
-    let attitude = ros.subscription::<AttitudeSolution>("star_tracker/attitude", qos::results())?;
-    let att_err = ros.publisher::<AttitudeError>("star_tracker/attitude_error", qos::results())?;
-    let cen_err = ros.publisher::<CentroidError>("star_tracker/centroid_error", qos::results())?;
-    let mut s = Summary::default();
+    let truth = ros.subscribe_to::<SkyTruth>(&graph::TRUTH)?;
+    let stars = ros.subscribe_to::<StarObservations>(&graph::STARS)?;
+    let attitude = ros.subscribe_to::<AttitudeSolution>(&graph::ATTITUDE)?;
+    let att_err = ros.publisher_on::<AttitudeError>(&graph::ATTITUDE_ERROR)?;
+    let cen_err = ros.publisher_on::<CentroidError>(&graph::CENTROID_ERROR)?;
+    let mut s = Scores::default();
     smol::block_on(async {
         loop {
             let next = smol::future::or(
@@ -79,37 +69,25 @@ fn run() -> Result<()> {
                 }
             };
             for c in out.centroid {
-                if c.rms_error_px.is_finite() {
-                    s.sum_centroid2 += c.rms_error_px.powi(2);
-                    s.centroid_frames += 1;
-                }
+                s.add_centroid(&c);
                 publish_or_log(&cen_err, c, "centroid error");
             }
             for a in out.attitude {
-                s.frames += 1;
-                if a.valid {
-                    s.solved += 1;
-                    s.wrong += u64::from(a.wrong_identification);
-                    s.sum_xb2 += a.cross_boresight_arcsec.powi(2);
-                    s.sum_roll2 += a.roll_arcsec.powi(2);
-                    if a.nees.is_finite() {
-                        s.sum_nees += a.nees;
-                    }
-                }
+                s.add_frame(a.valid);
+                s.add_attitude(&a);
                 publish_or_log(&att_err, a, "attitude error");
             }
         }
     });
-    let n = s.solved.max(1) as f64;
     log::info!(
         "{} frames scored: {} solved ({} with a wrong id), RMS {:.2}\" cross-boresight, {:.2}\" roll, mean NEES {:.2}; centroid RMS {:.3} px; {} frames evicted incomplete",
         s.frames,
         s.solved,
         s.wrong,
-        (s.sum_xb2 / n).sqrt(),
-        (s.sum_roll2 / n).sqrt(),
-        s.sum_nees / n,
-        (s.sum_centroid2 / s.centroid_frames.max(1) as f64).sqrt(),
+        s.cross_boresight_rms_arcsec(),
+        s.roll_rms_arcsec(),
+        s.mean_nees(),
+        s.centroid_rms_px(),
         ev.evicted
     );
     Ok(())

@@ -4,7 +4,7 @@
 //! ```text
 //! latency_probe --frames N [--label TEXT] [--ros-args -r ...]
 //! ```
-//! Listens to `star_tracker/truth`, `star_tracker/stars` and `star_tracker/attitude`; once N truth
+//! Listens to the graph's truth, star lists and attitudes (`graph::{TRUTH, STARS, ATTITUDE}`); once N truth
 //! messages came and 3 s passed without a new attitude (or 10 s without anything, or on SIGINT),
 //! prints one JSON line:
 //! frames published, attitudes received, frames lost, the centroider's skipped count, and latency
@@ -14,7 +14,7 @@ use anyhow::{bail, Context, Result};
 use ros2_client::NodeOptions;
 use sextant_msgs::sextant::{AttitudeSolution, SkyTruth, StarObservations};
 use sextant_nodes::args::NodeArgs;
-use sextant_nodes::qos;
+use sextant_nodes::graph;
 use sextant_nodes::runtime::{init_logging, names_from_args, RosNode};
 use std::collections::HashSet;
 use std::process::ExitCode;
@@ -45,9 +45,9 @@ fn run() -> Result<()> {
     init_logging(Some("warn"));
     let names = names_from_args(&args.ros, "latency_probe")?;
     let mut ros = RosNode::start(names, NodeOptions::new())?;
-    let truth = ros.subscription::<SkyTruth>("star_tracker/truth", qos::results())?;
-    let stars = ros.subscription::<StarObservations>("star_tracker/stars", qos::results())?;
-    let attitude = ros.subscription::<AttitudeSolution>("star_tracker/attitude", qos::results())?;
+    let truth = ros.subscribe_to::<SkyTruth>(&graph::TRUTH)?;
+    let stars = ros.subscribe_to::<StarObservations>(&graph::STARS)?;
+    let attitude = ros.subscribe_to::<AttitudeSolution>(&graph::ATTITUDE)?;
     let (mut published, mut latencies, mut seen) = (0u64, Vec::new(), HashSet::new());
     let (mut skipped, mut solved) = (0u64, 0u64);
     let mut truth_stamps = Vec::new();

@@ -10,11 +10,12 @@ use sextant_msgs::geometry_msgs::QuaternionStamped;
 use sextant_msgs::rosgraph_msgs::Clock;
 use sextant_msgs::sensor_msgs::{CameraInfo, Image};
 use sextant_msgs::sextant::SkyTruth;
-use sextant_nodes::convert::attitude_from_msg;
+use sextant_nodes::config;
+use sextant_nodes::graph;
 use sextant_nodes::runtime::{init_logging, names_from_args, parse_args, publish_or_log, RosNode};
-use sextant_nodes::scenario::Trajectory;
-use sextant_nodes::sky_simulator::{ClockSource, Mode, SimFrame, SkySimulator, SkySimulatorConfig};
-use sextant_nodes::{config, qos};
+use sextant_pipeline::convert::attitude_from_msg;
+use sextant_pipeline::scenario::Trajectory;
+use sextant_pipeline::sky_simulator::{ClockSource, Mode, SimFrame, SkySimulator, SkySimulatorConfig};
 use std::process::ExitCode;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
@@ -67,7 +68,7 @@ async fn free_run(
     let cfg = sim.config().clone();
     let traj = Trajectory::new(&cfg.scenario)?;
     if cfg.wait_for_subscribers > 0 {
-        let topic = ros.names.resolve("star_tracker/image")?;
+        let topic = ros.names.resolve(graph::IMAGE.name)?;
         let t0 = Instant::now();
         while ros.node.subscription_count(&topic) < cfg.wait_for_subscribers {
             if t0.elapsed().as_secs_f64() > cfg.wait_timeout_s {
@@ -196,12 +197,12 @@ fn run() -> Result<()> {
     let mut sim = SkySimulator::new(cfg, catalog)?;
     let mut ros = RosNode::start(names, NodeOptions::new())?;
     let out = Outputs {
-        image: ros.publisher("star_tracker/image", qos::image())?,
-        info: ros.publisher("star_tracker/camera_info", qos::camera_info())?,
-        truth: ros.publisher("star_tracker/truth", qos::results())?,
-        clock: if publish_clock { Some(ros.publisher("/clock", qos::clock())?) } else { None },
+        image: ros.publisher_on(&graph::IMAGE)?,
+        info: ros.publisher_on(&graph::CAMERA_INFO)?,
+        truth: ros.publisher_on(&graph::TRUTH)?,
+        clock: if publish_clock { Some(ros.publisher_on(&graph::CLOCK)?) } else { None },
     };
-    let cmd = ros.subscription::<QuaternionStamped>("attitude/command", qos::results())?;
+    let cmd = ros.subscribe_to::<QuaternionStamped>(&graph::ATTITUDE_COMMAND)?;
     smol::block_on(async {
         match mode {
             Mode::FreeRun => free_run(&ros, &mut sim, &out, &cmd).await,

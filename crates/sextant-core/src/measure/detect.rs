@@ -14,18 +14,20 @@
 //!    [`flags::EDGE`].
 //! 4. **Centroid**: the `roi_px`-square region of interest around the peak (default 7: the
 //!    paper's 5x5 centroid window inside a ring for the background) goes through the configured
-//!    algorithm of [`crate::centroid`]. Position covariance: the Cramér–Rao bound of the window
-//!    model at the measured position and flux ([`crate::crlb::fisher_information`]). Direction:
+//!    algorithm of [`crate::measure::centroid`]. Position covariance: the Cramér–Rao bound of the window
+//!    model at the measured position and flux ([`crate::measure::crlb::fisher_information`]). Direction:
 //!    the camera's back-projection. SNR: `F / sqrt(F/g + A·v₀)` with `A = 4π(σ² + 1/12)` the
 //!    noise-equivalent area of the PSF and `v₀` the per-pixel floor variance.
 //!
 //! Only blobs without rejecting flags get a measurement; [`Detection::usable`] says which.
 
-use crate::centroid::{centroid, AlgorithmId, CentroidConfig};
-use crate::crlb::fisher_information;
 use crate::error::{check, Error, Result};
-use crate::frame::{Frame, FrameModel};
-use crate::window::{Window, WindowModel};
+use crate::image::Frame;
+use crate::image::Window;
+use crate::instrument::InstrumentModel;
+use crate::measure::centroid::{centroid, AlgorithmId, CentroidConfig};
+use crate::measure::crlb::fisher_information;
+use crate::window::WindowModel;
 use serde::{Deserialize, Serialize};
 
 /// Detection flags (bit set).
@@ -43,6 +45,16 @@ pub mod flags {
     /// Fewer than `min_blob_px` pixels above the growth threshold, with neighbours consistent
     /// with a faint star: too little signal to measure.
     pub const FAINT: u32 = 32;
+    /// Every flag with its name, in bit order: the one table the wire format's constants
+    /// (`sextant_msgs::sextant::StarObservation::FLAGS`) are checked against.
+    pub const ALL: [(&str, u32); 6] = [
+        ("HOT_PIXEL", HOT_PIXEL),
+        ("SATURATED", SATURATED),
+        ("MERGED", MERGED),
+        ("EDGE", EDGE),
+        ("CENTROID_FAILED", CENTROID_FAILED),
+        ("FAINT", FAINT),
+    ];
 }
 
 /// Settings of the detector.
@@ -194,7 +206,7 @@ pub struct Detection {
     /// The measurement, for blobs without rejecting flags whose centroid succeeded.
     pub star: Option<StarMeasurement>,
     /// Why the centroid failed, when it did.
-    pub failure: Option<crate::centroid::CentroidFailure>,
+    pub failure: Option<crate::measure::centroid::CentroidFailure>,
 }
 
 impl Detection {
@@ -210,7 +222,7 @@ impl Detection {
 
 /// Detect and centroid every star of `frame`. Errors when the frame does not match the camera
 /// or the settings are invalid; an empty, flat or saturated frame gives an empty list.
-pub fn detect(frame: &Frame, model: &FrameModel, cfg: &DetectionConfig) -> Result<Vec<Detection>> {
+pub fn detect(frame: &Frame, model: &InstrumentModel, cfg: &DetectionConfig) -> Result<Vec<Detection>> {
     detect_with_background(frame, model, cfg).map(|(d, _)| d)
 }
 
@@ -218,7 +230,7 @@ pub fn detect(frame: &Frame, model: &FrameModel, cfg: &DetectionConfig) -> Resul
 /// and noise).
 pub fn detect_with_background(
     frame: &Frame,
-    model: &FrameModel,
+    model: &InstrumentModel,
     cfg: &DetectionConfig,
 ) -> Result<(Vec<Detection>, BackgroundMap)> {
     cfg.validate()?;
@@ -243,7 +255,7 @@ pub fn detect_with_background(
     let mut visited = vec![false; w * h];
     let mut stack: Vec<usize> = Vec::new();
     let mut blob: Vec<usize> = Vec::new();
-    let wm = WindowModel { size_px: cfg.roi_px, psf: model.psf, sampling: model.sampling, sensor: model.sensor };
+    let wm = model.window_model(cfg.roi_px);
     let ccfg = CentroidConfig::for_model(&wm);
     let var_floor = model.sensor.pixel_variance_dn2(0.0);
     let nea = 4.0 * std::f64::consts::PI * (model.psf.sigma_px.powi(2) + 1.0 / 12.0);
@@ -308,7 +320,7 @@ pub fn detect_with_background(
 
 /// The smallest ratio of the brightest 8-neighbour's signal to the peak pixel's the PSF can
 /// produce: for a star centred on a pixel, the 4-neighbours' share over the centre's.
-fn min_neighbour_ratio(model: &FrameModel) -> f64 {
+fn min_neighbour_ratio(model: &InstrumentModel) -> f64 {
     let mut p = crate::psf::AxisProfile::default();
     model.psf.axis_profile(model.sampling, 1.0, 3, crate::psf::Outputs::Values, &mut p);
     p.value[0] / p.value[1]
@@ -324,7 +336,7 @@ fn measure_blob(
     tile_of: &dyn Fn(usize, usize) -> usize,
     sat: f64,
     cfg: &DetectionConfig,
-    model: &FrameModel,
+    model: &InstrumentModel,
     wm: &WindowModel,
     ccfg: &CentroidConfig,
     var_floor: f64,
@@ -443,7 +455,7 @@ fn measure_blob(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::frame::{FixedPattern, PixelStar, SensorEffects};
+    use crate::sim::frame::{FixedPattern, FrameModel, PixelStar, SensorEffects};
     use rand::Rng;
 
     fn random_stars(model: &FrameModel, n: usize, seed: u64) -> Vec<(PixelStar, f64)> {
@@ -500,7 +512,7 @@ mod tests {
                 .collect();
             let stars: Vec<PixelStar> = isolated.iter().map(|(s, _)| *s).collect();
             let frame = model.render(&stars, &pattern, 7, frame_index).unwrap();
-            let dets = detect(&frame, &model, &cfg).unwrap();
+            let dets = detect(&frame, &model.instrument(), &cfg).unwrap();
             let usable: Vec<&StarMeasurement> = dets.iter().filter_map(|d| d.usable()).collect();
             for (s, m) in &isolated {
                 if *m > 5.5 {
@@ -545,7 +557,7 @@ mod tests {
             PixelStar { x_px: 303.1, y_px: 300.9, flux_dn: 800.0, smear_px: [0.0, 0.0] },
         ];
         let frame = model.render(&stars, &pattern, 1, 0).unwrap();
-        let dets = detect(&frame, &model, &DetectionConfig::default()).unwrap();
+        let dets = detect(&frame, &model.instrument(), &DetectionConfig::default()).unwrap();
         let flagged = |f: u32| dets.iter().filter(|d| d.flags & f != 0).count();
         assert!(flagged(flags::HOT_PIXEL) >= hot.len() * 9 / 10, "{} of {}", flagged(flags::HOT_PIXEL), hot.len());
         assert!(dets.iter().all(|d| d.flags & flags::HOT_PIXEL == 0 || d.usable().is_none()));
@@ -565,15 +577,15 @@ mod tests {
         let cfg = DetectionConfig::default();
         for value in [0u16, 56, 1023] {
             let f = Frame { width: 1024, height: 1024, dn: vec![value; 1024 * 1024] };
-            assert!(detect(&f, &model, &cfg).unwrap().is_empty(), "flat {value}");
+            assert!(detect(&f, &model.instrument(), &cfg).unwrap().is_empty(), "flat {value}");
         }
         let starless = model.render(&[], &FixedPattern::new(&model), 2, 0).unwrap();
-        let dets = detect(&starless, &model, &cfg).unwrap();
+        let dets = detect(&starless, &model.instrument(), &cfg).unwrap();
         assert!(dets.iter().all(|d| d.usable().is_none()), "{dets:?}");
         let wrong = Frame { width: 10, height: 10, dn: vec![0; 100] };
-        let e = detect(&wrong, &model, &cfg).unwrap_err().to_string();
+        let e = detect(&wrong, &model.instrument(), &cfg).unwrap_err().to_string();
         assert!(e.contains("10x10"), "{e}");
         let bad = DetectionConfig { roi_px: 6, ..Default::default() };
-        assert!(detect(&starless, &model, &bad).is_err());
+        assert!(detect(&starless, &model.instrument(), &bad).is_err());
     }
 }

@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 use sextant_core::attitude::Attitude;
 use sextant_core::camera::Camera;
 use sextant_core::catalog::Catalog;
-use sextant_core::identify::{identify, propagate, Database, IdentifyConfig, Mode, Observed};
+use sextant_core::measure::identify::{identify, propagate, Database, IdentifyConfig, Mode, Observed};
 use sextant_msgs::builtin_interfaces::Time;
 use sextant_msgs::sensor_msgs::CameraInfo;
 use sextant_msgs::sextant::{AttitudeSolution, StarObservations};
@@ -196,12 +196,12 @@ mod tests {
     use crate::convert::attitude_from_msg;
     use crate::scenario::{Scenario, Trajectory};
     use crate::sky_simulator::{SkySimulator, SkySimulatorConfig};
-    use sextant_core::catalog::synthetic_catalog;
-    use sextant_core::wahba::attitude_error_arcsec;
+    use sextant_core::catalog::default_synthetic_catalog;
+    use sextant_core::measure::wahba::attitude_error_arcsec;
 
     #[test]
     fn solves_lost_in_space_then_tracks_a_slew() {
-        let cat = synthetic_catalog(23_268, -1.5, 7.5, 2026).unwrap();
+        let cat = default_synthetic_catalog().unwrap();
         let mut sim = SkySimulator::new(SkySimulatorConfig::default(), cat.clone()).unwrap();
         let cen = Centroider::new(&CentroiderConfig::default()).unwrap();
         let mut est = Estimator::new(EstimatorConfig::default(), cat).unwrap();

@@ -10,8 +10,8 @@ use anyhow::{ensure, Result};
 use serde::{Deserialize, Serialize};
 use sextant_core::attitude::Attitude;
 use sextant_core::catalog::Catalog;
-use sextant_core::frame::{FixedPattern, FrameModel};
-use sextant_core::sky::stars_in_view;
+use sextant_core::sim::frame::{FixedPattern, FrameModel};
+use sextant_core::sim::sky::stars_in_view;
 use sextant_msgs::builtin_interfaces::Time;
 use sextant_msgs::sensor_msgs::{CameraInfo, Image};
 use sextant_msgs::sextant::{SkyTruth, TrueStar};
@@ -191,10 +191,10 @@ impl SkySimulator {
 mod tests {
     use super::*;
     use crate::convert::frame_from_image;
-    use sextant_core::catalog::synthetic_catalog;
+    use sextant_core::catalog::{default_synthetic_catalog, synthetic_catalog};
 
     fn sim() -> SkySimulator {
-        SkySimulator::new(SkySimulatorConfig::default(), synthetic_catalog(23_268, -1.5, 7.5, 2026).unwrap()).unwrap()
+        SkySimulator::new(SkySimulatorConfig::default(), default_synthetic_catalog().unwrap()).unwrap()
     }
 
     #[test]

@@ -205,7 +205,7 @@ pub fn solve_quest(pairs: &[VectorPair]) -> Result<AttitudeSolution, WahbaError>
 pub fn attitude_error_arcsec(estimate: &Attitude, truth: &Attitude) -> (f64, f64) {
     let err = truth.sensor_from_inertial() * estimate.inertial_from_sensor();
     let phi = err.scaled_axis();
-    let to_arcsec = 180.0 / std::f64::consts::PI * 3600.0;
+    let to_arcsec = crate::units::ARCSEC_PER_RAD;
     (phi.x.hypot(phi.y) * to_arcsec, phi.z * to_arcsec)
 }
 

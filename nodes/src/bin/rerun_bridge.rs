@@ -12,9 +12,8 @@ use ros2_client::{NodeOptions, Subscription};
 use sextant_msgs::sensor_msgs::Image;
 use sextant_msgs::sextant::{AttitudeError, AttitudeSolution, CentroidError, SkyTruth, StarObservations};
 use sextant_nodes::args::NodeArgs;
-use sextant_nodes::qos;
+use sextant_nodes::graph::{self, ros_topic_name};
 use sextant_nodes::runtime::{exit_code, init_logging, names_from_args, RosNode};
-use sextant_nodes::topics::ros_topic_name;
 use sextant_rerun::Sink;
 use std::collections::{BTreeMap, HashMap, HashSet};
 use std::process::ExitCode;
@@ -30,10 +29,10 @@ struct Chain {
 
 fn chain(ros: &mut RosNode, prefix: &str) -> Result<Chain> {
     Ok(Chain {
-        stars: ros.subscription(&format!("{prefix}/star_tracker/stars"), qos::results())?,
-        attitude: ros.subscription(&format!("{prefix}/star_tracker/attitude"), qos::results())?,
-        attitude_error: ros.subscription(&format!("{prefix}/star_tracker/attitude_error"), qos::results())?,
-        centroid_error: ros.subscription(&format!("{prefix}/star_tracker/centroid_error"), qos::results())?,
+        stars: ros.subscribe_under(prefix, &graph::STARS)?,
+        attitude: ros.subscribe_under(prefix, &graph::ATTITUDE)?,
+        attitude_error: ros.subscribe_under(prefix, &graph::ATTITUDE_ERROR)?,
+        centroid_error: ros.subscribe_under(prefix, &graph::CENTROID_ERROR)?,
     })
 }
 
@@ -70,8 +69,8 @@ fn run() -> Result<()> {
     let names = names_from_args(&args.ros, "rerun_bridge")?;
     let rec = sextant_rerun::open("sextant_live", &sink)?;
     let mut ros = RosNode::start(names, NodeOptions::new())?;
-    let images = ros.subscription::<Image>("/star_tracker/image", qos::image())?;
-    let truths = ros.subscription::<SkyTruth>("/star_tracker/truth", qos::results())?;
+    let images = ros.subscribe_under::<Image>("/", &graph::IMAGE)?;
+    let truths = ros.subscribe_under::<SkyTruth>("/", &graph::TRUTH)?;
     let mut chains = vec![chain(&mut ros, "")?];
     let mut known: HashSet<String> = HashSet::new();
     for ns in preset {
@@ -79,7 +78,7 @@ fn run() -> Result<()> {
         known.insert(ns);
     }
     let mut algorithms: Vec<String> = Vec::new();
-    let catalog = sextant_nodes::CatalogConfig::default().load()?;
+    let catalog = sextant_pipeline::CatalogConfig::default().load()?;
     sextant_rerun::log_sky(&rec, &catalog, 5.0)?;
     let half = sextant_rerun::half_fov_rad(&sextant_core::camera::Camera::default());
     let mut frame_of: BTreeMap<i64, i64> = BTreeMap::new();
@@ -100,7 +99,7 @@ fn run() -> Result<()> {
             last_discovery = Instant::now();
             for t in ros.context.discovered_topics() {
                 let Some(name) = ros_topic_name(&t.name) else { continue };
-                if let Some(prefix) = name.strip_suffix("/star_tracker/stars") {
+                if let Some(prefix) = name.strip_suffix(&format!("/{}", graph::STARS.name)) {
                     if !prefix.is_empty() && known.insert(prefix.to_string()) {
                         log::info!("logging the chain {prefix}");
                         chains.push(chain(&mut ros, prefix)?);

@@ -6,6 +6,7 @@ use crate::convert::attitude_from_msg;
 use anyhow::Result;
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
+use sextant_core::units::ARCSEC_PER_RAD;
 use sextant_msgs::builtin_interfaces::Time;
 use sextant_msgs::sextant::{AttitudeError, AttitudeSolution, CentroidError, SkyTruth, StarObservations};
 use sextant_msgs::std_msgs::Header;
@@ -53,8 +54,6 @@ pub struct Evaluator {
     /// Frames dropped from the buffer before they were complete.
     pub evicted: u64,
 }
-
-const ARCSEC_PER_RAD: f64 = 180.0 / std::f64::consts::PI * 3600.0;
 
 impl Evaluator {
     /// An evaluator.
@@ -110,31 +109,137 @@ impl Evaluator {
     }
 }
 
-/// Match clean detections to true stars (nearest first, each used once): `(truth index, star index)`.
-pub fn matches(truth: &SkyTruth, stars: &StarObservations, radius: f64) -> Vec<(usize, usize)> {
+/// Pair points of `a` with points of `b` within `radius_px`, nearest pairs first, each point used
+/// at most once: `(index in a, index in b)`. Points are `(u, v)` pixels; `None` points take no
+/// part (flagged detections).
+pub fn pair_nearest(a: &[Option<(f64, f64)>], b: &[Option<(f64, f64)>], radius_px: f64) -> Vec<(usize, usize)> {
     let mut pairs: Vec<(f64, usize, usize)> = Vec::new();
-    for (ti, t) in truth.stars.iter().enumerate() {
-        for (si, s) in stars.stars.iter().enumerate() {
-            if s.flags != 0 {
-                continue;
-            }
-            let d = (s.u_px - t.u_px).hypot(s.v_px - t.v_px);
-            if d <= radius {
-                pairs.push((d, ti, si));
+    for (ai, pa) in a.iter().enumerate() {
+        let Some((au, av)) = pa else { continue };
+        for (bi, pb) in b.iter().enumerate() {
+            let Some((bu, bv)) = pb else { continue };
+            let d = (bu - au).hypot(bv - av);
+            if d <= radius_px {
+                pairs.push((d, ai, bi));
             }
         }
     }
-    pairs.sort_by(|a, b| a.0.total_cmp(&b.0));
-    let (mut used_t, mut used_s) = (vec![false; truth.stars.len()], vec![false; stars.stars.len()]);
+    pairs.sort_by(|x, y| x.0.total_cmp(&y.0));
+    let (mut used_a, mut used_b) = (vec![false; a.len()], vec![false; b.len()]);
     let mut out = Vec::new();
-    for (_, ti, si) in pairs {
-        if !used_t[ti] && !used_s[si] {
-            used_t[ti] = true;
-            used_s[si] = true;
-            out.push((ti, si));
+    for (_, ai, bi) in pairs {
+        if !used_a[ai] && !used_b[bi] {
+            used_a[ai] = true;
+            used_b[bi] = true;
+            out.push((ai, bi));
         }
     }
     out
+}
+
+/// The clean detections of a star list as points for [`pair_nearest`] (flagged ones are `None`).
+pub fn clean_points(stars: &StarObservations) -> Vec<Option<(f64, f64)>> {
+    stars.stars.iter().map(|s| (s.flags == 0).then_some((s.u_px, s.v_px))).collect()
+}
+
+/// Match clean detections to true stars (nearest first, each used once): `(truth index, star index)`.
+pub fn matches(truth: &SkyTruth, stars: &StarObservations, radius: f64) -> Vec<(usize, usize)> {
+    let true_points: Vec<_> = truth.stars.iter().map(|t| Some((t.u_px, t.v_px))).collect();
+    pair_nearest(&true_points, &clean_points(stars), radius)
+}
+
+/// Running totals of scored frames: the one aggregate behind the evaluator node's closing line
+/// and `sextant eval`'s summary table. Add every frame once ([`Scores::add_frame`]), its attitude
+/// score and its star-list score when there are any.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Scores {
+    /// Frames added.
+    pub frames: u64,
+    /// Frames with a valid attitude.
+    pub solved: u64,
+    /// Valid attitudes with a wrong identification.
+    pub wrong: u64,
+    /// Valid attitude scores added.
+    pub attitudes: u64,
+    sum_cross_boresight2: f64,
+    sum_roll2: f64,
+    sum_nees: f64,
+    /// Star-list scores with a finite centroid RMS.
+    pub centroid_frames: u64,
+    sum_centroid2: f64,
+    /// True stars within the evaluator's magnitude limit, summed over the star-list scores.
+    pub stars_true: u64,
+    /// Of those, matched by a clean detection.
+    pub stars_matched: u64,
+    /// Clean detections matching no true star.
+    pub spurious: u64,
+}
+
+impl Scores {
+    /// Count a frame, solved or not.
+    pub fn add_frame(&mut self, solved: bool) {
+        self.frames += 1;
+        self.solved += u64::from(solved);
+    }
+
+    /// Add an attitude score (only valid ones carry errors).
+    pub fn add_attitude(&mut self, e: &AttitudeError) {
+        if !e.valid {
+            return;
+        }
+        self.attitudes += 1;
+        self.wrong += u64::from(e.wrong_identification);
+        self.sum_cross_boresight2 += e.cross_boresight_arcsec.powi(2);
+        self.sum_roll2 += e.roll_arcsec.powi(2);
+        if e.nees.is_finite() {
+            self.sum_nees += e.nees;
+        }
+    }
+
+    /// Add a star-list score.
+    pub fn add_centroid(&mut self, c: &CentroidError) {
+        self.stars_true += u64::from(c.stars_true);
+        self.stars_matched += u64::from(c.stars_matched);
+        self.spurious += u64::from(c.spurious);
+        if c.rms_error_px.is_finite() {
+            self.sum_centroid2 += c.rms_error_px.powi(2);
+            self.centroid_frames += 1;
+        }
+    }
+
+    fn per_attitude(&self, sum: f64) -> f64 {
+        sum / self.attitudes.max(1) as f64
+    }
+
+    /// RMS cross-boresight error of the valid attitudes, arcsec.
+    pub fn cross_boresight_rms_arcsec(&self) -> f64 {
+        self.per_attitude(self.sum_cross_boresight2).sqrt()
+    }
+
+    /// RMS roll error of the valid attitudes, arcsec.
+    pub fn roll_rms_arcsec(&self) -> f64 {
+        self.per_attitude(self.sum_roll2).sqrt()
+    }
+
+    /// Mean NEES of the valid attitudes (3 for an honest covariance).
+    pub fn mean_nees(&self) -> f64 {
+        self.per_attitude(self.sum_nees)
+    }
+
+    /// RMS over frames of the per-frame centroid RMS, px.
+    pub fn centroid_rms_px(&self) -> f64 {
+        (self.sum_centroid2 / self.centroid_frames.max(1) as f64).sqrt()
+    }
+
+    /// Matched over true stars.
+    pub fn completeness(&self) -> f64 {
+        self.stars_matched as f64 / self.stars_true.max(1) as f64
+    }
+
+    /// Spurious detections per frame.
+    pub fn spurious_per_frame(&self) -> f64 {
+        self.spurious as f64 / self.frames.max(1) as f64
+    }
 }
 
 /// Score a star list.

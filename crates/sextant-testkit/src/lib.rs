@@ -1,7 +1,8 @@
-//! Multi-process test support: run a test inside a private network namespace, start node
-//! processes on a domain of their own, and listen to their topics.
+//! Multi-process test support, shared by the DDS tests of `nodes/` and `sextant-cli`: run a test
+//! inside a private network namespace, start node processes on a domain of their own, and listen
+//! to their topics.
 
-#![allow(dead_code)]
+#![allow(missing_docs, clippy::unwrap_used)]
 
 use ros2_client::{NodeOptions, Subscription};
 use sextant_msgs::RosMessage;
@@ -45,22 +46,10 @@ pub fn isolated(test: &str) -> bool {
     false
 }
 
-/// A binary of the `sextant-nodes` package: Cargo's path when this test belongs to it, else the
-/// file beside this test binary's directory (`target/release/`, built by `cargo build
-/// --workspace`, as launch-scripts/test does).
+/// A binary of the workspace: the file beside this test binary's directory (`target/release/`:
+/// Cargo builds a package's binaries before its integration tests, and `cargo build
+/// --workspace`, as launch-scripts/test runs it, builds every other one).
 pub fn bin_path(bin: &str) -> PathBuf {
-    let known = match bin {
-        "sky_simulator" => option_env!("CARGO_BIN_EXE_sky_simulator"),
-        "centroider" => option_env!("CARGO_BIN_EXE_centroider"),
-        "attitude_estimator" => option_env!("CARGO_BIN_EXE_attitude_estimator"),
-        "evaluator" => option_env!("CARGO_BIN_EXE_evaluator"),
-        "recorder" => option_env!("CARGO_BIN_EXE_recorder"),
-        "rerun_bridge" => option_env!("CARGO_BIN_EXE_rerun_bridge"),
-        _ => None,
-    };
-    if let Some(p) = known {
-        return PathBuf::from(p);
-    }
     let exe = std::env::current_exe().expect("test binary path");
     let p = exe.parent().and_then(|d| d.parent()).expect("target dir").join(bin);
     assert!(p.exists(), "{} is missing: cargo build --release -p sextant-nodes", p.display());

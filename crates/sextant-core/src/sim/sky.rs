@@ -10,7 +10,7 @@
 use crate::attitude::Attitude;
 use crate::catalog::Catalog;
 use crate::error::{Error, Result};
-use crate::frame::{FrameModel, PixelStar};
+use crate::sim::frame::{FrameModel, PixelStar};
 use nalgebra::Vector3;
 
 /// The truth about one star in a frame.

@@ -8,7 +8,7 @@
 use anyhow::{bail, ensure, Result};
 use sextant_core::attitude::Attitude;
 use sextant_core::camera::{Camera, Distortion};
-use sextant_core::frame::Frame;
+use sextant_core::image::Frame;
 use sextant_msgs::builtin_interfaces::Time;
 use sextant_msgs::geometry_msgs::Quaternion;
 use sextant_msgs::sensor_msgs::{CameraInfo, Image};

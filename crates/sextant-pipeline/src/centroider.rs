@@ -3,9 +3,9 @@
 use crate::convert::{camera_from_info, frame_from_image};
 use anyhow::{ensure, Context, Result};
 use serde::{Deserialize, Serialize};
-use sextant_core::centroid::AlgorithmId;
-use sextant_core::detect::{detect_with_background, DetectionConfig};
-use sextant_core::frame::FrameModel;
+use sextant_core::instrument::InstrumentModel;
+use sextant_core::measure::centroid::AlgorithmId;
+use sextant_core::measure::detect::{detect_with_background, DetectionConfig};
 use sextant_msgs::geometry_msgs::Vector3;
 use sextant_msgs::sensor_msgs::{CameraInfo, Image};
 use sextant_msgs::sextant::{StarObservation, StarObservations};
@@ -20,9 +20,10 @@ pub struct CentroiderConfig {
     pub algorithm: String,
     /// Detector settings (docs/frames.md); its `algorithm` field is ignored in favour of the above.
     pub detection: DetectionConfig,
-    /// Sensor and camera the detector assumes (noise model, saturation, photometric zero point).
-    /// The camera is replaced by the one on `star_tracker/camera_info` when that arrives.
-    pub model: FrameModel,
+    /// Camera, PSF and sensor the detector assumes (noise model, saturation, photometric zero
+    /// point): what a flight detector knows, not the renderer's settings. The camera is replaced
+    /// by the one on `star_tracker/camera_info` when that arrives.
+    pub model: InstrumentModel,
     /// Follow `star_tracker/camera_info` (default true).
     pub use_camera_info: bool,
     /// What to do with frames that queued up while a frame was processed.
@@ -47,42 +48,22 @@ pub enum WhenBehind {
     ProcessAll,
 }
 
-impl WhenBehind {
-    /// The QoS of the image reader this mode needs.
-    pub fn image_qos(self) -> ros2_client::QosProfile {
-        match self {
-            WhenBehind::SkipToNewest => crate::qos::image_reader(),
-            WhenBehind::ProcessAll => crate::qos::image(),
-        }
-    }
-}
-
 impl Default for CentroiderConfig {
     fn default() -> Self {
         CentroiderConfig {
             algorithm: AlgorithmId::GaussFit.name().to_string(),
             detection: DetectionConfig::default(),
-            model: FrameModel::default(),
+            model: InstrumentModel::default(),
             use_camera_info: true,
             when_behind: WhenBehind::SkipToNewest,
         }
     }
 }
 
-/// The valid algorithm names, for error messages.
-pub fn algorithm_names() -> String {
-    AlgorithmId::ALL.iter().map(|a| a.name()).collect::<Vec<_>>().join(", ")
-}
-
-/// Parse an algorithm name; the error lists the valid ones.
-pub fn parse_algorithm(name: &str) -> Result<AlgorithmId, String> {
-    name.parse::<AlgorithmId>().map_err(|_| format!("unknown algorithm '{name}'; valid: {}", algorithm_names()))
-}
-
 /// The centroider.
 #[derive(Clone, Debug)]
 pub struct Centroider {
-    model: FrameModel,
+    model: InstrumentModel,
     detection: DetectionConfig,
     follow_camera_info: bool,
     frames_dropped: u64,
@@ -91,7 +72,7 @@ pub struct Centroider {
 impl Centroider {
     /// A centroider for `cfg`.
     pub fn new(cfg: &CentroiderConfig) -> Result<Centroider> {
-        let algorithm = parse_algorithm(&cfg.algorithm).map_err(anyhow::Error::msg)?;
+        let algorithm: AlgorithmId = cfg.algorithm.parse()?;
         let detection = DetectionConfig { algorithm, ..cfg.detection };
         detection.validate()?;
         cfg.model.validate()?;
@@ -200,13 +181,11 @@ mod tests {
     use super::*;
     use crate::sky_simulator::{SkySimulator, SkySimulatorConfig};
     use sextant_core::attitude::Attitude;
-    use sextant_core::catalog::synthetic_catalog;
+    use sextant_core::catalog::default_synthetic_catalog;
     use sextant_msgs::builtin_interfaces::Time;
 
     fn frame() -> crate::sky_simulator::SimFrame {
-        let mut sim =
-            SkySimulator::new(SkySimulatorConfig::default(), synthetic_catalog(23_268, -1.5, 7.5, 2026).unwrap())
-                .unwrap();
+        let mut sim = SkySimulator::new(SkySimulatorConfig::default(), default_synthetic_catalog().unwrap()).unwrap();
         sim.render(Time { sec: 1, nanosec: 0 }, &Attitude::from_ra_dec_roll_deg(40.0, 20.0, 0.0).unwrap(), [0.0; 3])
             .unwrap()
     }
@@ -227,7 +206,9 @@ mod tests {
         }
         c.set_algorithm(AlgorithmId::Iwcog);
         assert_eq!(c.process(&f.image).unwrap().algorithm, "iwcog");
-        assert!(parse_algorithm("nope").unwrap_err().contains("valid: cog_threshold, cog, iwcog"));
+        // One parser for every algorithm name (the core's); its error lists the valid names.
+        let e = "nope".parse::<AlgorithmId>().unwrap_err().to_string();
+        assert!(e.contains("unknown algorithm 'nope'; valid names: cog_threshold, cog, iwcog"), "{e}");
     }
 
     #[test]

@@ -26,7 +26,7 @@
 
 use crate::attitude::Attitude;
 use crate::catalog::Catalog;
-use crate::wahba::{solve_svd, AttitudeSolution, VectorPair};
+use crate::measure::wahba::{solve_svd, AttitudeSolution, VectorPair};
 use nalgebra::Vector3;
 use std::collections::HashMap;
 
@@ -81,6 +81,46 @@ impl IdentifyConfig {
             tracking_radius_rad: 10.0 / f_px,
         }
     }
+}
+
+/// The configuration's place in the database file (SXDB v1): every field once, in file order,
+/// as a little-endian `f64` or `u64` word. Encoder and decoder are generated from this one list.
+macro_rules! identify_config_codec {
+    ($($field:ident: $kind:ident),* $(,)?) => {
+        impl IdentifyConfig {
+            fn encode(&self, out: &mut Vec<u8>) {
+                $(out.extend_from_slice(&identify_config_codec!(@enc $kind, self.$field));)*
+            }
+
+            fn decode(
+                word: &mut dyn FnMut() -> crate::Result<[u8; 8]>,
+            ) -> crate::Result<IdentifyConfig> {
+                Ok(IdentifyConfig { $($field: identify_config_codec!(@dec $kind, word()?)),* })
+            }
+        }
+    };
+    (@enc f64, $v:expr) => { $v.to_le_bytes() };
+    (@enc usize, $v:expr) => { ($v as u64).to_le_bytes() };
+    (@enc u32, $v:expr) => { u64::from($v).to_le_bytes() };
+    (@dec f64, $w:expr) => { f64::from_le_bytes($w) };
+    (@dec usize, $w:expr) => { u64::from_le_bytes($w) as usize };
+    (@dec u32, $w:expr) => { u64::from_le_bytes($w) as u32 };
+}
+
+identify_config_codec! {
+    fov_half_rad: f64,
+    pattern_mag_min: f64,
+    pattern_mag_limit: f64,
+    verify_mag_limit: f64,
+    max_pattern_sep_rad: f64,
+    ratio_tolerance: f64,
+    match_radius_rad: f64,
+    max_false_probability: f64,
+    tracking_radius_rad: f64,
+    stars_per_fov: usize,
+    bins: u32,
+    query_stars: usize,
+    min_matches: usize,
 }
 
 /// The lost-in-space database.
@@ -205,23 +245,7 @@ impl Database {
         let mut out = Vec::with_capacity(16 + self.dirs.len() * 24 + self.patterns() * 24);
         out.extend_from_slice(b"SXDB");
         out.extend_from_slice(&1u32.to_le_bytes());
-        let c = &self.cfg;
-        for x in [
-            c.fov_half_rad,
-            c.pattern_mag_min,
-            c.pattern_mag_limit,
-            c.verify_mag_limit,
-            c.max_pattern_sep_rad,
-            c.ratio_tolerance,
-            c.match_radius_rad,
-            c.max_false_probability,
-            c.tracking_radius_rad,
-        ] {
-            out.extend_from_slice(&x.to_le_bytes());
-        }
-        for n in [c.stars_per_fov as u64, u64::from(c.bins), c.query_stars as u64, c.min_matches as u64] {
-            out.extend_from_slice(&n.to_le_bytes());
-        }
+        self.cfg.encode(&mut out);
         out.extend_from_slice(&(self.dirs.len() as u64).to_le_bytes());
         for d in &self.dirs {
             for x in d.iter() {
@@ -264,29 +288,7 @@ impl Database {
         if version != 1 {
             return Err(bad(format!("format version {version}, this build reads 1")));
         }
-        let mut f = [0.0f64; 9];
-        for x in &mut f {
-            *x = f64::from_le_bytes(take(8)?.try_into().map_err(|_| bad("f64".into()))?);
-        }
-        let mut u = [0u64; 4];
-        for x in &mut u {
-            *x = u64::from_le_bytes(take(8)?.try_into().map_err(|_| bad("u64".into()))?);
-        }
-        let cfg = IdentifyConfig {
-            fov_half_rad: f[0],
-            pattern_mag_min: f[1],
-            pattern_mag_limit: f[2],
-            verify_mag_limit: f[3],
-            max_pattern_sep_rad: f[4],
-            ratio_tolerance: f[5],
-            match_radius_rad: f[6],
-            max_false_probability: f[7],
-            tracking_radius_rad: f[8],
-            stars_per_fov: u[0] as usize,
-            bins: u[1] as u32,
-            query_stars: u[2] as usize,
-            min_matches: u[3] as usize,
-        };
+        let cfg = IdentifyConfig::decode(&mut || take(8)?.try_into().map_err(|_| bad("config word".into())))?;
         let n = u64::from_le_bytes(take(8)?.try_into().map_err(|_| bad("count".into()))?) as usize;
         if n > bytes.len() / 24 {
             return Err(bad(format!("{n} stars cannot fit in {} bytes", bytes.len())));
@@ -352,28 +354,13 @@ pub struct Observed {
 impl Observed {
     /// From a detector measurement, with the angular sigma the mean of its pixel covariance's
     /// two axes divided by the focal length (pixels).
-    pub fn from_measurement(m: &crate::detect::StarMeasurement, focal_length_px: f64) -> Self {
+    pub fn from_measurement(m: &crate::measure::detect::StarMeasurement, focal_length_px: f64) -> Self {
         Observed {
             direction_sensor: Vector3::from(m.direction_sensor),
             sigma_rad: ((m.cov_px2[0][0] + m.cov_px2[1][1]) * 0.5).sqrt() / focal_length_px,
             flux: m.flux_dn,
         }
     }
-}
-
-/// Detect and centroid `frame` and return its clean measurements as observations for the
-/// identifier (flagged detections are left out).
-pub fn observe(
-    frame: &crate::frame::Frame,
-    model: &crate::frame::FrameModel,
-    cfg: &crate::detect::DetectionConfig,
-) -> crate::Result<Vec<Observed>> {
-    let f = model.camera.focal_length_px();
-    Ok(crate::detect::detect(frame, model, cfg)?
-        .iter()
-        .filter_map(|d| d.usable())
-        .map(|m| Observed::from_measurement(m, f))
-        .collect())
 }
 
 /// How an attitude was found.
@@ -510,7 +497,7 @@ fn solve_matches(obs: &[Observed], matched: &[Match]) -> Option<(AttitudeSolutio
 
 fn residuals(obs: &[Observed], sol: &AttitudeSolution, used: &[Match]) -> Vec<f64> {
     let a = sol.attitude.inertial_from_sensor();
-    used.iter().map(|&(i, _, r)| (a * obs[i].direction_sensor).angle(&r).to_degrees() * 3600.0).collect()
+    used.iter().map(|&(i, _, r)| (a * obs[i].direction_sensor).angle(&r) * crate::units::ARCSEC_PER_RAD).collect()
 }
 
 /// Lost-in-space identification. `None` when no candidate passes verification.
@@ -627,10 +614,11 @@ pub fn identify(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::catalog::synthetic_catalog;
-    use crate::detect::DetectionConfig;
-    use crate::frame::{FixedPattern, FrameModel};
-    use crate::sky::stars_in_view;
+    use crate::catalog::{default_synthetic_catalog, synthetic_catalog};
+    use crate::measure::detect::DetectionConfig;
+    use crate::measure::observe;
+    use crate::sim::frame::{FixedPattern, FrameModel};
+    use crate::sim::sky::stars_in_view;
     use rand::Rng;
 
     #[test]
@@ -685,7 +673,7 @@ mod tests {
     /// wrongly; tracking from the truth agrees.
     #[test]
     fn lost_in_space_on_rendered_frames() {
-        let catalog = synthetic_catalog(23_268, -1.5, 7.5, 2026).unwrap();
+        let catalog = default_synthetic_catalog().unwrap();
         let model = FrameModel::default();
         let cam = &model.camera;
         let cfg = IdentifyConfig::for_camera(cam.half_diagonal_fov_rad(), cam.focal_length_px());
@@ -709,7 +697,7 @@ mod tests {
                 .map(|t| t.pixel_star())
                 .collect();
             let frame = model.render(&stars, &pattern, 3, k).unwrap();
-            let mut obs: Vec<Observed> = observe(&frame, &model, &DetectionConfig::default()).unwrap();
+            let mut obs: Vec<Observed> = observe(&frame, &model.instrument(), &DetectionConfig::default()).unwrap();
             if obs.len() < 8 {
                 continue;
             }

@@ -4,7 +4,7 @@
 //! deviation (`n - 1`), of the pixels on the window's outer ring (24 pixels for 7x7), and sets the
 //! threshold `T = b + k σ` with `k = 3.5`.
 
-use crate::window::Window;
+use crate::image::Window;
 
 /// Background statistics of a window.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -22,10 +22,12 @@
 
 use crate::camera::Camera;
 use crate::error::{check, Result};
-use crate::poisson::sample_poisson;
-use crate::psf::{validate_psf, AxisProfile, GaussianPsf, Outputs, PixelSampling, Prefix, MAX_WINDOW_PX};
+use crate::image::Frame;
+use crate::instrument::InstrumentModel;
+use crate::psf::{AxisProfile, GaussianPsf, Outputs, PixelSampling, Prefix, MAX_WINDOW_PX};
 use crate::rng::stream;
 use crate::sensor::SensorModel;
+use crate::sim::poisson::sample_poisson;
 use rand::Rng;
 use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
@@ -117,25 +119,6 @@ pub struct PixelStar {
     pub smear_px: [f64; 2],
 }
 
-/// A digitised frame, row-major `dn[v * width + u]`.
-#[derive(Clone, Debug, PartialEq, Eq)]
-pub struct Frame {
-    /// Width, pixels.
-    pub width: usize,
-    /// Height, pixels.
-    pub height: usize,
-    /// Pixel values, DN.
-    pub dn: Vec<u16>,
-}
-
-impl Frame {
-    /// Value at `(u, v)`.
-    #[inline]
-    pub fn at(&self, u: usize, v: usize) -> u16 {
-        self.dn[v * self.width + u]
-    }
-}
-
 /// The detector's fixed pattern, made once per model (PRNU gain, DSNU offset with hot pixels).
 #[derive(Clone, Debug, PartialEq)]
 pub struct FixedPattern {
@@ -190,15 +173,14 @@ impl FixedPattern {
 }
 
 impl FrameModel {
+    /// The part of the model a measurement knows: camera, PSF, sampling, sensor noise.
+    pub fn instrument(&self) -> InstrumentModel {
+        InstrumentModel { camera: self.camera, psf: self.psf, sampling: self.sampling, sensor: self.sensor }
+    }
+
     /// Reject invalid models, naming the field.
     pub fn validate(&self) -> Result<()> {
-        self.camera.validate()?;
-        self.sensor.validate()?;
-        validate_psf(
-            &self.psf,
-            self.sampling,
-            Prefix { sigma: "frame.psf.sigma_px", sub_grid: "frame.sampling.sub_grid" },
-        )?;
+        self.instrument().validate_as(Prefix { sigma: "frame.psf.sigma_px", sub_grid: "frame.sampling.sub_grid" })?;
         check(
             self.exposure_s.is_finite() && self.exposure_s > 0.0,
             "frame.exposure_s",
@@ -346,7 +328,9 @@ impl FrameModel {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::window::{StarTruth, Window, WindowModel};
+    use crate::image::Window;
+    use crate::sim::window::{RenderWindow, StarTruth};
+    use crate::window::WindowModel;
 
     fn quiet(model: &mut FrameModel) {
         model.sensor.star_shot_noise = false;

@@ -1,0 +1,72 @@
+//! The measurement side: what a star tracker's flight software runs on a frame it reads out.
+//! Nothing here imports [`crate::sim`]; it knows the instrument only through
+//! [`crate::instrument::InstrumentModel`] (camera, PSF, sensor noise), never the renderer's
+//! settings (`measure_code_never_imports_the_simulator` in this module checks it).
+//!
+//! | step | module |
+//! |---|---|
+//! | background of a window's outer ring | [`background`] |
+//! | detection on a frame: background map, thresholds, blobs, flags, regions of interest | [`detect`] |
+//! | centroiding algorithms (one file per family) | [`centroid`] |
+//! | Cramér–Rao bound of a window (covariance of every measurement) | [`crlb`] |
+//! | star identification: pattern database, lost in space, tracking, verification | [`identify`] |
+//! | attitude from vector pairs (Wahba: SVD, QUEST) with covariance | [`wahba`] |
+//!
+//! [`observe`] chains detection into identification's input.
+
+pub mod background;
+pub mod centroid;
+pub mod crlb;
+pub mod detect;
+pub mod identify;
+pub mod wahba;
+
+use crate::image::Frame;
+use crate::instrument::InstrumentModel;
+use detect::DetectionConfig;
+use identify::Observed;
+
+/// Detect and centroid `frame` and return its clean measurements as observations for the
+/// identifier (flagged detections are left out).
+pub fn observe(frame: &Frame, model: &InstrumentModel, cfg: &DetectionConfig) -> crate::Result<Vec<Observed>> {
+    let f = model.camera.focal_length_px();
+    Ok(detect::detect(frame, model, cfg)?
+        .iter()
+        .filter_map(|d| d.usable())
+        .map(|m| Observed::from_measurement(m, f))
+        .collect())
+}
+
+#[cfg(test)]
+mod tests {
+    /// The layout's promise: no non-test line of `src/measure/` names the simulator.
+    #[test]
+    fn measure_code_never_imports_the_simulator() {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("src/measure");
+        let mut files = vec![dir];
+        let mut checked = 0;
+        while let Some(p) = files.pop() {
+            if p.is_dir() {
+                files.extend(std::fs::read_dir(&p).unwrap().map(|e| e.unwrap().path()));
+                continue;
+            }
+            let text = std::fs::read_to_string(&p).unwrap();
+            // Test modules may render frames to test against; flight code may not.
+            let code = text.split("#[cfg(test)]").next().unwrap();
+            for (i, line) in code.lines().enumerate() {
+                let l = line.trim_start();
+                if l.starts_with("//") {
+                    continue;
+                }
+                assert!(
+                    !(l.contains("crate::sim") || l.contains("sim::") || l.contains("FrameModel")),
+                    "{}:{}: measurement code names the simulator: {line}",
+                    p.display(),
+                    i + 1
+                );
+            }
+            checked += 1;
+        }
+        assert!(checked >= 10, "only {checked} files checked");
+    }
+}

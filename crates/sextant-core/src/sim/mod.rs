@@ -1,0 +1,14 @@
+//! The simulator side: what makes the images a star tracker would see. Flight code
+//! ([`crate::measure`]) never imports this module.
+//!
+//! | what | module |
+//! |---|---|
+//! | synthetic star windows of the AST-INPE study (Monte Carlo input) | [`window`] |
+//! | full frames: stars through PSF, sampling, noise and detector effects (dark, PRNU, DSNU, hot pixels, smear, defocus) | [`frame`] |
+//! | which catalog stars are in view of an attitude, where on the detector, how bright | [`sky`] |
+//! | Poisson sampling (shot noise) | [`poisson`] |
+
+pub mod frame;
+pub mod poisson;
+pub mod sky;
+pub mod window;

@@ -1,0 +1,92 @@
+//! # sextant-pipeline
+//!
+//! Sextant's node logic without DDS. Each node is a plain struct that takes messages and returns
+//! messages, so tests, the `sextant` command and the DDS binaries of `nodes/` all drive the same
+//! code:
+//!
+//! | node | struct | configuration |
+//! |---|---|---|
+//! | sky simulator | [`sky_simulator::SkySimulator`] (scenarios: [`scenario`]) | [`sky_simulator::SkySimulatorConfig`] |
+//! | centroider | [`centroider::Centroider`] | [`centroider::CentroiderConfig`] |
+//! | attitude estimator | [`estimator::Estimator`] | [`estimator::EstimatorConfig`] |
+//! | evaluator | [`evaluator::Evaluator`], with [`evaluator::Scores`] as the one aggregate of its scores | [`evaluator::EvaluatorConfig`] |
+//!
+//! [`convert`] maps core types to messages and back; [`replay`] reads a recorded bag back for the
+//! offline chain (`sextant eval`). Dependency arrows point one way: `nodes/` and `sextant-cli` →
+//! this crate → `sextant-core`; nothing here opens a DDS participant, and the measurement nodes
+//! (centroider, estimator) use only the core's measurement side.
+
+pub mod centroider;
+pub mod convert;
+pub mod estimator;
+pub mod evaluator;
+pub mod replay;
+pub mod scenario;
+pub mod sky_simulator;
+
+use anyhow::{Context, Result};
+use serde::{Deserialize, Serialize};
+use sextant_core::catalog::{default_synthetic_catalog, Catalog};
+use std::path::{Path, PathBuf};
+
+/// Where the star catalog comes from (shared by the simulator and the estimator).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CatalogConfig {
+    /// CSV catalog (`data/hipparcos.csv` format). A relative path is looked up in the working
+    /// directory, then in the source checkout. `synthetic` selects a made-up sky instead.
+    pub path: PathBuf,
+    /// Epoch of the catalog positions, Julian years (Hipparcos: 1991.25).
+    pub catalog_epoch_jyear: f64,
+    /// Observation epoch: proper motion is propagated to it, Julian years.
+    pub epoch_jyear: f64,
+}
+
+impl Default for CatalogConfig {
+    fn default() -> Self {
+        CatalogConfig { path: PathBuf::from("data/hipparcos.csv"), catalog_epoch_jyear: 1991.25, epoch_jyear: 2026.0 }
+    }
+}
+
+/// A data file named relative to the checkout (`data/hipparcos.csv`): as given when it exists,
+/// else in the source checkout this crate was built from.
+pub fn find_data(path: &Path) -> PathBuf {
+    if path.is_relative() && !path.exists() {
+        let in_checkout = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").join(path);
+        if in_checkout.exists() {
+            return in_checkout;
+        }
+    }
+    path.to_path_buf()
+}
+
+impl CatalogConfig {
+    /// Load the catalog.
+    pub fn load(&self) -> Result<Catalog> {
+        if self.path.as_os_str() == "synthetic" {
+            return Ok(default_synthetic_catalog()?);
+        }
+        let path = find_data(&self.path);
+        let text = std::fs::read_to_string(&path)
+            .with_context(|| format!("reading the star catalog {} (catalog.path)", path.display()))?;
+        Catalog::parse_csv(&text, self.catalog_epoch_jyear, self.epoch_jyear)
+            .with_context(|| format!("parsing the star catalog {}", path.display()))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use sextant_core::measure::detect::flags;
+    use sextant_msgs::sextant::StarObservation;
+
+    /// The wire flags of `sextant_msgs/StarObservation` are the detector's, bit for bit: one
+    /// table on each side, tied here so neither can drift.
+    #[test]
+    fn message_flags_are_the_detector_flags() {
+        assert_eq!(flags::ALL.len(), StarObservation::FLAGS.len());
+        for ((core_name, core_bit), (msg_name, msg_bit)) in flags::ALL.iter().zip(StarObservation::FLAGS) {
+            assert_eq!(format!("FLAG_{core_name}"), *msg_name);
+            assert_eq!(*core_bit, msg_bit, "{msg_name}");
+        }
+    }
+}
