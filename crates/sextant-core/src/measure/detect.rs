@@ -33,18 +33,18 @@ use serde::{Deserialize, Serialize};
 /// Detection flags (bit set).
 pub mod flags {
     /// A single-pixel (or smaller than `min_blob_px`) blob: a hot pixel or a cosmic ray.
-    pub const HOT_PIXEL: u32 = 1;
+    pub const HOT_PIXEL: u32 = 1 << 0;
     /// A pixel of the blob is at the ADC maximum.
-    pub const SATURATED: u32 = 2;
+    pub const SATURATED: u32 = 1 << 1;
     /// Two or more peaks, or a blob too large for one star.
-    pub const MERGED: u32 = 4;
+    pub const MERGED: u32 = 1 << 2;
     /// The region of interest does not fit on the frame.
-    pub const EDGE: u32 = 8;
+    pub const EDGE: u32 = 1 << 3;
     /// The centroiding algorithm failed (the failure kind is in `Detection::failure`).
-    pub const CENTROID_FAILED: u32 = 16;
+    pub const CENTROID_FAILED: u32 = 1 << 4;
     /// Fewer than `min_blob_px` pixels above the growth threshold, with neighbours consistent
     /// with a faint star: too little signal to measure.
-    pub const FAINT: u32 = 32;
+    pub const FAINT: u32 = 1 << 5;
     /// Every flag with its name, in bit order: the one table the wire format's constants
     /// (`sextant_msgs::sextant::StarObservation::FLAGS`) are checked against.
     pub const ALL: [(&str, u32); 6] = [

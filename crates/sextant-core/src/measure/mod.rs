@@ -50,6 +50,10 @@ mod tests {
                 files.extend(std::fs::read_dir(&p).unwrap().map(|e| e.unwrap().path()));
                 continue;
             }
+            // `tests.rs` files are test modules (`#[cfg(test)] mod tests;`) in their own file.
+            if p.file_name().is_some_and(|n| n == "tests.rs") {
+                continue;
+            }
             let text = std::fs::read_to_string(&p).unwrap();
             // Test modules may render frames to test against; flight code may not.
             let code = text.split("#[cfg(test)]").next().unwrap();
