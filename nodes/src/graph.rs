@@ -159,6 +159,15 @@ pub enum QosClass {
 }
 
 impl QosClass {
+    /// How `docs/nodes.md` words the profile.
+    pub fn describe(self) -> String {
+        format!(
+            "reliable, {}, keep last {}",
+            if self.transient_local() { "transient local" } else { "volatile" },
+            self.depth()
+        )
+    }
+
     /// History depth.
     pub const fn depth(self) -> usize {
         match self {
@@ -212,13 +221,19 @@ impl Topic {
         self.ty.qos()
     }
 
-    /// Its name at the root namespace (`/star_tracker/image`).
-    pub fn root_name(&self) -> String {
+    /// Its name in namespace `ns` (`/alg/iwcog` gives `/alg/iwcog/star_tracker/stars`; `/` or
+    /// the empty string is the root); absolute names (`/clock`) stay as they are.
+    pub fn under(&self, ns: &str) -> String {
         if self.name.starts_with('/') {
             self.name.to_string()
         } else {
-            format!("/{}", self.name)
+            format!("{}/{}", ns.trim_end_matches('/'), self.name)
         }
+    }
+
+    /// Its name at the root namespace (`/star_tracker/image`).
+    pub fn root_name(&self) -> String {
+        self.under("/")
     }
 
     /// Whether the absolute topic `abs` is this topic in some namespace (relative names) or
@@ -303,17 +318,6 @@ pub const CENTROID_ERROR: Topic = Topic {
 pub const GRAPH: [Topic; 10] =
     [ATTITUDE_COMMAND, IMAGE, CAMERA_INFO, TRUTH, CLOCK, STARS, ATTITUDE, POSE, ATTITUDE_ERROR, CENTROID_ERROR];
 
-impl QosClass {
-    /// How `docs/nodes.md` words the profile.
-    pub fn describe(self) -> String {
-        format!(
-            "reliable, {}, keep last {}",
-            if self.transient_local() { "transient local" } else { "volatile" },
-            self.depth()
-        )
-    }
-}
-
 /// The topic table of `docs/nodes.md`, as [`GRAPH`] says it (a test keeps the two equal).
 pub fn docs_table() -> String {
     let mut out = String::from("| topic | type | QoS | publishers | subscribers |\n|---|---|---|---|---|\n");
@@ -366,6 +370,8 @@ mod tests {
         assert_eq!(topic_of("/my_star_tracker/stars"), None, "a whole name segment must match");
         assert_eq!(CLOCK.root_name(), "/clock");
         assert_eq!(IMAGE.root_name(), "/star_tracker/image");
+        assert_eq!(STARS.under("/alg/iwcog/"), "/alg/iwcog/star_tracker/stars");
+        assert_eq!(CLOCK.under("/alg/iwcog"), "/clock");
     }
 
     #[test]

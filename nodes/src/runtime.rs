@@ -301,12 +301,7 @@ impl RosNode {
         topic: &Topic,
     ) -> Result<Subscription<M>> {
         check_type::<M>(topic)?;
-        let name = if topic.name.starts_with('/') {
-            topic.name.to_string()
-        } else {
-            format!("{}/{}", prefix.trim_end_matches('/'), topic.name)
-        };
-        self.subscription(&name, topic.qos())
+        self.subscription(&topic.under(prefix), topic.qos())
     }
 
     /// A publisher of `M` on `name` (resolved and remapped).
@@ -420,7 +415,16 @@ pub fn publish_or_log<M: Message + RosMessage>(publisher: &Publisher<M>, msg: M,
 
 #[cfg(test)]
 mod tests {
-    use super::{is_dds_loop_failure, SequenceGaps};
+    use super::{check_type, is_dds_loop_failure, SequenceGaps};
+
+    #[test]
+    fn a_graph_topic_refuses_another_message_type() {
+        use sextant_msgs::sensor_msgs::Image;
+        use sextant_msgs::sextant::StarObservations;
+        assert!(check_type::<StarObservations>(&crate::graph::STARS).is_ok());
+        let e = check_type::<Image>(&crate::graph::STARS).unwrap_err().to_string();
+        assert!(e.contains("carries sextant_msgs/msg/StarObservations, not sensor_msgs/msg/Image"), "{e}");
+    }
 
     #[test]
     fn sequence_gaps_count_missing_samples_per_publisher() {

@@ -270,13 +270,15 @@ fn frames_csv(algorithms: &[AlgorithmId], results: &[Vec<Option<FrameResult>>]) 
     csv
 }
 
+/// An algorithm's plotted curve: `(x, y)` points.
+type Curve = (AlgorithmId, Vec<(f64, f64)>);
+
 /// `by_magnitude.csv`, the error curves and the completeness curves of every algorithm.
-#[allow(clippy::type_complexity)]
 fn magnitude_bins(
     algorithms: &[AlgorithmId],
     stats: &[AlgorithmStats],
     wm: &WindowModel,
-) -> (String, Vec<(AlgorithmId, Vec<(f64, f64)>)>, Vec<(AlgorithmId, Vec<(f64, f64)>)>) {
+) -> (String, Vec<Curve>, Vec<Curve>) {
     let mut bins_csv = String::from(
         "algorithm,magnitude,true_stars,matched,completeness,spurious_per_frame,centroid_rms_px,crlb_px,magnitude_error_mean,magnitude_error_std\n",
     );
@@ -318,7 +320,7 @@ fn magnitude_bins(
 }
 
 /// The Cramér–Rao bound over the magnitudes the curves cover, every 0.25.
-fn bound_curve(curves: &[(AlgorithmId, Vec<(f64, f64)>)], wm: &WindowModel) -> Vec<(f64, f64)> {
+fn bound_curve(curves: &[Curve], wm: &WindowModel) -> Vec<(f64, f64)> {
     let mags: Vec<f64> = curves.iter().flat_map(|(_, c)| c.iter().map(|p| p.0)).collect();
     let mut bound = Vec::new();
     if let (Some(lo), Some(hi)) = (mags.iter().copied().reduce(f64::min), mags.iter().copied().reduce(f64::max)) {
@@ -437,10 +439,7 @@ fn consistency_table(
 }
 
 /// The per-frame attitude error curves.
-fn attitude_curves(
-    algorithms: &[AlgorithmId],
-    results: &[Vec<Option<FrameResult>>],
-) -> Vec<(AlgorithmId, Vec<(f64, f64)>)> {
+fn attitude_curves(algorithms: &[AlgorithmId], results: &[Vec<Option<FrameResult>>]) -> Vec<Curve> {
     algorithms
         .iter()
         .enumerate()

@@ -50,7 +50,6 @@ pub(crate) fn no_rerun_in_this_build(rerun: Option<&std::path::Path>) -> anyhow:
 
 /// The error of a command or output this build leaves out (the default build has no DDS and no
 /// Rerun, so `sextant montecarlo` builds in a couple of minutes).
-#[allow(dead_code)]
 pub(crate) fn missing_feature(what: &str, feature: &str) -> anyhow::Error {
     anyhow::anyhow!(
         "{what} need(s) the `{feature}` feature, which this build of `sextant` leaves out: \

@@ -50,7 +50,7 @@ impl Default for CatalogConfig {
 
 /// A data file named relative to the checkout (`data/hipparcos.csv`): as given when it exists,
 /// else in the source checkout this crate was built from.
-pub fn find_data(path: &Path) -> PathBuf {
+fn find_data(path: &Path) -> PathBuf {
     if path.is_relative() && !path.exists() {
         let in_checkout = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").join(path);
         if in_checkout.exists() {

@@ -99,7 +99,7 @@ fn run() -> Result<()> {
             last_discovery = Instant::now();
             for t in ros.context.discovered_topics() {
                 let Some(name) = ros_topic_name(&t.name) else { continue };
-                if let Some(prefix) = name.strip_suffix(&format!("/{}", graph::STARS.name)) {
+                if let Some(prefix) = name.strip_suffix(&graph::STARS.under("/")) {
                     if !prefix.is_empty() && known.insert(prefix.to_string()) {
                         log::info!("logging the chain {prefix}");
                         chains.push(chain(&mut ros, prefix)?);
