@@ -23,10 +23,13 @@ pub enum Command {
     /// a marked 8-bit preview, truth and detections as CSV.
     #[command(allow_negative_numbers = true)]
     Render(RenderArgs),
-    /// Identify the stars of a frame (16-bit PNG) or a star list and solve the attitude; or
-    /// `--benchmark N` seeded attitudes through render, detect, identify and attitude.
+    /// Identify the stars of an image (PNG, JPEG, TIFF, FITS; any camera: give --fov-deg or
+    /// nothing) or a star list and solve the attitude; or `--benchmark N` seeded attitudes
+    /// through render, detect, identify and attitude.
     #[command(allow_negative_numbers = true)]
     Solve(SolveArgs),
+    /// Detect and centroid the stars of images (PNG, JPEG, TIFF, FITS): one CSV per image.
+    Detect(DetectArgs),
     /// Run a bag's frames through every selected algorithm (detection, centroiding,
     /// identification, attitude) without DDS and score them against the recorded truth: report.md,
     /// CSV files and plots.
@@ -112,9 +115,15 @@ pub struct PlayArgs {
 /// `sextant solve`.
 #[derive(Debug, Args)]
 pub struct SolveArgs {
-    /// A 16-bit grey PNG frame (e.g. `frame.png` from `sextant render`).
-    #[arg(value_name = "FRAME.png", conflicts_with_all = ["stars", "benchmark"])]
+    /// An image: PNG (8/16-bit), JPEG, TIFF or FITS, colour or grey. With `--camera` its model
+    /// is used; otherwise the camera is unknown and its field of view is searched (`--fov-deg`
+    /// narrows the search to ±10 % of a nominal value).
+    #[arg(value_name = "IMAGE", conflicts_with_all = ["stars", "benchmark"])]
     pub frame: Option<PathBuf>,
+    /// Horizontal field of view of an unknown camera, degrees, known to ±10 % (a lens's nominal
+    /// value). Without it (and without --camera) 5..40° is searched.
+    #[arg(long, value_name = "DEG", conflicts_with = "camera")]
+    pub fov_deg: Option<f64>,
     /// A CSV of pixel centroids with header `x_px,y_px` (optional third column `flux`).
     #[arg(long, value_name = "STARS.csv", conflicts_with = "benchmark")]
     pub stars: Option<PathBuf>,
@@ -127,7 +136,8 @@ pub struct SolveArgs {
     /// Benchmark: false stars (bright, at random pixels) added to every frame's star list.
     #[arg(long, default_value_t = 0, requires = "benchmark")]
     pub false_stars: u32,
-    /// TOML FrameModel (as for `sextant render`).
+    /// TOML FrameModel (as for `sextant render`, which writes its `camera.toml`) [default for
+    /// --stars and --benchmark: the AST-INPE-like camera].
     #[arg(long, value_name = "FILE")]
     pub camera: Option<PathBuf>,
     /// Star catalog CSV.
@@ -142,7 +152,8 @@ pub struct SolveArgs {
     /// Observation epoch, Julian years.
     #[arg(long, default_value_t = 2026.0)]
     pub epoch: f64,
-    /// Identification database: loaded when the file exists, else built and saved there.
+    /// Identification database (known cameras; for an IMAGE without --camera: a directory that
+    /// keeps one database per searched field): loaded when the file exists, else built and saved there.
     #[arg(long, value_name = "FILE")]
     pub database: Option<PathBuf>,
     /// Centroiding algorithm for frames.
@@ -151,6 +162,24 @@ pub struct SolveArgs {
     /// Seed of the benchmark.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+}
+
+/// `sextant detect`.
+#[derive(Debug, Args)]
+pub struct DetectArgs {
+    /// Images: PNG (8/16-bit), JPEG, TIFF or FITS.
+    #[arg(value_name = "IMAGE", required = true)]
+    pub images: Vec<PathBuf>,
+    /// Output directory: one `<image stem>.csv` per image.
+    #[arg(long, default_value = "out/detect")]
+    pub out: PathBuf,
+    /// TOML FrameModel of the camera (PSF, noise, saturation) [default: estimated from each
+    /// image].
+    #[arg(long, value_name = "FILE")]
+    pub camera: Option<PathBuf>,
+    /// Centroiding algorithm.
+    #[arg(long, default_value = "gauss_fit")]
+    pub algorithm: String,
 }
 
 /// `sextant render`.

@@ -6,7 +6,10 @@
 mod args;
 #[cfg(feature = "dds")]
 mod bagcmd;
+mod detect;
 mod eval;
+mod field;
+mod imageio;
 mod montecarlo;
 mod plot;
 mod render;
@@ -30,6 +33,7 @@ fn run(cli: args::Cli) -> anyhow::Result<()> {
         args::Command::Montecarlo(a) => montecarlo::run(&a),
         args::Command::Render(a) => render::run(&a),
         args::Command::Solve(a) => solve::run(&a),
+        args::Command::Detect(a) => detect::run(&a),
         args::Command::Eval(a) => eval::run(&a),
         #[cfg(feature = "dds")]
         args::Command::Record(a) => bagcmd::record(&a),

@@ -4,7 +4,7 @@ use crate::args::RenderArgs;
 use anyhow::{bail, Context, Result};
 use image::{ImageBuffer, Luma, Rgb};
 use sextant_core::attitude::Attitude;
-use sextant_core::catalog::{default_synthetic_catalog, Catalog};
+use sextant_core::catalog::Catalog;
 use sextant_core::image::Frame;
 use sextant_core::measure::centroid::AlgorithmId;
 use sextant_core::measure::detect::{detect, Detection, DetectionConfig};
@@ -12,9 +12,6 @@ use sextant_core::sim::frame::{FixedPattern, FrameModel};
 use sextant_core::sim::sky::{stars_in_view, TrueStar};
 use std::fmt::Write as _;
 use std::path::Path;
-
-/// Where `sextant render` looks for the catalog when none is given.
-const DEFAULT_CATALOG: &str = "data/hipparcos.csv";
 
 fn parse_rate(s: &str) -> Result<[f64; 3]> {
     let v: Vec<f64> = s
@@ -27,20 +24,17 @@ fn parse_rate(s: &str) -> Result<[f64; 3]> {
     }
 }
 
-/// The catalog of `--catalog FILE` (default `data/hipparcos.csv`) or the synthetic sky,
-/// propagated from `catalog_epoch` to `epoch`.
+/// The catalog of `--catalog FILE` (default `data/hipparcos.csv`, compiled in) or the synthetic
+/// sky, propagated from `catalog_epoch` to `epoch`.
 pub fn load_catalog(catalog: Option<&Path>, synthetic: bool, catalog_epoch: f64, epoch: f64) -> Result<Catalog> {
-    if synthetic {
-        return Ok(default_synthetic_catalog()?);
-    }
-    let path = catalog.map(Path::to_path_buf).unwrap_or_else(|| DEFAULT_CATALOG.into());
-    let text = std::fs::read_to_string(&path).with_context(|| {
-        format!(
-            "reading the star catalog {} (give one with --catalog FILE, or use --synthetic-catalog for a made-up sky)",
-            path.display()
-        )
-    })?;
-    Catalog::parse_csv(&text, catalog_epoch, epoch).with_context(|| format!("parsing {}", path.display()))
+    let path = match (synthetic, catalog) {
+        (true, _) => "synthetic".into(),
+        (false, Some(p)) => p.to_path_buf(),
+        (false, None) => sextant_pipeline::DEFAULT_CATALOG_PATH.into(),
+    };
+    sextant_pipeline::CatalogConfig { path, catalog_epoch_jyear: catalog_epoch, epoch_jyear: epoch }
+        .load()
+        .context("the star catalog (give one with --catalog FILE, or --synthetic-catalog for a made-up sky)")
 }
 
 /// The `FrameModel` of `--camera FILE` or the default camera, validated.
@@ -172,6 +166,9 @@ pub fn run(a: &RenderArgs) -> Result<()> {
     write_preview(&frame, &dets, &a.out.join("preview.png"))?;
     std::fs::write(a.out.join("truth.csv"), truth_csv(&truth)).context("writing truth.csv")?;
     std::fs::write(a.out.join("detections.csv"), detections_csv(&dets)).context("writing detections.csv")?;
+    // The camera model the frame was made with, for `solve`/`detect --camera`.
+    let camera_toml = toml::to_string(&model).context("the camera model as TOML")?;
+    std::fs::write(a.out.join("camera.toml"), camera_toml).context("writing camera.toml")?;
     let usable = dets.iter().filter(|d| d.usable().is_some()).count();
     let q = attitude.to_xyzw();
     println!(

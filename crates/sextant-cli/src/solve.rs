@@ -2,6 +2,7 @@
 //! the whole chain over seeded attitudes.
 
 use crate::args::SolveArgs;
+use crate::imageio::read_image;
 use crate::render::{load_catalog, load_model};
 use anyhow::{bail, Context, Result};
 use sextant_core::attitude::Attitude;
@@ -56,24 +57,6 @@ fn observations(frame: &Frame, model: &FrameModel, algorithm: AlgorithmId) -> Re
     Ok(observe(frame, &model.instrument(), &DetectionConfig { algorithm, ..DetectionConfig::default() })?)
 }
 
-fn read_frame(path: &std::path::Path, model: &FrameModel) -> Result<Frame> {
-    let img = image::open(path).with_context(|| format!("reading {}", path.display()))?;
-    if !matches!(img.color(), image::ColorType::L16) {
-        bail!("{}: {:?} pixels; expected 16-bit grey (as sextant render writes)", path.display(), img.color());
-    }
-    let img = img.into_luma16();
-    let (w, h) = img.dimensions();
-    if (w, h) != (model.camera.width_px, model.camera.height_px) {
-        bail!(
-            "{}: {w}x{h} pixels, the camera is {}x{} (give --camera)",
-            path.display(),
-            model.camera.width_px,
-            model.camera.height_px
-        );
-    }
-    Ok(Frame { width: w as usize, height: h as usize, dn: img.into_raw() })
-}
-
 fn read_stars(path: &std::path::Path, model: &FrameModel, sigma_px: f64) -> Result<Vec<Observed>> {
     let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
     let mut lines = text.lines().filter(|l| !l.trim().is_empty());
@@ -105,7 +88,7 @@ fn read_stars(path: &std::path::Path, model: &FrameModel, sigma_px: f64) -> Resu
     Ok(out)
 }
 
-fn report(id: &Identification, seconds: f64) {
+pub(crate) fn report(id: &Identification, seconds: f64) {
     let att = &id.solution.attitude;
     let q = att.to_xyzw();
     let [ra, dec, roll] = att.to_ra_dec_roll_deg();
@@ -220,6 +203,9 @@ fn benchmark(
 
 /// Entry point of `sextant solve`.
 pub fn run(a: &SolveArgs) -> Result<()> {
+    if let (Some(image), None) = (&a.frame, &a.camera) {
+        return crate::field::solve_image(a, image);
+    }
     let model = load_model(a.camera.as_deref())?;
     let algorithm: AlgorithmId = a.algorithm.parse()?;
     if !(a.sigma_px.is_finite() && a.sigma_px > 0.0) {
@@ -231,9 +217,18 @@ pub fn run(a: &SolveArgs) -> Result<()> {
         return benchmark(a, n, &catalog, &model, &db, algorithm);
     }
     let obs = match (&a.frame, &a.stars) {
-        (Some(f), None) => observations(&read_frame(f, &model)?, &model, algorithm)?,
+        (Some(f), None) => {
+            let img = read_image(f)?;
+            let (instrument, cfg) = crate::detect::model_for(&img, f, a.camera.as_deref(), algorithm, 15.0)?;
+            let f_px = instrument.camera.focal_length_px();
+            sextant_core::measure::detect::detect(&img.frame, &instrument, &cfg)?
+                .iter()
+                .filter_map(|d| d.usable())
+                .map(|m| Observed::from_measurement(m, f_px))
+                .collect()
+        }
         (None, Some(s)) => read_stars(s, &model, a.sigma_px)?,
-        _ => bail!("give a FRAME.png, --stars STARS.csv or --benchmark N"),
+        _ => bail!("give an IMAGE, --stars STARS.csv or --benchmark N"),
     };
     let t0 = Instant::now();
     let id = lost_in_space(&db, &catalog, &obs);

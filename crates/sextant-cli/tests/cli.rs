@@ -287,8 +287,16 @@ fn solve_identifies_rendered_frames_and_star_lists() {
     assert!(o.status.success(), "{}", stderr(&o));
     let frame = dir.path().join("frame.png");
     let db = dir.path().join("db.bin");
+    let camera = dir.path().join("camera.toml");
     let run = |extra: &[&str]| {
-        let mut args = vec!["solve", "--synthetic-catalog", "--database", db.to_str().expect("utf-8")];
+        let mut args = vec![
+            "solve",
+            "--synthetic-catalog",
+            "--database",
+            db.to_str().expect("utf-8"),
+            "--camera",
+            camera.to_str().expect("utf-8"),
+        ];
         args.extend_from_slice(extra);
         sextant(&args)
     };
@@ -330,11 +338,44 @@ fn solve_rejects_bad_input_clearly() {
     let dir = tempfile::tempdir().expect("tempdir");
     let d = dir.path().to_str().expect("utf-8");
     assert!(sextant(&["render", "--ra", "10", "--dec", "10", "--synthetic-catalog", "--out", d]).status.success());
-    let preview = dir.path().join("preview.png");
-    let o = sextant(&["solve", preview.to_str().expect("utf-8"), "--synthetic-catalog"]);
-    assert!(!o.status.success() && stderr(&o).contains("16-bit grey"), "{}", stderr(&o));
+    // An image of another size than the camera file says.
+    let small = dir.path().join("small.png");
+    image::GrayImage::new(64, 48).save(&small).expect("png");
+    let camera = dir.path().join("camera.toml");
+    let o = sextant(&["solve", small.to_str().expect("utf-8"), "--camera", camera.to_str().expect("utf-8")]);
+    assert!(!o.status.success() && stderr(&o).contains("64x48 pixels, the camera file"), "{}", stderr(&o));
+    let o = sextant(&["detect", small.to_str().expect("utf-8"), "--camera", camera.to_str().expect("utf-8")]);
+    assert!(!o.status.success() && stderr(&o).contains("64x48 pixels, the camera file"), "{}", stderr(&o));
+    // A 0x0 image, an unreadable file, a FITS file without an image.
+    let empty = dir.path().join("empty.png");
+    image::GrayImage::new(0, 0).save(&empty).ok();
+    if empty.exists() {
+        let o = sextant(&["detect", empty.to_str().expect("utf-8"), "--out", d]);
+        assert!(
+            !o.status.success() && (stderr(&o).contains("no pixels") || stderr(&o).contains("not a readable")),
+            "{}",
+            stderr(&o)
+        );
+    }
+    let junk_img = dir.path().join("junk.jpg");
+    std::fs::write(&junk_img, b"\xff\xd8 not really").expect("write");
+    let o = sextant(&["solve", junk_img.to_str().expect("utf-8"), "--fov-deg", "10"]);
+    assert!(!o.status.success() && stderr(&o).contains("not a readable PNG, JPEG, TIFF or FITS"), "{}", stderr(&o));
+    let fits = dir.path().join("table.fits");
+    let mut header = String::new();
+    for c in
+        ["SIMPLE  =                    T", "BITPIX  =                    8", "NAXIS   =                    0", "END"]
+    {
+        header.push_str(&format!("{c:<80}"));
+    }
+    std::fs::write(&fits, format!("{header:<2880}")).expect("write");
+    let o = sextant(&["detect", fits.to_str().expect("utf-8"), "--out", d]);
+    assert!(!o.status.success() && stderr(&o).contains("no image HDU"), "{}", stderr(&o));
+    // A field hint the catalog cannot carry.
+    let o = sextant(&["solve", small.to_str().expect("utf-8"), "--fov-deg", "0.5"]);
+    assert!(!o.status.success() && stderr(&o).contains("the catalog supports fields of 2..60°"), "{}", stderr(&o));
     let o = sextant(&["solve", "--synthetic-catalog"]);
-    assert!(!o.status.success() && stderr(&o).contains("FRAME.png"), "{}", stderr(&o));
+    assert!(!o.status.success() && stderr(&o).contains("IMAGE"), "{}", stderr(&o));
     let junk = dir.path().join("junk.bin");
     std::fs::write(&junk, b"SXDB\x01\x00\x00\x00short").expect("write");
     let frame = dir.path().join("frame.png");
@@ -342,6 +383,8 @@ fn solve_rejects_bad_input_clearly() {
         "solve",
         frame.to_str().expect("utf-8"),
         "--synthetic-catalog",
+        "--camera",
+        camera.to_str().expect("utf-8"),
         "--database",
         junk.to_str().expect("utf-8"),
     ]);

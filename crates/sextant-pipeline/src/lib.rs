@@ -27,14 +27,15 @@ pub mod sky_simulator;
 use anyhow::{Context, Result};
 use serde::{Deserialize, Serialize};
 use sextant_core::catalog::{default_synthetic_catalog, Catalog};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 /// Where the star catalog comes from (shared by the simulator and the estimator).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct CatalogConfig {
-    /// CSV catalog (`data/hipparcos.csv` format). A relative path is looked up in the working
-    /// directory, then in the source checkout. `synthetic` selects a made-up sky instead.
+    /// CSV catalog (`data/hipparcos.csv` format), relative to the working directory. The default
+    /// `data/hipparcos.csv` falls back to the compiled-in copy ([`EMBEDDED_HIPPARCOS_CSV`]) where
+    /// no such file exists. `synthetic` selects a made-up sky instead.
     pub path: PathBuf,
     /// Epoch of the catalog positions, Julian years (Hipparcos: 1991.25).
     pub catalog_epoch_jyear: f64,
@@ -44,33 +45,34 @@ pub struct CatalogConfig {
 
 impl Default for CatalogConfig {
     fn default() -> Self {
-        CatalogConfig { path: PathBuf::from("data/hipparcos.csv"), catalog_epoch_jyear: 1991.25, epoch_jyear: 2026.0 }
+        CatalogConfig { path: PathBuf::from(DEFAULT_CATALOG_PATH), catalog_epoch_jyear: 1991.25, epoch_jyear: 2026.0 }
     }
 }
 
-/// A data file named relative to the checkout (`data/hipparcos.csv`): as given when it exists,
-/// else in the source checkout this crate was built from.
-fn find_data(path: &Path) -> PathBuf {
-    if path.is_relative() && !path.exists() {
-        let in_checkout = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").join(path);
-        if in_checkout.exists() {
-            return in_checkout;
-        }
-    }
-    path.to_path_buf()
-}
+/// The catalog's default path.
+pub const DEFAULT_CATALOG_PATH: &str = "data/hipparcos.csv";
+
+/// `data/hipparcos.csv` of the source tree, compiled in: the default catalog wherever the
+/// command runs (an installed binary, another directory) when no such file is there.
+pub const EMBEDDED_HIPPARCOS_CSV: &str = include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/../../data/hipparcos.csv"));
 
 impl CatalogConfig {
-    /// Load the catalog.
+    /// Load the catalog: `synthetic`, a CSV file, or (for the default path when the working
+    /// directory has no such file) the compiled-in Hipparcos copy.
     pub fn load(&self) -> Result<Catalog> {
         if self.path.as_os_str() == "synthetic" {
             return Ok(default_synthetic_catalog()?);
         }
-        let path = find_data(&self.path);
-        let text = std::fs::read_to_string(&path)
-            .with_context(|| format!("reading the star catalog {} (catalog.path)", path.display()))?;
+        let path = &self.path;
+        let (text, origin) = if path.as_os_str() == DEFAULT_CATALOG_PATH && !path.exists() {
+            (EMBEDDED_HIPPARCOS_CSV.to_string(), "the compiled-in data/hipparcos.csv".to_string())
+        } else {
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("reading the star catalog {} (catalog.path)", path.display()))?;
+            (text, path.display().to_string())
+        };
         Catalog::parse_csv(&text, self.catalog_epoch_jyear, self.epoch_jyear)
-            .with_context(|| format!("parsing the star catalog {}", path.display()))
+            .with_context(|| format!("parsing the star catalog {origin}"))
     }
 }
 

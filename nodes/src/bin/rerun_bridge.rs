@@ -84,6 +84,9 @@ fn run() -> Result<()> {
     let mut frame_of: BTreeMap<i64, i64> = BTreeMap::new();
     let mut truth_at: HashMap<i64, SkyTruth> = HashMap::new();
     let mut stars_at: HashMap<(String, i64), StarObservations> = HashMap::new();
+    // Solutions that came in before their star list (two writers, two sockets: DDS does not order
+    // the centroider's list before the estimator's solution), logged when the list arrives.
+    let mut early_solutions: HashMap<(String, i64), AttitudeSolution> = HashMap::new();
     let mut next_frame = 0i64;
     let mut last_discovery = Instant::now() - Duration::from_secs(10);
     let mut frames = 0u64;
@@ -137,15 +140,24 @@ fn run() -> Result<()> {
                 let stamp = s.header.stamp.as_nanos();
                 time(&mut frame_of, &mut next_frame, stamp);
                 sextant_rerun::log_stars(&rec, &s, None, truth_at.get(&stamp))?;
-                stars_at.insert((s.algorithm.clone(), stamp), s);
+                let key = (s.algorithm.clone(), stamp);
+                if let Some(a) = early_solutions.remove(&key) {
+                    sextant_rerun::log_stars(&rec, &s, Some(&a), truth_at.get(&stamp))?;
+                    sextant_rerun::log_errors(&rec, &s, &a, None, None)?;
+                } else {
+                    stars_at.insert(key, s);
+                }
             }
             while let Ok(Some((a, _))) = c.attitude.take() {
                 any = true;
                 let stamp = a.header.stamp.as_nanos();
                 time(&mut frame_of, &mut next_frame, stamp);
-                if let Some(s) = stars_at.remove(&(a.algorithm.clone(), stamp)) {
+                let key = (a.algorithm.clone(), stamp);
+                if let Some(s) = stars_at.remove(&key) {
                     sextant_rerun::log_stars(&rec, &s, Some(&a), truth_at.get(&stamp))?;
                     sextant_rerun::log_errors(&rec, &s, &a, None, None)?;
+                } else {
+                    early_solutions.insert(key, a.clone());
                 }
                 if a.valid {
                     let q = &a.inertial_from_sensor;
@@ -174,6 +186,7 @@ fn run() -> Result<()> {
             if let Some((old, _)) = frame_of.pop_first() {
                 truth_at.remove(&old);
                 stars_at.retain(|(_, t), _| *t != old);
+                early_solutions.retain(|(_, t), _| *t != old);
             }
         }
         if !any {

@@ -203,13 +203,20 @@ pub struct Detection {
     pub pixel_count: usize,
     /// [`flags`] bits.
     pub flags: u32,
-    /// The measurement, for blobs without rejecting flags whose centroid succeeded.
+    /// The measurement: for blobs without flags whose centroid succeeded, and for saturated or
+    /// merged blobs (a centre of gravity, see [`Detection::measured`]).
     pub star: Option<StarMeasurement>,
     /// Why the centroid failed, when it did.
     pub failure: Option<crate::measure::centroid::CentroidFailure>,
 }
 
 impl Detection {
+    /// The measurement whatever the flags: clean stars, and saturated or merged blobs measured by
+    /// their centre of gravity (their flag says so). Hot pixels, faint and edge blobs have none.
+    pub fn measured(&self) -> Option<&StarMeasurement> {
+        self.star.as_ref()
+    }
+
     /// A clean star measurement.
     pub fn usable(&self) -> Option<&StarMeasurement> {
         if self.flags == 0 {
@@ -413,6 +420,10 @@ fn measure_blob(
         star: None,
         failure: None,
     };
+    if flags_set & (flags::SATURATED | flags::MERGED) != 0 && flags_set & (flags::HOT_PIXEL | flags::FAINT) == 0 {
+        det.star = blob_measurement(frame, blob, bg, tile_of, model, wm, var_floor, nea, flags_set);
+        return det;
+    }
     if flags_set != 0 {
         return det;
     }
@@ -450,6 +461,60 @@ fn measure_blob(
         }
     }
     det
+}
+
+/// The measurement of a saturated or merged blob, kept beside its flag (real trackers use the
+/// bright stars; users can still reject them by the flag): the background-subtracted centre of
+/// gravity of the blob's pixels. A clipped top is symmetric about the centre, so the estimate
+/// stays unbiased for a saturated star; for a blend it is the flux-weighted mean of the pair.
+/// Covariance: the Cramér–Rao bound at the blob's flux plus (0.25 px)² per axis, the error of a
+/// CoG on a clipped or blended profile (an allowance, not a bound); flux: the blob's sum, which
+/// underestimates a clipped star.
+#[allow(clippy::too_many_arguments)]
+fn blob_measurement(
+    frame: &Frame,
+    blob: &[usize],
+    bg: &BackgroundMap,
+    tile_of: &dyn Fn(usize, usize) -> usize,
+    model: &InstrumentModel,
+    wm: &WindowModel,
+    var_floor: f64,
+    nea: f64,
+    flags_set: u32,
+) -> Option<StarMeasurement> {
+    let w = frame.width;
+    let (mut s, mut sx, mut sy) = (0.0, 0.0, 0.0);
+    for &p in blob {
+        let (u, v) = (p % w, p / w);
+        let signal = f64::from(frame.dn[p]) - bg.level_dn[tile_of(u, v)];
+        if signal > 0.0 {
+            s += signal;
+            sx += signal * u as f64;
+            sy += signal * v as f64;
+        }
+    }
+    if !(s > 0.0) {
+        return None;
+    }
+    let (x, y) = (sx / s, sy / s);
+    let info = fisher_information(wm, 0.5 * (wm.size_px as f64 - 1.0), 0.5 * (wm.size_px as f64 - 1.0), s);
+    let crlb = info.try_inverse().filter(|m| m.iter().all(|c| c.is_finite()));
+    let allowance = if flags_set != 0 { 0.25f64.powi(2) } else { 0.0 };
+    let (cxx, cxy, cyy) = match crlb {
+        Some(c) => (c[(0, 0)] + allowance, c[(0, 1)], c[(1, 1)] + allowance),
+        None => (allowance, 0.0, allowance),
+    };
+    let dir = model.camera.unproject([x, y]).ok()?;
+    let magnitude = model.sensor.magnitude(s)?;
+    Some(StarMeasurement {
+        x_px: x,
+        y_px: y,
+        cov_px2: [[cxx, cxy], [cxy, cyy]],
+        direction_sensor: [dir.x, dir.y, dir.z],
+        flux_dn: s,
+        magnitude,
+        snr: s / (s / model.sensor.gain_e_per_dn + nea * var_floor).sqrt(),
+    })
 }
 
 #[cfg(test)]

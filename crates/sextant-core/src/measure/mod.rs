@@ -7,6 +7,7 @@
 //! |---|---|
 //! | background of a window's outer ring | [`background`] |
 //! | detection on a frame: background map, thresholds, blobs, flags, regions of interest | [`detect`] |
+//! | an instrument model estimated from a frame of an unknown camera | [`characterise`] |
 //! | centroiding algorithms (one file per family) | [`centroid`] |
 //! | Cramér–Rao bound of a window (covariance of every measurement) | [`crlb`] |
 //! | star identification: pattern database, lost in space, tracking, verification | [`identify`] |
@@ -16,6 +17,7 @@
 
 pub mod background;
 pub mod centroid;
+pub mod characterise;
 pub mod crlb;
 pub mod detect;
 pub mod identify;

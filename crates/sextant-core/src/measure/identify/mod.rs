@@ -30,6 +30,9 @@ use crate::measure::wahba::{solve_svd, AttitudeSolution, VectorPair};
 use nalgebra::Vector3;
 use std::collections::HashMap;
 
+mod unknown_focal;
+pub use unknown_focal::{lost_in_space_unknown_focal, FieldSearch, FieldSolution, PixelObservation};
+
 /// Settings of the identifier.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct IdentifyConfig {
@@ -83,6 +86,33 @@ impl IdentifyConfig {
     }
 }
 
+impl IdentifyConfig {
+    /// Settings for a camera known only by the horizontal field it is built for, `hfov_rad`
+    /// (real images, [`lost_in_space_unknown_focal`]): pattern stars chosen by density alone
+    /// (the brightest 10 within every cone of radius `hfov/2`, to whatever magnitude that takes;
+    /// bright stars included, as the detector measures saturated ones), patterns up to 0.6·hfov
+    /// across, the brightest 12 detections queried, a wider ratio tolerance for real optics and
+    /// compression. Verification depth is chosen per image by the search (brightest catalog stars
+    /// in the field), so the magnitude limits are the catalog's.
+    pub fn for_field(hfov_rad: f64) -> Self {
+        IdentifyConfig {
+            fov_half_rad: 0.5 * hfov_rad,
+            pattern_mag_min: -30.0,
+            pattern_mag_limit: 30.0,
+            verify_mag_limit: 30.0,
+            stars_per_fov: 10,
+            max_pattern_sep_rad: 0.6 * hfov_rad,
+            bins: 40,
+            ratio_tolerance: 0.006,
+            query_stars: 12,
+            match_radius_rad: 2e-3 * hfov_rad,
+            min_matches: 6,
+            max_false_probability: 1e-9,
+            tracking_radius_rad: 1e-2 * hfov_rad,
+        }
+    }
+}
+
 /// The configuration's place in the database file (SXDB v1): every field once, in file order,
 /// as a little-endian `f64` or `u64` word. Encoder and decoder are generated from this one list.
 macro_rules! identify_config_codec {
@@ -129,7 +159,25 @@ pub struct Database {
     cfg: IdentifyConfig,
     /// Pattern stars: ICRF directions.
     dirs: Vec<Vector3<f64>>,
-    table: HashMap<u64, Vec<[u32; 4]>>,
+    /// Patterns (pattern-star indices in the stored order) sorted by key ...
+    entries: Vec<[u32; 4]>,
+    /// ... and each key's `(start, count)` in `entries`: one allocation for all patterns, a
+    /// hash lookup per query key.
+    table: KeyIndex,
+}
+
+/// Each key's `(start, count)` in the pattern list.
+type KeyIndex = HashMap<u64, (u32, u32)>;
+
+/// Index `(key, pattern)` pairs: sort by key (stable, so a key's patterns keep their order) and
+/// record each key's run.
+fn index(mut pairs: Vec<(u64, [u32; 4])>) -> (Vec<[u32; 4]>, KeyIndex) {
+    pairs.sort_by_key(|&(k, _)| k);
+    let mut table = KeyIndex::new();
+    for (i, &(k, _)) in pairs.iter().enumerate() {
+        table.entry(k).or_insert((i as u32, 0)).1 += 1;
+    }
+    (pairs.into_iter().map(|(_, p)| p).collect(), table)
 }
 
 /// Sorted pairwise angles of four directions, and the order of the stars by their distance to
@@ -208,7 +256,7 @@ impl Database {
                 }
             }
         }
-        let mut table: HashMap<u64, Vec<[u32; 4]>> = HashMap::new();
+        let mut pairs: Vec<(u64, [u32; 4])> = Vec::new();
         let mut key_buf = Vec::new();
         for a in 0..n {
             let na = &neighbours[a];
@@ -229,13 +277,22 @@ impl Database {
                         let entry =
                             [idx[order[0]] as u32, idx[order[1]] as u32, idx[order[2]] as u32, idx[order[3]] as u32];
                         for &k in &key_buf {
-                            table.entry(k).or_default().push(entry);
+                            pairs.push((k, entry));
                         }
                     }
                 }
             }
         }
-        Database { cfg, dirs, table }
+        let (entries, table) = index(pairs);
+        Database { cfg, dirs, entries, table }
+    }
+
+    /// The patterns stored under `key`.
+    fn candidates(&self, key: u64) -> &[[u32; 4]] {
+        match self.table.get(&key) {
+            Some(&(start, n)) => &self.entries[start as usize..(start + n) as usize],
+            None => &[],
+        }
     }
 
     /// The database as bytes: magic `SXDB`, format version 1, the configuration, the pattern
@@ -252,11 +309,11 @@ impl Database {
                 out.extend_from_slice(&x.to_le_bytes());
             }
         }
-        let mut keys: Vec<&u64> = self.table.keys().collect();
+        let mut keys: Vec<u64> = self.table.keys().copied().collect();
         keys.sort_unstable();
         out.extend_from_slice(&(self.patterns() as u64).to_le_bytes());
         for k in keys {
-            for p in &self.table[k] {
+            for p in self.candidates(k) {
                 out.extend_from_slice(&k.to_le_bytes());
                 for i in p {
                     out.extend_from_slice(&i.to_le_bytes());
@@ -305,7 +362,7 @@ impl Database {
         if m > bytes.len() / 24 {
             return Err(bad(format!("{m} patterns cannot fit in {} bytes", bytes.len())));
         }
-        let mut table: HashMap<u64, Vec<[u32; 4]>> = HashMap::new();
+        let mut pairs: Vec<(u64, [u32; 4])> = Vec::with_capacity(m);
         for _ in 0..m {
             let k = u64::from_le_bytes(take(8)?.try_into().map_err(|_| bad("key".into()))?);
             let mut p = [0u32; 4];
@@ -315,12 +372,13 @@ impl Database {
                     return Err(bad(format!("pattern star index {x} out of range ({n} stars)")));
                 }
             }
-            table.entry(k).or_default().push(p);
+            pairs.push((k, p));
         }
         if pos != bytes.len() {
             return Err(bad(format!("{} trailing bytes", bytes.len() - pos)));
         }
-        Ok(Database { cfg, dirs, table })
+        let (entries, table) = index(pairs);
+        Ok(Database { cfg, dirs, entries, table })
     }
 
     /// The configuration the database was built with.
@@ -335,7 +393,7 @@ impl Database {
 
     /// Stored patterns.
     pub fn patterns(&self) -> usize {
-        self.table.values().map(Vec::len).sum()
+        self.entries.len()
     }
 }
 
@@ -414,8 +472,26 @@ fn match_stars(
     obs: &[Observed],
     radius: f64,
 ) -> (Vec<Match>, usize) {
+    match_in_field(catalog, attitude, cfg.fov_half_rad, cfg.verify_mag_limit, usize::MAX, obs, radius)
+}
+
+/// [`match_stars`] against the brightest `max_stars` catalog stars (to `mag_limit`) within
+/// `fov_half_rad` of the boresight.
+fn match_in_field(
+    catalog: &Catalog,
+    attitude: &Attitude,
+    fov_half_rad: f64,
+    mag_limit: f64,
+    max_stars: usize,
+    obs: &[Observed],
+    radius: f64,
+) -> (Vec<Match>, usize) {
     let mut hits = Vec::new();
-    catalog.cone(&attitude.boresight_icrf().into_inner(), cfg.fov_half_rad, cfg.verify_mag_limit, &mut hits);
+    catalog.cone(&attitude.boresight_icrf().into_inner(), fov_half_rad, mag_limit, &mut hits);
+    if hits.len() > max_stars {
+        hits.sort_by(|a, b| a.star.v_mag.total_cmp(&b.star.v_mag));
+        hits.truncate(max_stars);
+    }
     let s_from_i = attitude.sensor_from_inertial();
     let cos_r = radius.cos();
     // Predicted stars in the sensor frame, sorted by their tangent-plane x = X/Z: each
@@ -431,7 +507,7 @@ fn match_stars(
         .collect();
     pred.sort_by(|a, b| a.0.total_cmp(&b.0));
     // |Δ(X/Z)| <= |Δ angle| / cos²(field) for directions within the field: a safe window.
-    let window = radius / cfg.fov_half_rad.cos().powi(2) * 1.01;
+    let window = radius / fov_half_rad.cos().powi(2) * 1.01;
     let mut pairs = Vec::new();
     let mut used = vec![false; hits.len()];
     for (i, o) in obs.iter().enumerate() {
@@ -524,8 +600,7 @@ pub fn lost_in_space(db: &Database, catalog: &Catalog, obs: &[Observed]) -> Opti
                     }
                     keys(&sh, cfg.bins, cfg.ratio_tolerance, &mut key_buf);
                     for k in &key_buf {
-                        let Some(candidates) = db.table.get(k) else { continue };
-                        for cand in candidates {
+                        for cand in db.candidates(*k) {
                             let pairs: Vec<VectorPair> = (0..4)
                                 .map(|j| VectorPair {
                                     body: v[ord[j]],

@@ -1,0 +1,265 @@
+//! Lost in space when the focal length is known only to a range (a lens's nominal value, or
+//! nothing at all): the camera-agnostic search behind `sextant solve IMAGE [--fov-deg F]`.
+//!
+//! # Method
+//! Pattern keys are ratios of angles, so they barely depend on the focal length: for a field of
+//! half-width θ a wrong focal length changes a ratio by about θ²/3 of its error (10⁻³ of a ratio
+//! for a 10° field known to 10 %), well inside the key's bins. So:
+//! 1. Back-project the detections with the range's geometric mean `f₀` (pinhole, principal point
+//!    at the image centre) and query the database as [`super::lost_in_space`] does.
+//! 2. For each candidate, the focal length that makes the observed pattern as large as the
+//!    catalog's: `f = f₀·θ_obs/θ_cat` of the pattern's largest angle. Candidates outside the
+//!    range are dropped; the four stars are back-projected again with `f` and must fit as a
+//!    rigid rotation (Wahba).
+//! 3. Verification as in [`super::lost_in_space`] (binomial chance-match probability), against
+//!    the brightest catalog stars in the field (`verify_catalog_stars` of them: real frames
+//!    reach a depth no setting can know in advance) and the brightest `verify_observations`
+//!    detections.
+//! 4. The accepted match is refined: the focal length by least squares on the matched stars'
+//!    predicted normalised coordinates (`f = Σ m·t / Σ t·t`, `m` the pixel offset from the
+//!    principal point, `t` the predicted `(X/Z, Y/Z)`), then the attitude re-solved, three rounds,
+//!    re-matching each time.
+
+use super::{binomial_tail, keys, match_in_field, shape, solve_matches, Database, Identification, Mode, Observed};
+use crate::catalog::Catalog;
+use crate::measure::wahba::{solve_svd, VectorPair};
+use nalgebra::Vector3;
+
+/// A detection in pixels (ROS convention: the centre of pixel `(u, v)` is at `(u, v)`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PixelObservation {
+    /// Column coordinate, pixels.
+    pub x_px: f64,
+    /// Row coordinate, pixels.
+    pub y_px: f64,
+    /// Position standard deviation, pixels (per axis).
+    pub sigma_px: f64,
+    /// Brightness, any unit (larger is brighter).
+    pub flux: f64,
+}
+
+/// What is known of the image and how to search it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FieldSearch {
+    /// Image width, pixels.
+    pub width_px: u32,
+    /// Image height, pixels.
+    pub height_px: u32,
+    /// Smallest and largest focal length to consider, pixels.
+    pub focal_length_px_range: [f64; 2],
+    /// A detection within this distance of a predicted star matches it, pixels (real lenses
+    /// distort by pixels near the corners: a few pixels, scaled with the image).
+    pub match_radius_px: f64,
+    /// Brightest detections used for verification.
+    pub verify_observations: usize,
+    /// Brightest catalog stars in the field used for verification.
+    pub verify_catalog_stars: usize,
+}
+
+impl FieldSearch {
+    /// A search for a `width_px` x `height_px` image whose horizontal field lies in
+    /// `[fov_min_deg, fov_max_deg]`; match radius 0.4 % of the larger side (at least 2 px).
+    pub fn for_fov_range(width_px: u32, height_px: u32, fov_min_deg: f64, fov_max_deg: f64) -> Self {
+        let f = |fov_deg: f64| 0.5 * f64::from(width_px) / (0.5 * fov_deg.to_radians()).tan();
+        FieldSearch {
+            width_px,
+            height_px,
+            focal_length_px_range: [f(fov_max_deg), f(fov_min_deg)],
+            match_radius_px: (0.004 * f64::from(width_px.max(height_px))).max(2.0),
+            verify_observations: 60,
+            verify_catalog_stars: 120,
+        }
+    }
+
+    fn centre(&self) -> [f64; 2] {
+        [(f64::from(self.width_px) - 1.0) * 0.5, (f64::from(self.height_px) - 1.0) * 0.5]
+    }
+
+    fn half_diagonal_rad(&self, f_px: f64) -> f64 {
+        (0.5 * f64::from(self.width_px).hypot(f64::from(self.height_px)) / f_px).atan()
+    }
+}
+
+/// A solved image: the identification and the focal length found with it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FieldSolution {
+    /// Attitude, matches, residuals (as [`super::lost_in_space`] gives them).
+    pub identification: Identification,
+    /// The fitted focal length, pixels.
+    pub focal_length_px: f64,
+    /// The horizontal field of view that focal length gives, degrees.
+    pub horizontal_fov_deg: f64,
+    /// The detections as observations with the fitted focal length (the indices of
+    /// `identification.matches` point into it, and into the input).
+    pub observations: Vec<Observed>,
+}
+
+fn observe_at(stars: &[PixelObservation], search: &FieldSearch, f_px: f64) -> Vec<Observed> {
+    let [cx, cy] = search.centre();
+    stars
+        .iter()
+        .map(|s| Observed {
+            direction_sensor: Vector3::new((s.x_px - cx) / f_px, (s.y_px - cy) / f_px, 1.0).normalize(),
+            sigma_rad: s.sigma_px / f_px,
+            flux: s.flux,
+        })
+        .collect()
+}
+
+/// Lost in space with the focal length in `search.focal_length_px_range`. `None` when nothing
+/// passes verification (a wrong attitude is worse than none).
+pub fn lost_in_space_unknown_focal(
+    db: &Database,
+    catalog: &Catalog,
+    stars: &[PixelObservation],
+    search: &FieldSearch,
+) -> Option<FieldSolution> {
+    let cfg = &db.cfg;
+    let [f_min, f_max] = search.focal_length_px_range;
+    if stars.len() < 4
+        || !(f_min > 0.0 && f_max >= f_min && f_max.is_finite())
+        || stars.iter().any(|s| !(s.x_px.is_finite() && s.y_px.is_finite() && s.sigma_px > 0.0))
+    {
+        return None;
+    }
+    let f0 = (f_min * f_max).sqrt();
+    let obs0 = observe_at(stars, search, f0);
+    let mut order: Vec<usize> = (0..stars.len()).collect();
+    order.sort_by(|&a, &b| stars[b].flux.total_cmp(&stars[a].flux));
+    let verify: Vec<usize> = order.iter().copied().take(search.verify_observations).collect();
+    order.truncate(cfg.query_stars);
+    // The largest pattern the database holds, as it would look with f0 at the range's shortest f.
+    let max_sep = cfg.max_pattern_sep_rad * f0 / f_min * 1.02;
+    let mut key_buf = Vec::new();
+    let m = order.len();
+    for a in 0..m {
+        for b in a + 1..m {
+            for c in b + 1..m {
+                for d in c + 1..m {
+                    let idx = [order[a], order[b], order[c], order[d]];
+                    let v = idx.map(|i| obs0[i].direction_sensor);
+                    let (sh, ord) = shape(&v);
+                    if sh[5] > max_sep {
+                        continue;
+                    }
+                    keys(&sh, cfg.bins, cfg.ratio_tolerance, &mut key_buf);
+                    for k in &key_buf {
+                        for cand in db.candidates(*k) {
+                            let refs = cand.map(|j| db.dirs[j as usize]);
+                            let (cat_sh, _) = shape(&refs);
+                            let f = f0 * sh[5] / cat_sh[5];
+                            if !(f >= f_min * 0.98 && f <= f_max * 1.02) {
+                                continue;
+                            }
+                            if let Some(found) =
+                                verify_candidate(db, catalog, stars, search, &idx, &ord, &refs, f, &verify)
+                            {
+                                return Some(found);
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+    None
+}
+
+#[allow(clippy::too_many_arguments)]
+fn verify_candidate(
+    db: &Database,
+    catalog: &Catalog,
+    stars: &[PixelObservation],
+    search: &FieldSearch,
+    idx: &[usize; 4],
+    ord: &[usize; 4],
+    refs: &[Vector3<f64>; 4],
+    f: f64,
+    verify: &[usize],
+) -> Option<FieldSolution> {
+    let cfg = &db.cfg;
+    let obs = observe_at(stars, search, f);
+    let radius = search.match_radius_px / f;
+    let pairs: Vec<VectorPair> = (0..4)
+        .map(|j| VectorPair {
+            body: obs[idx[ord[j]]].direction_sensor,
+            reference: refs[j],
+            sigma_rad: obs[idx[ord[j]]].sigma_rad,
+        })
+        .collect();
+    let sol = solve_svd(&pairs).ok()?;
+    let rigid = pairs.iter().all(|p| (sol.attitude.inertial_from_sensor() * p.body).angle(&p.reference) < 3.0 * radius);
+    if !rigid {
+        return None;
+    }
+    let vobs: Vec<Observed> = verify.iter().map(|&i| obs[i]).collect();
+    let fov_half = search.half_diagonal_rad(f);
+    let (matched, in_field) = match_in_field(
+        catalog,
+        &sol.attitude,
+        fov_half,
+        cfg.verify_mag_limit,
+        search.verify_catalog_stars,
+        &vobs,
+        radius,
+    );
+    if matched.len() < cfg.min_matches {
+        return None;
+    }
+    // The chance that a detection lands within the radius of one of the field's predictions.
+    let field_px2 = f64::from(search.width_px) * f64::from(search.height_px);
+    let p = (in_field as f64 * std::f64::consts::PI * search.match_radius_px.powi(2) / field_px2).min(1.0);
+    let pf = binomial_tail(vobs.len(), matched.len(), p);
+    if pf > cfg.max_false_probability {
+        return None;
+    }
+    // Refine the focal length and attitude on every detection.
+    let [cx, cy] = search.centre();
+    let mut f = f;
+    let mut attitude = sol.attitude;
+    for _ in 0..3 {
+        let obs = observe_at(stars, search, f);
+        let (matched, _) = match_in_field(
+            catalog,
+            &attitude,
+            search.half_diagonal_rad(f),
+            cfg.verify_mag_limit,
+            usize::MAX,
+            &obs,
+            radius,
+        );
+        if matched.len() < cfg.min_matches {
+            break;
+        }
+        let (solution, used) = solve_matches(&obs, &matched)?;
+        attitude = solution.attitude;
+        let s_from_i = attitude.sensor_from_inertial();
+        let (mut num, mut den) = (0.0, 0.0);
+        for &(i, _, r) in &used {
+            let t = s_from_i * r;
+            let (tx, ty) = (t.x / t.z, t.y / t.z);
+            num += (stars[i].x_px - cx) * tx + (stars[i].y_px - cy) * ty;
+            den += tx * tx + ty * ty;
+        }
+        if den > 0.0 && (num / den).is_finite() {
+            f = num / den;
+        }
+    }
+    // Final solve with the refined focal length.
+    let obs = observe_at(stars, search, f);
+    let (matched, _) =
+        match_in_field(catalog, &attitude, search.half_diagonal_rad(f), cfg.verify_mag_limit, usize::MAX, &obs, radius);
+    if matched.len() < cfg.min_matches {
+        return None;
+    }
+    let (solution, used) = solve_matches(&obs, &matched)?;
+    let identification = Identification {
+        residuals_arcsec: super::residuals(&obs, &solution, &used),
+        solution,
+        matches: used.iter().map(|&(i, id, _)| (i, id)).collect(),
+        false_probability: pf,
+        mode: Mode::LostInSpace,
+    };
+    let horizontal_fov_deg = 2.0 * (0.5 * f64::from(search.width_px) / f).atan().to_degrees();
+    Some(FieldSolution { identification, focal_length_px: f, horizontal_fov_deg, observations: obs })
+}
