@@ -30,6 +30,9 @@ pub enum Command {
     Solve(SolveArgs),
     /// Detect and centroid the stars of images (PNG, JPEG, TIFF, FITS): one CSV per image.
     Detect(DetectArgs),
+    /// Fit a camera (focal length, principal point, Brown–Conrady distortion) to the identified
+    /// stars of one or more images of it, and write the camera file.
+    Calibrate(CalibrateArgs),
     /// Run a bag's frames through every selected algorithm (detection, centroiding,
     /// identification, attitude) without DDS and score them against the recorded truth: report.md,
     /// CSV files and plots.
@@ -177,6 +180,35 @@ pub struct DetectArgs {
     /// image].
     #[arg(long, value_name = "FILE")]
     pub camera: Option<PathBuf>,
+    /// Centroiding algorithm.
+    #[arg(long, default_value = "gauss_fit")]
+    pub algorithm: String,
+}
+
+/// `sextant calibrate`.
+#[derive(Debug, Args)]
+pub struct CalibrateArgs {
+    /// Images of one camera (same size): PNG, JPEG, TIFF or FITS.
+    #[arg(value_name = "IMAGE", required = true)]
+    pub images: Vec<PathBuf>,
+    /// The camera file to write (TOML, as `--camera` of render, detect and solve read it).
+    #[arg(long, default_value = "camera.toml")]
+    pub out: PathBuf,
+    /// Horizontal field of view, degrees, known to ±10 % (default: 5..40° searched).
+    #[arg(long, value_name = "DEG")]
+    pub fov_deg: Option<f64>,
+    /// Directory keeping the identification databases (see `solve --database`).
+    #[arg(long, value_name = "DIR")]
+    pub database: Option<PathBuf>,
+    /// Star catalog CSV [default: the compiled-in Hipparcos].
+    #[arg(long, value_name = "FILE")]
+    pub catalog: Option<PathBuf>,
+    /// Catalog epoch, Julian years.
+    #[arg(long, default_value_t = 1991.25)]
+    pub catalog_epoch: f64,
+    /// Observation epoch, Julian years.
+    #[arg(long, default_value_t = 2026.0)]
+    pub epoch: f64,
     /// Centroiding algorithm.
     #[arg(long, default_value = "gauss_fit")]
     pub algorithm: String,

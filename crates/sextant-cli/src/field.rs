@@ -5,19 +5,23 @@
 //!
 //! Field range: `--fov-deg F` searches `[0.9 F, 1.1 F]` with one database built for `F`; no hint
 //! searches 5..40° with databases built for fields spaced by a factor 1.25 (each covering
-//! ±12 % around its field), narrowest first.
+//! ±12 % around its field), narrowest first; a camera file (`--camera`, e.g. from `sextant
+//! calibrate`) gives the detector its PSF and noise, has its distortion and principal point
+//! removed from the detections, and its field searched within ±2 %.
 
 use crate::args::SolveArgs;
 use crate::imageio::read_image;
-use crate::render::load_catalog;
+use crate::render::{load_catalog, load_model};
 use anyhow::{bail, Context, Result};
 use sextant_core::catalog::Catalog;
+use sextant_core::instrument::InstrumentModel;
 use sextant_core::measure::centroid::AlgorithmId;
 use sextant_core::measure::characterise::characterise;
-use sextant_core::measure::detect::{detect, flags, DetectionConfig};
+use sextant_core::measure::detect::{detect, flags, Detection, DetectionConfig};
 use sextant_core::measure::identify::{
     lost_in_space_unknown_focal, Database, FieldSearch, FieldSolution, IdentifyConfig, PixelObservation,
 };
+use sextant_core::sim::frame::FrameModel;
 use std::path::Path;
 use std::time::Instant;
 
@@ -27,6 +31,8 @@ pub const SEARCH_FOV_DEG: [f64; 2] = [5.0, 40.0];
 pub const HINT_FOV_DEG: [f64; 2] = [2.0, 60.0];
 /// Relative uncertainty of a `--fov-deg` hint.
 pub const HINT_TOLERANCE: f64 = 0.10;
+/// The factor a camera file's field is searched within (its focal length to ±2 %).
+const KNOWN_TOLERANCE: f64 = 1.02;
 /// Floor of a detection's position sigma on a real image, pixels: the lens distortion and
 /// compression a read-noise bound cannot know about.
 const SIGMA_FLOOR_PX: f64 = 0.3;
@@ -56,72 +62,141 @@ pub fn searches(fov_hint_deg: Option<f64>) -> Result<Vec<(f64, [f64; 2])>> {
     }
 }
 
-/// The detections of a real image the search uses: measured ones that are not hot pixels,
-/// faint or at the edge (saturated and merged stars stay, by their centre of gravity).
-pub fn pixel_observations(dets: &[sextant_core::measure::detect::Detection]) -> Vec<PixelObservation> {
-    dets.iter()
+/// The detections the search uses: measured ones that are not hot pixels, faint or at the edge
+/// (saturated and merged stars stay, by their centre of gravity). Returns their pixel
+/// positions, fluxes and position sigmas (floored at [`SIGMA_FLOOR_PX`]).
+pub fn pixel_observations(dets: &[Detection]) -> (Vec<[f64; 2]>, Vec<f64>, Vec<f64>) {
+    let kept: Vec<_> = dets
+        .iter()
         .filter(|d| d.flags & (flags::HOT_PIXEL | flags::FAINT | flags::EDGE | flags::CENTROID_FAILED) == 0)
         .filter_map(|d| d.measured())
-        .map(|m| PixelObservation {
-            x_px: m.x_px,
-            y_px: m.y_px,
-            sigma_px: (0.5 * (m.cov_px2[0][0] + m.cov_px2[1][1])).sqrt().max(SIGMA_FLOOR_PX),
-            flux: m.flux_dn,
-        })
-        .collect()
+        .collect();
+    (
+        kept.iter().map(|m| [m.x_px, m.y_px]).collect(),
+        kept.iter().map(|m| m.flux_dn).collect(),
+        kept.iter().map(|m| (0.5 * (m.cov_px2[0][0] + m.cov_px2[1][1])).sqrt().max(SIGMA_FLOOR_PX)).collect(),
+    )
 }
 
-/// Detect the stars of an image from an unknown camera and solve for its attitude and field.
+/// What a field solve found, with what calibration needs.
+pub struct Solved {
+    /// The solution, when one passed verification.
+    pub solution: Option<FieldSolution>,
+    /// The measured pixel positions of the detections the search used (the indices of the
+    /// solution's matches point here).
+    pub measured_px: Vec<[f64; 2]>,
+    /// Their fluxes, DN.
+    pub flux_dn: Vec<f64>,
+    /// Identification time, seconds (database build or load excluded).
+    pub solve_s: f64,
+    /// The image size.
+    pub size_px: [u32; 2],
+    /// The instrument model detection used (estimated, or the camera file's).
+    pub model: InstrumentModel,
+}
+
+/// The camera of a solve: unknown (a field hint or none) or a camera file.
+#[derive(Clone, Copy)]
+pub enum CameraKnowledge<'a> {
+    /// A horizontal field known to ±10 %, or nothing.
+    Unknown(Option<f64>),
+    /// A camera file: its PSF and noise for detection, its distortion removed before the search,
+    /// its focal length searched within ±2 %.
+    Known(&'a FrameModel),
+}
+
+/// Detect the stars of an image and solve for its attitude and field.
 pub fn solve_field(
     path: &Path,
     catalog: &Catalog,
-    fov_hint_deg: Option<f64>,
+    camera: CameraKnowledge,
     algorithm: AlgorithmId,
     cache_dir: Option<&Path>,
     verbose: bool,
-) -> Result<(Option<FieldSolution>, usize, f64)> {
+) -> Result<Solved> {
     let img = read_image(path)?;
     for n in &img.notes {
         eprintln!("{}: {n}", path.display());
     }
-    let plan = searches(fov_hint_deg)?;
-    let nominal = fov_hint_deg.unwrap_or(15.0);
-    let c = characterise(&img.frame, img.bits, nominal, &DetectionConfig { algorithm, ..DetectionConfig::default() });
-    let dets = detect(&img.frame, &c.model, &c.detection)?;
-    let stars = pixel_observations(&dets);
-    if verbose {
-        eprintln!(
-            "{}: {}x{} {}-bit, background {:.1} DN ± {:.2}, PSF σ {:.2} px ({} stars), {} detections, {} used",
-            path.display(),
-            img.frame.width,
-            img.frame.height,
-            img.bits,
-            c.background_dn,
-            c.noise_dn,
-            c.model.psf.sigma_px,
-            c.psf_stars,
-            dets.len(),
-            stars.len()
-        );
+    let base = DetectionConfig { algorithm, ..DetectionConfig::default() };
+    let (model, detection, plan) = match camera {
+        CameraKnowledge::Unknown(hint) => {
+            let plan = searches(hint)?;
+            let c = characterise(&img.frame, img.bits, hint.unwrap_or(15.0), &base);
+            if verbose {
+                eprintln!(
+                    "{}: {}x{} {}-bit, background {:.1} DN ± {:.2}, PSF σ {:.2} px (from {} stars)",
+                    path.display(),
+                    img.frame.width,
+                    img.frame.height,
+                    img.bits,
+                    c.background_dn,
+                    c.noise_dn,
+                    c.model.psf.sigma_px,
+                    c.psf_stars,
+                );
+            }
+            (c.model, c.detection, plan)
+        }
+        CameraKnowledge::Known(m) => {
+            let cam = &m.camera;
+            if (img.frame.width, img.frame.height) != (cam.width_px as usize, cam.height_px as usize) {
+                bail!(
+                    "{}: {}x{} pixels, the camera file says {}x{}",
+                    path.display(),
+                    img.frame.width,
+                    img.frame.height,
+                    cam.width_px,
+                    cam.height_px
+                );
+            }
+            let f = cam.horizontal_fov_deg();
+            (m.instrument(), base, vec![(f, [f / KNOWN_TOLERANCE, f * KNOWN_TOLERANCE])])
+        }
+    };
+    let dets = detect(&img.frame, &model, &detection)?;
+    let (measured_px, flux_dn, sigma_px) = pixel_observations(&dets);
+    // The search's pinhole (principal point at the centre): a known camera's distortion and
+    // principal point are removed first.
+    let [cx0, cy0] = [(img.frame.width as f64 - 1.0) * 0.5, (img.frame.height as f64 - 1.0) * 0.5];
+    let mut stars = Vec::with_capacity(measured_px.len());
+    for (k, uv) in measured_px.iter().enumerate() {
+        let [x, y] = match camera {
+            CameraKnowledge::Unknown(_) => *uv,
+            CameraKnowledge::Known(m) => {
+                let d = m.camera.unproject(*uv)?;
+                let f = m.camera.focal_length_px();
+                [f * d.x / d.z + cx0, f * d.y / d.z + cy0]
+            }
+        };
+        stars.push(PixelObservation { x_px: x, y_px: y, sigma_px: sigma_px[k], flux: flux_dn[k] });
     }
+    if verbose {
+        eprintln!("{}: {} detections, {} used", path.display(), dets.len(), stars.len());
+    }
+    let size_px = [img.frame.width as u32, img.frame.height as u32];
     let mut solve_s = 0.0;
+    let mut solution = None;
     for (field, [lo, hi]) in plan {
         let db = database(catalog, field, cache_dir, verbose)?;
-        let search = FieldSearch::for_fov_range(img.frame.width as u32, img.frame.height as u32, lo, hi);
+        let search = FieldSearch::for_fov_range(size_px[0], size_px[1], lo, hi);
         let t1 = Instant::now();
-        let found = lost_in_space_unknown_focal(&db, catalog, &stars, &search);
+        solution = lost_in_space_unknown_focal(&db, catalog, &stars, &search);
         solve_s += t1.elapsed().as_secs_f64();
-        if found.is_some() {
-            return Ok((found, stars.len(), solve_s));
+        if solution.is_some() {
+            break;
         }
     }
-    Ok((None, stars.len(), solve_s))
+    Ok(Solved { solution, measured_px, flux_dn, solve_s, size_px, model })
 }
 
 /// The database for a field, from `cache_dir` when it holds one for this catalog, else built
 /// (and saved there).
 fn database(catalog: &Catalog, field_deg: f64, cache_dir: Option<&Path>, verbose: bool) -> Result<Database> {
     let cfg = IdentifyConfig::for_field(field_deg.to_radians());
+    if let Some(d) = cache_dir.filter(|d| d.exists() && !d.is_dir()) {
+        bail!("--database {}: for an image this is a directory of databases, and it is a file", d.display());
+    }
     let file = cache_dir.map(|d| d.join(format!("field-{field_deg:.3}deg-{}stars.sxdb", catalog.len())));
     if let Some(f) = file.as_ref().filter(|f| f.exists()) {
         let t0 = Instant::now();
@@ -153,25 +228,39 @@ fn database(catalog: &Catalog, field_deg: f64, cache_dir: Option<&Path>, verbose
     Ok(db)
 }
 
-/// `sextant solve IMAGE` without `--camera`.
+/// `sextant solve IMAGE [--fov-deg F | --camera FILE]`.
 pub fn solve_image(a: &SolveArgs, path: &Path) -> Result<()> {
     let algorithm: AlgorithmId = a.algorithm.parse()?;
     let catalog = load_catalog(a.catalog.as_deref(), a.synthetic_catalog, a.catalog_epoch, a.epoch)?;
-    let (found, n, solve_s) = solve_field(path, &catalog, a.fov_deg, algorithm, a.database.as_deref(), true)?;
-    match found {
+    let model = a.camera.as_deref().map(|c| load_model(Some(c))).transpose()?;
+    let knowledge = match &model {
+        Some(m) => CameraKnowledge::Known(m),
+        None => CameraKnowledge::Unknown(a.fov_deg),
+    };
+    let solved = solve_field(path, &catalog, knowledge, algorithm, a.database.as_deref(), true)?;
+    match solved.solution {
         Some(s) => {
-            crate::solve::report(&s.identification, solve_s);
-            println!(
-                "field of view {:.4}° (horizontal), focal length {:.2} px",
-                s.horizontal_fov_deg, s.focal_length_px
-            );
+            crate::solve::report(&s.identification, solved.solve_s);
+            println!("field of view {:.4}° (horizontal), focal length {:.2} px", s.horizontal_fov_deg, s.focal_length_px);
+            if let Some(m) = &model {
+                // The boresight is the optical axis (through the principal point); where the
+                // camera file moves it off the centre, also say where the image centre looks.
+                let [w, h] = solved.size_px;
+                let centre = [(f64::from(w) - 1.0) * 0.5, (f64::from(h) - 1.0) * 0.5];
+                let d = s.identification.solution.attitude.inertial_from_sensor() * m.camera.unproject(centre)?.into_inner();
+                let ra = d.y.atan2(d.x).to_degrees().rem_euclid(360.0);
+                let dec = d.z.clamp(-1.0, 1.0).asin().to_degrees();
+                println!("image centre RA {ra:.5}°, Dec {dec:.5}° (the boresight is the optical axis, at the principal point)");
+            }
             Ok(())
         }
         None => bail!(
-            "no attitude: {n} stars detected, no pattern passed verification for a field in {} (a wrong attitude is worse than none)",
-            match a.fov_deg {
-                Some(f) => format!("{:.2}..{:.2}°", f * (1.0 - HINT_TOLERANCE), f * (1.0 + HINT_TOLERANCE)),
-                None => format!("{}..{}°", SEARCH_FOV_DEG[0], SEARCH_FOV_DEG[1]),
+            "no attitude: {} stars detected, no pattern passed verification for a field in {} (a wrong attitude is worse than none)",
+            solved.measured_px.len(),
+            match (&model, a.fov_deg) {
+                (Some(m), _) => format!("{:.2}° ± 2 % (the camera file)", m.camera.horizontal_fov_deg()),
+                (None, Some(f)) => format!("{:.2}..{:.2}°", f * (1.0 - HINT_TOLERANCE), f * (1.0 + HINT_TOLERANCE)),
+                (None, None) => format!("{}..{}°", SEARCH_FOV_DEG[0], SEARCH_FOV_DEG[1]),
             }
         ),
     }

@@ -6,6 +6,7 @@
 mod args;
 #[cfg(feature = "dds")]
 mod bagcmd;
+mod calibrate;
 mod detect;
 mod eval;
 mod field;
@@ -34,6 +35,7 @@ fn run(cli: args::Cli) -> anyhow::Result<()> {
         args::Command::Render(a) => render::run(&a),
         args::Command::Solve(a) => solve::run(&a),
         args::Command::Detect(a) => detect::run(&a),
+        args::Command::Calibrate(a) => calibrate::run(&a),
         args::Command::Eval(a) => eval::run(&a),
         #[cfg(feature = "dds")]
         args::Command::Record(a) => bagcmd::record(&a),

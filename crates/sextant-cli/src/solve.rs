@@ -2,7 +2,6 @@
 //! the whole chain over seeded attitudes.
 
 use crate::args::SolveArgs;
-use crate::imageio::read_image;
 use crate::render::{load_catalog, load_model};
 use anyhow::{bail, Context, Result};
 use sextant_core::attitude::Attitude;
@@ -203,7 +202,7 @@ fn benchmark(
 
 /// Entry point of `sextant solve`.
 pub fn run(a: &SolveArgs) -> Result<()> {
-    if let (Some(image), None) = (&a.frame, &a.camera) {
+    if let Some(image) = &a.frame {
         return crate::field::solve_image(a, image);
     }
     let model = load_model(a.camera.as_deref())?;
@@ -217,16 +216,6 @@ pub fn run(a: &SolveArgs) -> Result<()> {
         return benchmark(a, n, &catalog, &model, &db, algorithm);
     }
     let obs = match (&a.frame, &a.stars) {
-        (Some(f), None) => {
-            let img = read_image(f)?;
-            let (instrument, cfg) = crate::detect::model_for(&img, f, a.camera.as_deref(), algorithm, 15.0)?;
-            let f_px = instrument.camera.focal_length_px();
-            sextant_core::measure::detect::detect(&img.frame, &instrument, &cfg)?
-                .iter()
-                .filter_map(|d| d.usable())
-                .map(|m| Observed::from_measurement(m, f_px))
-                .collect()
-        }
         (None, Some(s)) => read_stars(s, &model, a.sigma_px)?,
         _ => bail!("give an IMAGE, --stars STARS.csv or --benchmark N"),
     };

@@ -286,14 +286,17 @@ fn solve_identifies_rendered_frames_and_star_lists() {
     let o = sextant(&["render", "--ra", "150", "--dec", "40", "--roll", "-30", "--synthetic-catalog", "--out", d]);
     assert!(o.status.success(), "{}", stderr(&o));
     let frame = dir.path().join("frame.png");
+    // Images keep one database per field in a directory; star lists and benchmarks one file.
+    let db_dir = dir.path().join("databases");
     let db = dir.path().join("db.bin");
     let camera = dir.path().join("camera.toml");
     let run = |extra: &[&str]| {
+        let store = if extra[0].starts_with("--") { &db } else { &db_dir };
         let mut args = vec![
             "solve",
             "--synthetic-catalog",
             "--database",
-            db.to_str().expect("utf-8"),
+            store.to_str().expect("utf-8"),
             "--camera",
             camera.to_str().expect("utf-8"),
         ];
@@ -305,7 +308,7 @@ fn solve_identifies_rendered_frames_and_star_lists() {
     let out = String::from_utf8_lossy(&o.stdout).into_owned();
     let [ra, dec, roll] = boresight(&out);
     assert!((ra - 150.0).abs() < 1e-3 && (dec - 40.0).abs() < 1e-3 && (roll + 30.0).abs() < 1e-2, "{out}");
-    assert!(db.exists(), "the database is saved");
+    assert!(db_dir.is_dir(), "the database is saved");
     // Second run loads it and gives the same attitude.
     let o2 = run(&[frame.to_str().expect("utf-8")]);
     assert!(stderr(&o2).contains("loaded"), "{}", stderr(&o2));
@@ -379,6 +382,18 @@ fn solve_rejects_bad_input_clearly() {
     let junk = dir.path().join("junk.bin");
     std::fs::write(&junk, b"SXDB\x01\x00\x00\x00short").expect("write");
     let frame = dir.path().join("frame.png");
+    let list = dir.path().join("list.csv");
+    std::fs::write(&list, "x_px,y_px\n100,100\n200,300\n500,500\n700,100\n").expect("write");
+    let o = sextant(&[
+        "solve",
+        "--stars",
+        list.to_str().expect("utf-8"),
+        "--synthetic-catalog",
+        "--database",
+        junk.to_str().expect("utf-8"),
+    ]);
+    assert!(!o.status.success() && stderr(&o).contains("truncated"), "{}", stderr(&o));
+    // An image's --database is a directory; a file there is refused, not overwritten.
     let o = sextant(&[
         "solve",
         frame.to_str().expect("utf-8"),
@@ -387,6 +402,36 @@ fn solve_rejects_bad_input_clearly() {
         camera.to_str().expect("utf-8"),
         "--database",
         junk.to_str().expect("utf-8"),
+    ]);
+    assert!(
+        !o.status.success() && stderr(&o).contains("is a directory of databases, and it is a file"),
+        "{}",
+        stderr(&o)
+    );
+    // A damaged database in the directory is reported.
+    let store = dir.path().join("store");
+    std::fs::create_dir_all(&store).expect("dir");
+    let o = sextant(&[
+        "solve",
+        frame.to_str().expect("utf-8"),
+        "--synthetic-catalog",
+        "--camera",
+        camera.to_str().expect("utf-8"),
+        "--database",
+        store.to_str().expect("utf-8"),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    for entry in std::fs::read_dir(&store).expect("dir") {
+        std::fs::write(entry.expect("entry").path(), b"SXDB\x01\x00\x00\x00short").expect("damage");
+    }
+    let o = sextant(&[
+        "solve",
+        frame.to_str().expect("utf-8"),
+        "--synthetic-catalog",
+        "--camera",
+        camera.to_str().expect("utf-8"),
+        "--database",
+        store.to_str().expect("utf-8"),
     ]);
     assert!(!o.status.success() && stderr(&o).contains("truncated"), "{}", stderr(&o));
     // Three stars cannot be identified: a clear "no attitude", not a guess.
@@ -398,4 +443,80 @@ fn solve_rejects_bad_input_clearly() {
     std::fs::write(&bad, "x_px,y_px\n100,abc\n").expect("write");
     let o = sextant(&["solve", "--stars", bad.to_str().expect("utf-8"), "--synthetic-catalog"]);
     assert!(!o.status.success() && stderr(&o).contains("'abc' is not a number"), "{}", stderr(&o));
+}
+
+/// The fitted value and 1-sigma of `name` from `sextant calibrate`'s "  name = value ± sigma".
+fn fitted(out: &str, name: &str) -> Option<(f64, f64)> {
+    let line = out.lines().find(|l| l.trim_start().starts_with(&format!("{name} ")))?;
+    let (_, rest) = line.split_once('=')?;
+    let (v, s) = rest.split_once('±')?;
+    Some((v.trim().parse().ok()?, s.trim().parse().ok()?))
+}
+
+/// Frames rendered by a camera with a known barrel distortion (k1 = -0.08, the default 20°
+/// camera): `sextant calibrate` finds k1 and the focal length within 3 sigma of their
+/// uncertainty, cuts the pinhole residual, and its camera file solves a frame with `--camera`.
+#[test]
+fn calibrate_recovers_a_known_distortion_from_rendered_frames() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let cam = dir.path().join("distorted.toml");
+    std::fs::write(
+        &cam,
+        "[camera]\ndistortion = { model = \"brown_conrady\", k1 = -0.08, k2 = 0.0, k3 = 0.0, p1 = 0.0, p2 = 0.0 }\n",
+    )
+    .expect("write");
+    let mut frames = Vec::new();
+    for (k, (ra, dec, roll)) in [(83.8, -5.4, 0.0), (150.0, 40.0, 60.0), (280.0, 20.0, -100.0)].into_iter().enumerate()
+    {
+        let out = dir.path().join(format!("f{k}"));
+        let o = sextant(&[
+            "render",
+            "--ra",
+            &ra.to_string(),
+            "--dec",
+            &dec.to_string(),
+            "--roll",
+            &roll.to_string(),
+            "--camera",
+            cam.to_str().expect("utf-8"),
+            "--seed",
+            &k.to_string(),
+            "--out",
+            out.to_str().expect("utf-8"),
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        frames.push(out.join("frame.png").to_str().expect("utf-8").to_string());
+    }
+    let written = dir.path().join("fitted.toml");
+    let db = dir.path().join("db");
+    let mut args = vec!["calibrate", "--fov-deg", "20", "--database", db.to_str().expect("utf-8")];
+    args.extend(frames.iter().map(String::as_str));
+    args.extend(["--out", written.to_str().expect("utf-8")]);
+    let o = sextant(&args);
+    let out = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert!(o.status.success(), "{out}{}", stderr(&o));
+    let (k1, s_k1) = fitted(&out, "k1").unwrap_or_else(|| panic!("k1 is kept: {out}"));
+    assert!((k1 + 0.08).abs() < 3.0 * s_k1 && s_k1 < 0.01, "k1 {k1} ± {s_k1}: {out}");
+    let (f, s_f) = fitted(&out, "f_px").expect("f");
+    let f_true = 16.0 / 5.5 * 1000.0;
+    assert!((f - f_true).abs() < 3.0 * s_f, "f {f} ± {s_f} vs {f_true}: {out}");
+    let rms = |line: &str| -> (f64, f64) {
+        let l = out.lines().find(|l| l.starts_with(line)).expect("residual line");
+        let nums: Vec<f64> = l.split_whitespace().filter_map(|t| t.parse().ok()).collect();
+        (nums[0], nums[1])
+    };
+    let (before, after) = rms("residuals: RMS");
+    assert!(after < 0.5 * before, "{before} -> {after}");
+    // The camera file is read back by solve --camera.
+    let o = sextant(&[
+        "solve",
+        &frames[1],
+        "--camera",
+        written.to_str().expect("utf-8"),
+        "--database",
+        db.to_str().expect("utf-8"),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let [ra, dec, _] = boresight(&String::from_utf8_lossy(&o.stdout));
+    assert!((ra - 150.0).abs() < 0.01 && (dec - 40.0).abs() < 0.01, "{ra} {dec}");
 }

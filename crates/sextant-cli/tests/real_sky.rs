@@ -155,3 +155,55 @@ fn detect_writes_one_csv_per_real_image() {
         assert!(rows.iter().any(|r| r[5] == "0" && !r[2].is_empty()));
     }
 }
+
+/// `(before, after)` residual RMS and the edge-to-edge field of `sextant calibrate`'s output.
+fn calibration_summary(out: &str) -> (f64, f64, f64) {
+    let nums = |prefix: &str| -> Vec<f64> {
+        let l = out.lines().find(|l| l.starts_with(prefix)).unwrap_or_else(|| panic!("'{prefix}' in {out}"));
+        l.split(|c: char| c.is_whitespace() || c == '°').filter_map(|t| t.parse().ok()).collect()
+    };
+    let r = nums("residuals: RMS");
+    (r[0], r[1], nums("field of view")[0])
+}
+
+/// `sextant calibrate` on every solved photograph: the fitted camera leaves smaller residuals
+/// than the pinhole, and its field across the width agrees with cedar-solve's within 0.2 %.
+/// The exception, bounded at 0.5 %: `pleiades.jpg`, whose 30 matched stars crowd the cluster at
+/// the centre, so that BIC keeps the pinhole and the scale rests on few stars at the edge.
+/// The three 1280x960 frames of one camera calibrated together agree within 0.2 % too.
+#[test]
+fn calibration_of_real_photographs_cuts_residuals_and_matches_cedar_solve_field() {
+    let cache = tempfile::tempdir().expect("tempdir");
+    let dir = tempfile::tempdir().expect("tempdir");
+    let calibrate = |images: &[&str]| -> (f64, f64, f64) {
+        let out_file = dir.path().join("camera.toml");
+        let mut args = vec!["calibrate", "--database", cache.path().to_str().expect("utf-8")];
+        let paths: Vec<String> = images.iter().map(|i| data().join(i).to_str().expect("utf-8").to_string()).collect();
+        args.extend(paths.iter().map(String::as_str));
+        args.extend(["--out", out_file.to_str().expect("utf-8")]);
+        let o = sextant(&args);
+        let out = String::from_utf8_lossy(&o.stdout).into_owned();
+        assert!(o.status.success(), "{images:?}: {out}{}", String::from_utf8_lossy(&o.stderr));
+        let file = std::fs::read_to_string(&out_file).expect("camera file");
+        assert!(
+            file.starts_with("# sextant calibrate") && file.contains("[camera]") && file.contains("[sensor]"),
+            "{file}"
+        );
+        calibration_summary(&out)
+    };
+    let mut report = Vec::new();
+    for r in references() {
+        let Some((_, _, fov)) = r.answer else { continue };
+        let (before, after, edge) = calibrate(&[&r.image]);
+        let limit = if r.image == "pleiades.jpg" { 0.005 } else { 0.002 };
+        let ok = after <= before && (edge / fov - 1.0).abs() < limit;
+        report.push(format!(
+            "{}: RMS {before:.3} -> {after:.3} px, field {edge:.4}° vs {fov:.3}° {}",
+            r.image,
+            if ok { "" } else { "FAIL" }
+        ));
+    }
+    assert!(report.iter().all(|l| !l.ends_with("FAIL")), "{report:#?}");
+    let (before, after, edge) = calibrate(&["jan1_g90_e100ms.jpg", "jan1_g90_e50ms.jpg", "test_5mp_g100_e50ms.jpg"]);
+    assert!(after < before && (edge / 10.951 - 1.0).abs() < 0.002, "{before} -> {after}, {edge}");
+}

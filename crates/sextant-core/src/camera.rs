@@ -153,6 +153,18 @@ impl Camera {
         2.0 * (0.5 * f64::from(self.width_px) / self.focal_length_px()).atan().to_degrees()
     }
 
+    /// Angle between the directions seen at the middle of the left and right image edges
+    /// (`u = -0.5` and `u = width - 0.5` on the principal point's row), through the distortion,
+    /// degrees: the field a lens really covers across the width. Equals
+    /// [`Camera::horizontal_fov_deg`] for a centred pinhole; `None` where the distortion cannot
+    /// be inverted at the edge.
+    pub fn edge_to_edge_fov_deg(&self) -> Option<f64> {
+        let [_, cy] = self.principal_point();
+        let l = self.unproject([-0.5, cy]).ok()?;
+        let r = self.unproject([f64::from(self.width_px) - 0.5, cy]).ok()?;
+        Some(l.angle(&r).to_degrees())
+    }
+
     /// Half-angle of the cone that contains the whole image (centre to the farthest corner,
     /// pinhole), radians: what a catalog cone search must cover.
     pub fn half_diagonal_fov_rad(&self) -> f64 {

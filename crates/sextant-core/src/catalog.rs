@@ -151,6 +151,11 @@ impl Catalog {
         Catalog::new(stars, catalog_epoch_jyear, epoch_jyear)
     }
 
+    /// The stars, in the order they were given.
+    pub fn stars(&self) -> &[CatalogStar] {
+        &self.stars
+    }
+
     /// Number of stars.
     pub fn len(&self) -> usize {
         self.stars.len()

@@ -16,6 +16,7 @@
 //! [`observe`] chains detection into identification's input.
 
 pub mod background;
+pub mod calibrate;
 pub mod centroid;
 pub mod characterise;
 pub mod crlb;

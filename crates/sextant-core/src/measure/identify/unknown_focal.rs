@@ -92,6 +92,9 @@ pub struct FieldSolution {
     /// The detections as observations with the fitted focal length (the indices of
     /// `identification.matches` point into it, and into the input).
     pub observations: Vec<Observed>,
+    /// The catalog direction (ICRF, at the catalog's epoch of use) of every match, in the order
+    /// of `identification.matches`.
+    pub matched_icrf: Vec<Vector3<f64>>,
 }
 
 fn observe_at(stars: &[PixelObservation], search: &FieldSearch, f_px: f64) -> Vec<Observed> {
@@ -253,6 +256,7 @@ fn verify_candidate(
         return None;
     }
     let (solution, used) = solve_matches(&obs, &matched)?;
+    let matched_icrf = used.iter().map(|&(_, _, r)| r).collect();
     let identification = Identification {
         residuals_arcsec: super::residuals(&obs, &solution, &used),
         solution,
@@ -261,5 +265,5 @@ fn verify_candidate(
         mode: Mode::LostInSpace,
     };
     let horizontal_fov_deg = 2.0 * (0.5 * f64::from(search.width_px) / f).atan().to_degrees();
-    Some(FieldSolution { identification, focal_length_px: f, horizontal_fov_deg, observations: obs })
+    Some(FieldSolution { identification, focal_length_px: f, horizontal_fov_deg, observations: obs, matched_icrf })
 }
