@@ -3,7 +3,7 @@
 
     cargo build --release --bin sextant
     pip install tetra3rs numpy
-    python3 scripts/compare_solvers.py --frames 100 --out out/solvers
+    python3 scripts/compare_solvers.py --frames 100 --out out/solvers [--lists truth] [--false-stars 3]
 
 Each seeded attitude is rendered with `sextant render` (Hipparcos of data/, default camera and
 noise); the measured stars of its detections.csv (pixel centroid, flux) are the star list both
@@ -47,6 +47,9 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--frames", type=int, default=100)
     ap.add_argument("--false-stars", type=int, default=0)
+    ap.add_argument("--lists", choices=["detections", "truth"], default="detections",
+                    help="detections: the measured stars of each frame; truth: its Hipparcos stars to "
+                         "V 6 at their true positions plus 0.05 px of Gaussian noise")
     ap.add_argument("--sextant", default="target/release/sextant")
     ap.add_argument("--out", default="out/solvers")
     a = ap.parse_args()
@@ -69,8 +72,13 @@ def main():
         d = out / f"f{k:03d}"
         subprocess.run([a.sextant, "render", "--ra", str(ra), "--dec", str(dec), "--roll", str(roll), "--seed", str(k),
                         "--out", str(d)], check=True, capture_output=True)
-        stars = [(float(r["x_px"]), float(r["y_px"]), float(r["flux_dn"]))
-                 for r in csv.DictReader(open(d / "detections.csv")) if r["flags"] == "0"]
+        if a.lists == "detections":
+            stars = [(float(r["x_px"]), float(r["y_px"]), float(r["flux_dn"]))
+                     for r in csv.DictReader(open(d / "detections.csv")) if r["flags"] == "0"]
+        else:
+            stars = [(float(r["x_px"]) + rng.normal(0, 0.05), float(r["y_px"]) + rng.normal(0, 0.05),
+                      10 ** (-0.4 * float(r["v_mag"])))
+                     for r in csv.DictReader(open(d / "truth.csv")) if float(r["v_mag"]) <= 6.0]
         if stars:
             top = max(s[2] for s in stars)
             for _ in range(a.false_stars):
@@ -99,7 +107,8 @@ def main():
             good = c.get("RA") is not None
             ok = good and sep_arcsec((c["RA"], c["Dec"]), (ra, dec)) < 60
             res["cedar-solve"].append((bool(ok), c.get("T_solve", float("nan")) if good else float("nan"), good and not ok))
-    print(f"{a.frames} frames, Hipparcos sky, default camera and noise, {a.false_stars} false stars per list")
+    print(f"{a.frames} frames, Hipparcos sky, default camera and noise, lists: {a.lists}, "
+          f"{a.false_stars} false stars per list")
     print(f"tetra3rs database built in {t3_build:.1f} s ({db.num_patterns} patterns, {db.num_stars} stars)")
     print(f"{'solver':10} {'solved':>8} {'wrong':>6} {'median ms':>10} {'p95 ms':>8}")
     for name, rows in res.items():

@@ -39,15 +39,10 @@ pub fn load_catalog(catalog: Option<&Path>, synthetic: bool, catalog_epoch: f64,
 
 /// The `FrameModel` of `--camera FILE` or the default camera, validated.
 pub fn load_model(camera: Option<&Path>) -> Result<FrameModel> {
-    let model: FrameModel = match camera {
-        Some(p) => {
-            let text = std::fs::read_to_string(p).with_context(|| format!("reading camera {}", p.display()))?;
-            toml::from_str(&text).with_context(|| format!("parsing camera {}", p.display()))?
-        }
-        None => FrameModel::default(),
-    };
-    model.validate()?;
-    Ok(model)
+    match camera {
+        Some(p) => sextant_pipeline::load_camera_file(p),
+        None => Ok(FrameModel::default()),
+    }
 }
 
 /// 16-bit grey PNG of the raw DN.

@@ -24,6 +24,9 @@ pub struct CentroiderConfig {
     /// point): what a flight detector knows, not the renderer's settings. The camera is replaced
     /// by the one on `star_tracker/camera_info` when that arrives.
     pub model: InstrumentModel,
+    /// A camera file (`sextant render`'s or `sextant calibrate`'s `camera.toml`) whose camera,
+    /// PSF, sampling and sensor replace `model`. Empty (default): `model` as given.
+    pub camera_file: Option<std::path::PathBuf>,
     /// Follow `star_tracker/camera_info` (default true).
     pub use_camera_info: bool,
     /// What to do with frames that queued up while a frame was processed.
@@ -54,6 +57,7 @@ impl Default for CentroiderConfig {
             algorithm: AlgorithmId::GaussFit.name().to_string(),
             detection: DetectionConfig::default(),
             model: InstrumentModel::default(),
+            camera_file: None,
             use_camera_info: true,
             when_behind: WhenBehind::SkipToNewest,
         }
@@ -75,8 +79,12 @@ impl Centroider {
         let algorithm: AlgorithmId = cfg.algorithm.parse()?;
         let detection = DetectionConfig { algorithm, ..cfg.detection };
         detection.validate()?;
-        cfg.model.validate()?;
-        Ok(Centroider { model: cfg.model, detection, follow_camera_info: cfg.use_camera_info, frames_dropped: 0 })
+        let model = match &cfg.camera_file {
+            Some(path) if !path.as_os_str().is_empty() => crate::load_camera_file(path)?.instrument(),
+            _ => cfg.model,
+        };
+        model.validate()?;
+        Ok(Centroider { model, detection, follow_camera_info: cfg.use_camera_info, frames_dropped: 0 })
     }
 
     /// The current algorithm.
@@ -227,5 +235,29 @@ mod tests {
         sat.data.chunks_exact_mut(2).for_each(|p| p.copy_from_slice(&1023u16.to_le_bytes()));
         assert!(c.process(&sat).unwrap().stars.iter().all(|s| s.flags != 0));
         assert!(Centroider::new(&CentroiderConfig { algorithm: "x".into(), ..Default::default() }).is_err());
+    }
+
+    /// A camera file replaces the model; a missing or malformed one is a clear error.
+    #[test]
+    fn a_camera_file_sets_the_model() {
+        let dir = tempfile::tempdir().unwrap();
+        let file = dir.path().join("camera.toml");
+        std::fs::write(
+            &file,
+            "[camera]\nwidth_px = 640\nheight_px = 480\n[psf]\nsigma_px = 1.2\n[sensor]\nadc_bits = 8\n",
+        )
+        .unwrap();
+        let c = Centroider::new(&CentroiderConfig { camera_file: Some(file.clone()), ..Default::default() }).unwrap();
+        assert_eq!((c.model.camera.width_px, c.model.psf.sigma_px, c.model.sensor.adc_bits), (640, 1.2, 8));
+        let e = Centroider::new(&CentroiderConfig {
+            camera_file: Some(dir.path().join("none.toml")),
+            ..Default::default()
+        })
+        .err()
+        .unwrap();
+        assert!(format!("{e:#}").contains("none.toml"), "{e:#}");
+        std::fs::write(&file, "[camera]\nwidth = 640\n").unwrap();
+        let e = Centroider::new(&CentroiderConfig { camera_file: Some(file), ..Default::default() }).err().unwrap();
+        assert!(format!("{e:#}").contains("unknown field `width`"), "{e:#}");
     }
 }

@@ -26,6 +26,9 @@ pub struct EstimatorConfig {
     /// The camera the identification database is built for; replaced by `camera_info` when that
     /// arrives and differs (the database is rebuilt, ~0.05 s).
     pub camera: Camera,
+    /// A camera file (`sextant render`'s or `sextant calibrate`'s `camera.toml`) whose camera
+    /// replaces `camera`. Empty (default): `camera` as given.
+    pub camera_file: Option<PathBuf>,
     /// Follow `star_tracker/camera_info` (default true).
     pub use_camera_info: bool,
     /// Load the identification database from this file (`sextant solve --database` writes one)
@@ -47,6 +50,7 @@ impl Default for EstimatorConfig {
         EstimatorConfig {
             catalog: CatalogConfig::default(),
             camera: Camera::default(),
+            camera_file: None,
             use_camera_info: true,
             database: None,
             max_track_gap_s: 1.0,
@@ -72,7 +76,10 @@ fn database_for(camera: &Camera, catalog: &Catalog) -> Database {
 
 impl Estimator {
     /// An estimator over `catalog`.
-    pub fn new(cfg: EstimatorConfig, catalog: Catalog) -> Result<Estimator> {
+    pub fn new(mut cfg: EstimatorConfig, catalog: Catalog) -> Result<Estimator> {
+        if let Some(path) = cfg.camera_file.as_ref().filter(|p| !p.as_os_str().is_empty()) {
+            cfg.camera = crate::load_camera_file(path)?.camera;
+        }
         cfg.camera.validate()?;
         ensure!(
             cfg.centroid_floor_px.is_finite() && cfg.centroid_floor_px >= 0.0,

@@ -76,6 +76,17 @@ impl CatalogConfig {
     }
 }
 
+/// A camera file: the TOML `FrameModel` that `sextant render` writes beside its frames and
+/// `sextant calibrate` fits (camera, PSF, sampling, sensor; renderer settings too). Errors name
+/// the file and the field.
+pub fn load_camera_file(path: &std::path::Path) -> Result<sextant_core::sim::frame::FrameModel> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("reading camera {}", path.display()))?;
+    let model: sextant_core::sim::frame::FrameModel =
+        toml::from_str(&text).with_context(|| format!("parsing camera {}", path.display()))?;
+    model.validate().with_context(|| format!("camera {}", path.display()))?;
+    Ok(model)
+}
+
 #[cfg(test)]
 mod tests {
     use sextant_core::measure::detect::flags;

@@ -19,7 +19,13 @@
 //!    the camera's back-projection. SNR: `F / sqrt(F/g + A·v₀)` with `A = 4π(σ² + 1/12)` the
 //!    noise-equivalent area of the PSF and `v₀` the per-pixel floor variance.
 //!
-//! Only blobs without rejecting flags get a measurement; [`Detection::usable`] says which.
+//! 5. **Saturated and merged blobs** keep their flag and are measured all the same (real trackers
+//!    need their bright and close stars): a saturated star by a fit of its unclipped wings, a
+//!    blob with two peaks by a two-star fit that splits it into two detections
+//!    ([`crate::measure::deblend`]); where the fit fails, by the blob's centre of gravity.
+//!
+//! [`Detection::usable`] gives the clean measurements (no flag); [`Detection::measured`] every
+//! measurement, flagged or not.
 
 use crate::error::{check, Error, Result};
 use crate::image::Frame;
@@ -301,7 +307,8 @@ pub fn detect_with_background(
                         }
                     }
                 }
-                out.push(measure_blob(
+                measure_blob(
+                    &mut out,
                     frame,
                     &blob,
                     &bg,
@@ -317,7 +324,7 @@ pub fn detect_with_background(
                     nea,
                     half,
                     &mut roi,
-                ));
+                );
             }
         }
     }
@@ -335,6 +342,7 @@ fn min_neighbour_ratio(model: &InstrumentModel) -> f64 {
 
 #[allow(clippy::too_many_arguments)]
 fn measure_blob(
+    out: &mut Vec<Detection>,
     frame: &Frame,
     blob: &[usize],
     bg: &BackgroundMap,
@@ -350,11 +358,13 @@ fn measure_blob(
     nea: f64,
     half: usize,
     roi: &mut Window,
-) -> Detection {
+) {
     let (w, h) = (frame.width, frame.height);
     let mut peak = blob[0];
     let mut flags_set = 0;
     let mut maxima = 0;
+    // The two brightest local maxima (value, pixel): the starting points of a pair fit.
+    let mut top: [(u16, usize); 2] = [(0, usize::MAX); 2];
     for &p in blob {
         let d = frame.dn[p];
         if d > frame.dn[peak] || (d == frame.dn[peak] && p < peak) {
@@ -386,6 +396,11 @@ fn measure_blob(
             }
             if is_max {
                 maxima += 1;
+                if d > top[0].0 {
+                    top = [(d, p), top[0]];
+                } else if d > top[1].0 {
+                    top[1] = (d, p);
+                }
             }
         }
     }
@@ -421,11 +436,30 @@ fn measure_blob(
         failure: None,
     };
     if flags_set & (flags::SATURATED | flags::MERGED) != 0 && flags_set & (flags::HOT_PIXEL | flags::FAINT) == 0 {
-        det.star = blob_measurement(frame, blob, bg, tile_of, model, wm, var_floor, nea, flags_set);
-        return det;
+        let pair = (flags_set & flags::SATURATED == 0 && maxima >= 2).then_some(top);
+        match fit_blob(frame, blob, bg, tile_of, model, sat, pair) {
+            Some(fitted) => {
+                for f in fitted {
+                    let (fu, fv) =
+                        ((f.x_px.round().max(0.0) as usize).min(w - 1), (f.y_px.round().max(0.0) as usize).min(h - 1));
+                    out.push(Detection {
+                        peak_px: [fu, fv],
+                        peak_dn: frame.dn[fv * w + fu],
+                        star: star_measurement(f.x_px, f.y_px, f.flux_dn, f.cov_px2, model, var_floor, nea),
+                        ..det
+                    });
+                }
+            }
+            None => {
+                det.star = blob_measurement(frame, blob, bg, tile_of, model, wm, var_floor, nea, flags_set);
+                out.push(det);
+            }
+        }
+        return;
     }
     if flags_set != 0 {
-        return det;
+        out.push(det);
+        return;
     }
     let (u0, v0) = (pu - half, pv - half);
     for (j, row) in roi.pixels_mut().chunks_exact_mut(cfg.roi_px).enumerate() {
@@ -460,12 +494,90 @@ fn measure_blob(
             }
         }
     }
-    det
+    out.push(det);
 }
 
-/// The measurement of a saturated or merged blob, kept beside its flag (real trackers use the
-/// bright stars; users can still reject them by the flag): the background-subtracted centre of
-/// gravity of the blob's pixels. A clipped top is symmetric about the centre, so the estimate
+/// A saturated star fitted from its unclipped wings, or a merged pair (`pair`: its two
+/// brightest maxima) fitted as two stars ([`crate::measure::deblend`]). `None` when the fit
+/// fails or the pair's stars land within half a pixel of each other (then the blob's centre of
+/// gravity stands).
+fn fit_blob(
+    frame: &Frame,
+    blob: &[usize],
+    bg: &BackgroundMap,
+    tile_of: &dyn Fn(usize, usize) -> usize,
+    model: &InstrumentModel,
+    sat: f64,
+    pair: Option<[(u16, usize); 2]>,
+) -> Option<Vec<crate::measure::deblend::FittedStar>> {
+    use crate::measure::deblend::{fit_stars, Region, MARGIN_PX};
+    let (w, h) = (frame.width, frame.height);
+    let (mut u0, mut u1, mut v0, mut v1) = (w, 0, h, 0);
+    let (mut s, mut sx, mut sy) = (0.0, 0.0, 0.0);
+    for &p in blob {
+        let (u, v) = (p % w, p / w);
+        (u0, u1, v0, v1) = (u0.min(u), u1.max(u + 1), v0.min(v), v1.max(v + 1));
+        let signal = f64::from(frame.dn[p]) - bg.level_dn[tile_of(u, v)];
+        if signal > 0.0 {
+            s += signal;
+            sx += signal * u as f64;
+            sy += signal * v as f64;
+        }
+    }
+    if !(s > 0.0) || (u1 - u0) * (v1 - v0) > 4096 {
+        return None;
+    }
+    let background = |u: usize, v: usize| bg.level_dn[tile_of(u, v)];
+    let variance = |signal: f64| model.sensor.pixel_variance_dn2(signal);
+    let region = Region {
+        width: w,
+        dn: &frame.dn,
+        cols: [u0.saturating_sub(MARGIN_PX), (u1 + MARGIN_PX).min(w)],
+        rows: [v0.saturating_sub(MARGIN_PX), (v1 + MARGIN_PX).min(h)],
+        background: &background,
+        variance: &variance,
+        saturation_dn: sat,
+    };
+    let sigma = model.psf.sigma_px;
+    let start: Vec<(f64, f64, f64)> = match pair {
+        Some(top) => {
+            let share = f64::from(top[0].0) / (f64::from(top[0].0) + f64::from(top[1].0));
+            top.iter().zip([share, 1.0 - share]).map(|(&(_, p), f)| ((p % w) as f64, (p / w) as f64, s * f)).collect()
+        }
+        None => vec![(sx / s, sy / s, s)],
+    };
+    let fitted = fit_stars(&region, sigma, &start)?;
+    if fitted.len() == 2 && (fitted[0].x_px - fitted[1].x_px).hypot(fitted[0].y_px - fitted[1].y_px) < 0.5 {
+        return None;
+    }
+    Some(fitted)
+}
+
+/// A measurement at `(x, y)` with `flux` and `cov`: direction, magnitude and SNR from the model.
+fn star_measurement(
+    x: f64,
+    y: f64,
+    flux: f64,
+    cov: [[f64; 2]; 2],
+    model: &InstrumentModel,
+    var_floor: f64,
+    nea: f64,
+) -> Option<StarMeasurement> {
+    let dir = model.camera.unproject([x, y]).ok()?;
+    Some(StarMeasurement {
+        x_px: x,
+        y_px: y,
+        cov_px2: cov,
+        direction_sensor: [dir.x, dir.y, dir.z],
+        flux_dn: flux,
+        magnitude: model.sensor.magnitude(flux)?,
+        snr: flux / (flux / model.sensor.gain_e_per_dn + nea * var_floor).sqrt(),
+    })
+}
+
+/// The fallback measurement of a saturated or merged blob whose fit failed, kept beside its flag
+/// (real trackers use the bright stars; users can still reject them by the flag): the
+/// background-subtracted centre of gravity of the blob's pixels. A clipped top is symmetric about the centre, so the estimate
 /// stays unbiased for a saturated star; for a blend it is the flux-weighted mean of the pair.
 /// Covariance: the Cramér–Rao bound at the blob's flux plus (0.25 px)² per axis, the error of a
 /// CoG on a clipped or blended profile (an allowance, not a bound); flux: the blob's sum, which
@@ -504,17 +616,7 @@ fn blob_measurement(
         Some(c) => (c[(0, 0)] + allowance, c[(0, 1)], c[(1, 1)] + allowance),
         None => (allowance, 0.0, allowance),
     };
-    let dir = model.camera.unproject([x, y]).ok()?;
-    let magnitude = model.sensor.magnitude(s)?;
-    Some(StarMeasurement {
-        x_px: x,
-        y_px: y,
-        cov_px2: [[cxx, cxy], [cxy, cyy]],
-        direction_sensor: [dir.x, dir.y, dir.z],
-        flux_dn: s,
-        magnitude,
-        snr: s / (s / model.sensor.gain_e_per_dn + nea * var_floor).sqrt(),
-    })
+    star_measurement(x, y, s, [[cxx, cxy], [cxy, cyy]], model, var_floor, nea)
 }
 
 #[cfg(test)]
@@ -634,6 +736,36 @@ mod tests {
         assert!(dets.iter().any(|d| near(d, 1.2, 500.0) && d.flags & flags::EDGE != 0));
         assert!(dets.iter().any(|d| near(d, 600.0, 600.0) && d.flags & flags::SATURATED != 0));
         assert!(dets.iter().any(|d| near(d, 301.7, 300.8) && d.flags & flags::MERGED != 0), "{dets:?}");
+    }
+
+    /// A pair 2.8 px apart and a saturated star: each keeps its flag and gets a measured position
+    /// (two-star fit; fit of the unclipped wings) within 0.05 px of the truth, 20 seeds each.
+    #[test]
+    fn merged_pairs_are_split_and_saturated_stars_centred_keeping_their_flags() {
+        let model = FrameModel::default();
+        let pattern = FixedPattern::new(&model);
+        let mut worst: f64 = 0.0;
+        for seed in 0..20u64 {
+            let dx = 0.1 * seed as f64 / 20.0;
+            let stars = [
+                PixelStar { x_px: 300.3 + dx, y_px: 300.7, flux_dn: 800.0, smear_px: [0.0, 0.0] },
+                PixelStar { x_px: 303.1 + dx, y_px: 300.9, flux_dn: 500.0, smear_px: [0.0, 0.0] },
+                PixelStar { x_px: 600.37 - dx, y_px: 599.81, flux_dn: model.sensor.flux_dn(0.0), smear_px: [0.0, 0.0] },
+            ];
+            let frame = model.render(&stars, &pattern, seed, 0).unwrap();
+            let dets = detect(&frame, &model.instrument(), &DetectionConfig::default()).unwrap();
+            for (k, s) in stars.iter().enumerate() {
+                let d = dets
+                    .iter()
+                    .filter_map(|d| d.measured().map(|m| (d, (m.x_px - s.x_px).hypot(m.y_px - s.y_px))))
+                    .min_by(|a, b| a.1.total_cmp(&b.1))
+                    .unwrap_or_else(|| panic!("star {k}: {dets:?}"));
+                let want = if k < 2 { flags::MERGED } else { flags::SATURATED };
+                assert!(d.0.flags & want != 0 && d.0.usable().is_none(), "star {k}: {:?}", d.0);
+                worst = worst.max(d.1);
+            }
+        }
+        assert!(worst < 0.05, "worst position error {worst} px");
     }
 
     #[test]

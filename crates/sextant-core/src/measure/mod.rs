@@ -10,7 +10,9 @@
 //! | an instrument model estimated from a frame of an unknown camera | [`characterise`] |
 //! | centroiding algorithms (one file per family) | [`centroid`] |
 //! | Cramér–Rao bound of a window (covariance of every measurement) | [`crlb`] |
-//! | star identification: pattern database, lost in space, tracking, verification | [`identify`] |
+//! | fits of merged pairs and saturated stars | [`deblend`] |
+//! | star identification: pattern database, lost in space (known or unknown focal length), tracking, verification | [`identify`] |
+//! | camera calibration from identified stars | [`calibrate`] |
 //! | attitude from vector pairs (Wahba: SVD, QUEST) with covariance | [`wahba`] |
 //!
 //! [`observe`] chains detection into identification's input.
@@ -20,6 +22,7 @@ pub mod calibrate;
 pub mod centroid;
 pub mod characterise;
 pub mod crlb;
+pub mod deblend;
 pub mod detect;
 pub mod identify;
 pub mod wahba;

@@ -6,8 +6,11 @@
 //!   pattern stars whose pairwise separations are all below `max_pattern_sep_rad` is a pattern.
 //!   A pattern's key is its shape: the six pairwise angles sorted, divided by the largest, the
 //!   five ratios quantised into `bins` bins.
-//! - **Query.** The brightest `query_stars` detections; every four of them make a shape; the
-//!   key (and the neighbouring bins of ratios within `ratio_tolerance` of a bin edge) is looked up.
+//! - **Query.** The brightest `query_stars` detections; every four of them make a shape, the
+//!   brightest stars' sets first (all of the first `k` before any with star `k`: a false star
+//!   among the brightest costs only its own sets); the key (and the neighbouring bins of ratios
+//!   within `ratio_tolerance` of a bin edge) is looked up, and a candidate whose largest angle
+//!   differs from the observed one (the key is scale-free) is dropped before any solve.
 //! - **Correspondence.** Within a pattern, stars are ordered by their distance to the pattern's
 //!   mean direction, in the image and in the catalog alike.
 //! - **Verification** (a wrong attitude is worse than none): each candidate attitude (Wahba, 4
@@ -196,6 +199,24 @@ fn shape(v: &[Vector3<f64>; 4]) -> ([f64; 6], [usize; 4]) {
     let mut order = [0, 1, 2, 3];
     order.sort_by(|&a, &b| v[a].angle(&mean).total_cmp(&v[b].angle(&mean)));
     (d, order)
+}
+
+/// Every set of four of `0..m` (as ascending indices), those of the first `k` before any that
+/// uses index `k`: the brightest stars' patterns are tried first, and one false star among them
+/// costs only the patterns that use it before the search moves on to fainter ones.
+fn quads(m: usize) -> impl Iterator<Item = [usize; 4]> {
+    (3..m).flat_map(|d| (2..d).flat_map(move |c| (1..c).flat_map(move |b| (0..b).map(move |a| [a, b, c, d]))))
+}
+
+/// The largest angle between two of four unit vectors.
+fn largest_angle(v: &[Vector3<f64>; 4]) -> f64 {
+    let mut min_dot = 1.0f64;
+    for i in 0..4 {
+        for j in i + 1..4 {
+            min_dot = min_dot.min(v[i].dot(&v[j]));
+        }
+    }
+    min_dot.clamp(-1.0, 1.0).acos()
 }
 
 /// The keys of a shape: every combination of the bin of each ratio and, when the ratio is within
@@ -588,58 +609,50 @@ pub fn lost_in_space(db: &Database, catalog: &Catalog, obs: &[Observed]) -> Opti
     let field_sr = 2.0 * std::f64::consts::PI * (1.0 - cfg.fov_half_rad.cos());
     let mut key_buf = Vec::new();
     let m = order.len();
-    for a in 0..m {
-        for b in a + 1..m {
-            for c in b + 1..m {
-                for d in c + 1..m {
-                    let idx = [order[a], order[b], order[c], order[d]];
-                    let v = idx.map(|i| obs[i].direction_sensor);
-                    let (sh, ord) = shape(&v);
-                    if sh[5] > cfg.max_pattern_sep_rad {
-                        continue;
-                    }
-                    keys(&sh, cfg.bins, cfg.ratio_tolerance, &mut key_buf);
-                    for k in &key_buf {
-                        for cand in db.candidates(*k) {
-                            let pairs: Vec<VectorPair> = (0..4)
-                                .map(|j| VectorPair {
-                                    body: v[ord[j]],
-                                    reference: db.dirs[cand[j] as usize],
-                                    sigma_rad: obs[idx[ord[j]]].sigma_rad,
-                                })
-                                .collect();
-                            // The shapes agree within the bins; the four pairs must also fit as a
-                            // rigid rotation.
-                            let Ok(sol) = solve_svd(&pairs) else { continue };
-                            let rigid = pairs.iter().all(|p| {
-                                (sol.attitude.inertial_from_sensor() * p.body).angle(&p.reference)
-                                    < 3.0 * cfg.match_radius_rad
-                            });
-                            if !rigid {
-                                continue;
-                            }
-                            let (matched, in_field) =
-                                match_stars(catalog, cfg, &sol.attitude, obs, cfg.match_radius_rad);
-                            if matched.len() < cfg.min_matches {
-                                continue;
-                            }
-                            let cap = 2.0 * std::f64::consts::PI * (1.0 - cfg.match_radius_rad.cos());
-                            let p = (in_field as f64 * cap / field_sr).min(1.0);
-                            let pf = binomial_tail(obs.len(), matched.len(), p);
-                            if pf > cfg.max_false_probability {
-                                continue;
-                            }
-                            let (solution, used) = solve_matches(obs, &matched)?;
-                            return Some(Identification {
-                                residuals_arcsec: residuals(obs, &solution, &used),
-                                solution,
-                                matches: used.iter().map(|&(i, id, _)| (i, id)).collect(),
-                                false_probability: pf,
-                                mode: Mode::LostInSpace,
-                            });
-                        }
-                    }
+    for [a, b, c, d] in quads(m) {
+        let idx = [order[a], order[b], order[c], order[d]];
+        let v = idx.map(|i| obs[i].direction_sensor);
+        let (sh, ord) = shape(&v);
+        if sh[5] > cfg.max_pattern_sep_rad {
+            continue;
+        }
+        keys(&sh, cfg.bins, cfg.ratio_tolerance, &mut key_buf);
+        for k in &key_buf {
+            for cand in db.candidates(*k) {
+                let pairs: Vec<VectorPair> = (0..4)
+                    .map(|j| VectorPair {
+                        body: v[ord[j]],
+                        reference: db.dirs[cand[j] as usize],
+                        sigma_rad: obs[idx[ord[j]]].sigma_rad,
+                    })
+                    .collect();
+                // The shapes agree within the bins; the four pairs must also fit as a
+                // rigid rotation.
+                let Ok(sol) = solve_svd(&pairs) else { continue };
+                let rigid = pairs.iter().all(|p| {
+                    (sol.attitude.inertial_from_sensor() * p.body).angle(&p.reference) < 3.0 * cfg.match_radius_rad
+                });
+                if !rigid {
+                    continue;
                 }
+                let (matched, in_field) = match_stars(catalog, cfg, &sol.attitude, obs, cfg.match_radius_rad);
+                if matched.len() < cfg.min_matches {
+                    continue;
+                }
+                let cap = 2.0 * std::f64::consts::PI * (1.0 - cfg.match_radius_rad.cos());
+                let p = (in_field as f64 * cap / field_sr).min(1.0);
+                let pf = binomial_tail(obs.len(), matched.len(), p);
+                if pf > cfg.max_false_probability {
+                    continue;
+                }
+                let (solution, used) = solve_matches(obs, &matched)?;
+                return Some(Identification {
+                    residuals_arcsec: residuals(obs, &solution, &used),
+                    solution,
+                    matches: used.iter().map(|&(i, id, _)| (i, id)).collect(),
+                    false_probability: pf,
+                    mode: Mode::LostInSpace,
+                });
             }
         }
     }

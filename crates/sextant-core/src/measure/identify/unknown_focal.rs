@@ -15,15 +15,26 @@
 //!    the brightest catalog stars in the field (`verify_catalog_stars` of them: real frames
 //!    reach a depth no setting can know in advance) and the brightest `verify_observations`
 //!    detections.
-//! 4. The accepted match is refined: the focal length by least squares on the matched stars'
-//!    predicted normalised coordinates (`f = Σ m·t / Σ t·t`, `m` the pixel offset from the
-//!    principal point, `t` the predicted `(X/Z, Y/Z)`), then the attitude re-solved, three rounds,
-//!    re-matching each time.
+//! 4. The accepted match is refined in six rounds of re-matching (radius 3, 2, then 1 times the
+//!    match radius among the verification stars, where a wide radius finds few chance matches;
+//!    then three rounds on every detection: a focal length 1 % off moves the edge stars by more
+//!    than the radius): the attitude solved on the matches (outliers left out), the focal
+//!    length by least squares on all matched stars' predicted normalised coordinates
+//!    (`f = Σ m·t / Σ t·t`, `m` the pixel offset from the principal point, `t` the predicted
+//!    `(X/Z, Y/Z)`).
 
-use super::{binomial_tail, keys, match_in_field, shape, solve_matches, Database, Identification, Mode, Observed};
+use super::{
+    binomial_tail, keys, largest_angle, match_in_field, quads, shape, solve_matches, Database, Identification, Mode,
+    Observed,
+};
 use crate::catalog::Catalog;
 use crate::measure::wahba::{solve_svd, VectorPair};
 use nalgebra::Vector3;
+
+/// Refinement rounds: match radius in units of the search's, and whether only the verification
+/// stars (the brightest detections and catalog stars) take part.
+const REFINE_ROUNDS: [(f64, bool); 6] =
+    [(3.0, true), (2.0, true), (1.0, true), (1.0, false), (1.0, false), (1.0, false)];
 
 /// A detection in pixels (ROS convention: the centre of pixel `(u, v)` is at `(u, v)`).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -97,16 +108,18 @@ pub struct FieldSolution {
     pub matched_icrf: Vec<Vector3<f64>>,
 }
 
+/// A detection as an observation for the focal length `f_px` (pinhole, principal point at the
+/// image centre `[cx, cy]`).
+fn observe_one(s: &PixelObservation, [cx, cy]: [f64; 2], f_px: f64) -> Observed {
+    Observed {
+        direction_sensor: Vector3::new((s.x_px - cx) / f_px, (s.y_px - cy) / f_px, 1.0).normalize(),
+        sigma_rad: s.sigma_px / f_px,
+        flux: s.flux,
+    }
+}
+
 fn observe_at(stars: &[PixelObservation], search: &FieldSearch, f_px: f64) -> Vec<Observed> {
-    let [cx, cy] = search.centre();
-    stars
-        .iter()
-        .map(|s| Observed {
-            direction_sensor: Vector3::new((s.x_px - cx) / f_px, (s.y_px - cy) / f_px, 1.0).normalize(),
-            sigma_rad: s.sigma_px / f_px,
-            flux: s.flux,
-        })
-        .collect()
+    stars.iter().map(|s| observe_one(s, search.centre(), f_px)).collect()
 }
 
 /// Lost in space with the focal length in `search.focal_length_px_range`. `None` when nothing
@@ -135,32 +148,23 @@ pub fn lost_in_space_unknown_focal(
     let max_sep = cfg.max_pattern_sep_rad * f0 / f_min * 1.02;
     let mut key_buf = Vec::new();
     let m = order.len();
-    for a in 0..m {
-        for b in a + 1..m {
-            for c in b + 1..m {
-                for d in c + 1..m {
-                    let idx = [order[a], order[b], order[c], order[d]];
-                    let v = idx.map(|i| obs0[i].direction_sensor);
-                    let (sh, ord) = shape(&v);
-                    if sh[5] > max_sep {
-                        continue;
-                    }
-                    keys(&sh, cfg.bins, cfg.ratio_tolerance, &mut key_buf);
-                    for k in &key_buf {
-                        for cand in db.candidates(*k) {
-                            let refs = cand.map(|j| db.dirs[j as usize]);
-                            let (cat_sh, _) = shape(&refs);
-                            let f = f0 * sh[5] / cat_sh[5];
-                            if !(f >= f_min * 0.98 && f <= f_max * 1.02) {
-                                continue;
-                            }
-                            if let Some(found) =
-                                verify_candidate(db, catalog, stars, search, &idx, &ord, &refs, f, &verify)
-                            {
-                                return Some(found);
-                            }
-                        }
-                    }
+    for [a, b, c, d] in quads(m) {
+        let idx = [order[a], order[b], order[c], order[d]];
+        let v = idx.map(|i| obs0[i].direction_sensor);
+        let (sh, ord) = shape(&v);
+        if sh[5] > max_sep {
+            continue;
+        }
+        keys(&sh, cfg.bins, cfg.ratio_tolerance, &mut key_buf);
+        for k in &key_buf {
+            for cand in db.candidates(*k) {
+                let refs = cand.map(|j| db.dirs[j as usize]);
+                let f = f0 * sh[5] / largest_angle(&refs);
+                if !(f >= f_min * 0.98 && f <= f_max * 1.02) {
+                    continue;
+                }
+                if let Some(found) = verify_candidate(db, catalog, stars, search, &idx, &ord, &refs, f, &verify) {
+                    return Some(found);
                 }
             }
         }
@@ -181,13 +185,13 @@ fn verify_candidate(
     verify: &[usize],
 ) -> Option<FieldSolution> {
     let cfg = &db.cfg;
-    let obs = observe_at(stars, search, f);
+    let centre = search.centre();
     let radius = search.match_radius_px / f;
+    // The four pattern stars first: most candidates end at the rigidity test.
     let pairs: Vec<VectorPair> = (0..4)
-        .map(|j| VectorPair {
-            body: obs[idx[ord[j]]].direction_sensor,
-            reference: refs[j],
-            sigma_rad: obs[idx[ord[j]]].sigma_rad,
+        .map(|j| {
+            let o = observe_one(&stars[idx[ord[j]]], centre, f);
+            VectorPair { body: o.direction_sensor, reference: refs[j], sigma_rad: o.sigma_rad }
         })
         .collect();
     let sol = solve_svd(&pairs).ok()?;
@@ -195,7 +199,7 @@ fn verify_candidate(
     if !rigid {
         return None;
     }
-    let vobs: Vec<Observed> = verify.iter().map(|&i| obs[i]).collect();
+    let vobs: Vec<Observed> = verify.iter().map(|&i| observe_one(&stars[i], centre, f)).collect();
     let fov_half = search.half_diagonal_rad(f);
     let (matched, in_field) = match_in_field(
         catalog,
@@ -216,46 +220,67 @@ fn verify_candidate(
     if pf > cfg.max_false_probability {
         return None;
     }
-    // Refine the focal length and attitude on every detection.
+    // Refine the focal length and attitude: match widely first (a focal length a little off
+    // moves the edge stars by more than the radius) among the verification stars (bright ones:
+    // few chance matches in a wide radius), fit the attitude on the matches (outliers left out)
+    // and the focal length on all of them; then narrow down, and use every detection. The
+    // result is the round (or the verified candidate itself) that matched the most detections.
     let [cx, cy] = search.centre();
-    let mut f = f;
-    let mut attitude = sol.attitude;
-    for _ in 0..3 {
+    let (mut f_now, mut attitude) = (f, sol.attitude);
+    let solve_all = |f: f64, attitude: &crate::attitude::Attitude| {
         let obs = observe_at(stars, search, f);
         let (matched, _) = match_in_field(
             catalog,
-            &attitude,
+            attitude,
             search.half_diagonal_rad(f),
             cfg.verify_mag_limit,
             usize::MAX,
             &obs,
             radius,
         );
+        let solved = (matched.len() >= cfg.min_matches).then(|| solve_matches(&obs, &matched)).flatten();
+        solved.map(|(solution, used)| (f, obs, solution, used))
+    };
+    let mut best = solve_all(f, &sol.attitude);
+    for (widen, bright_only) in REFINE_ROUNDS {
+        let all = observe_at(stars, search, f_now);
+        let (obs, index, cap): (Vec<Observed>, Vec<usize>, usize) = if bright_only {
+            (verify.iter().map(|&i| all[i]).collect(), verify.to_vec(), search.verify_catalog_stars)
+        } else {
+            (all, (0..stars.len()).collect(), usize::MAX)
+        };
+        let (matched, _) = match_in_field(
+            catalog,
+            &attitude,
+            search.half_diagonal_rad(f_now),
+            cfg.verify_mag_limit,
+            cap,
+            &obs,
+            radius * widen,
+        );
         if matched.len() < cfg.min_matches {
-            break;
+            continue;
         }
-        let (solution, used) = solve_matches(&obs, &matched)?;
-        attitude = solution.attitude;
-        let s_from_i = attitude.sensor_from_inertial();
+        let Some((solution, _)) = solve_matches(&obs, &matched) else { continue };
+        let s_from_i = solution.attitude.sensor_from_inertial();
         let (mut num, mut den) = (0.0, 0.0);
-        for &(i, _, r) in &used {
-            let t = s_from_i * r;
+        for &(k, _, r) in &matched {
+            let (t, s) = (s_from_i * r, &stars[index[k]]);
             let (tx, ty) = (t.x / t.z, t.y / t.z);
-            num += (stars[i].x_px - cx) * tx + (stars[i].y_px - cy) * ty;
+            num += (s.x_px - cx) * tx + (s.y_px - cy) * ty;
             den += tx * tx + ty * ty;
         }
-        if den > 0.0 && (num / den).is_finite() {
-            f = num / den;
+        if !(den > 0.0 && (num / den).is_finite()) {
+            continue;
+        }
+        (f_now, attitude) = (num / den, solution.attitude);
+        if let Some(candidate) = solve_all(f_now, &attitude) {
+            if best.as_ref().is_none_or(|b| candidate.3.len() > b.3.len()) {
+                best = Some(candidate);
+            }
         }
     }
-    // Final solve with the refined focal length.
-    let obs = observe_at(stars, search, f);
-    let (matched, _) =
-        match_in_field(catalog, &attitude, search.half_diagonal_rad(f), cfg.verify_mag_limit, usize::MAX, &obs, radius);
-    if matched.len() < cfg.min_matches {
-        return None;
-    }
-    let (solution, used) = solve_matches(&obs, &matched)?;
+    let (f, obs, solution, used) = best?;
     let matched_icrf = used.iter().map(|&(_, _, r)| r).collect();
     let identification = Identification {
         residuals_arcsec: super::residuals(&obs, &solution, &used),
