@@ -5,7 +5,8 @@
 //!
 //! Field range: `--fov-deg F` searches `[0.9 F, 1.1 F]` with one database built for `F`; no hint
 //! searches 5..40° with databases built for fields spaced by a factor 1.25 (each covering
-//! ±12 % around its field), narrowest first; a camera file (`--camera`, e.g. from `sextant
+//! ±12 % around its field), all at once (each pattern of detections in every database before
+//! the next pattern); a camera file (`--camera`, e.g. from `sextant
 //! calibrate`) gives the detector its PSF and noise, has its distortion and principal point
 //! removed from the detections, and its field searched within ±2 %.
 
@@ -19,7 +20,7 @@ use sextant_core::measure::centroid::AlgorithmId;
 use sextant_core::measure::characterise::characterise;
 use sextant_core::measure::detect::{detect, flags, Detection, DetectionConfig};
 use sextant_core::measure::identify::{
-    lost_in_space_unknown_focal, Database, FieldSearch, FieldSolution, IdentifyConfig, PixelObservation,
+    lost_in_space_fields, Database, FieldSearch, FieldSolution, IdentifyConfig, PixelObservation,
 };
 use sextant_core::sim::frame::FrameModel;
 use std::path::Path;
@@ -175,18 +176,18 @@ pub fn solve_field(
         eprintln!("{}: {} detections, {} used", path.display(), dets.len(), stars.len());
     }
     let size_px = [img.frame.width as u32, img.frame.height as u32];
-    let mut solve_s = 0.0;
-    let mut solution = None;
-    for (field, [lo, hi]) in plan {
-        let db = database(catalog, field, cache_dir, verbose)?;
-        let search = FieldSearch::for_fov_range(size_px[0], size_px[1], lo, hi);
-        let t1 = Instant::now();
-        solution = lost_in_space_unknown_focal(&db, catalog, &stars, &search);
-        solve_s += t1.elapsed().as_secs_f64();
-        if solution.is_some() {
-            break;
-        }
+    let mut dbs = Vec::new();
+    for &(field, _) in &plan {
+        dbs.push(database(catalog, field, cache_dir, verbose)?);
     }
+    let fields: Vec<(&Database, FieldSearch)> = dbs
+        .iter()
+        .zip(&plan)
+        .map(|(db, &(_, [lo, hi]))| (db, FieldSearch::for_fov_range(size_px[0], size_px[1], lo, hi)))
+        .collect();
+    let t1 = Instant::now();
+    let solution = lost_in_space_fields(&fields, catalog, &stars);
+    let solve_s = t1.elapsed().as_secs_f64();
     Ok(Solved { solution, measured_px, flux_dn, solve_s, size_px, model })
 }
 

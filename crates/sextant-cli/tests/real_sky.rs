@@ -168,8 +168,6 @@ fn calibration_summary(out: &str) -> (f64, f64, f64) {
 
 /// `sextant calibrate` on every solved photograph: the fitted camera leaves smaller residuals
 /// than the pinhole, and its field across the width agrees with cedar-solve's within 0.2 %.
-/// The exception, bounded at 0.5 %: `pleiades.jpg`, whose 30 matched stars crowd the cluster at
-/// the centre, so that BIC keeps the pinhole and the scale rests on few stars at the edge.
 /// The three 1280x960 frames of one camera calibrated together agree within 0.2 % too.
 #[test]
 fn calibration_of_real_photographs_cuts_residuals_and_matches_cedar_solve_field() {
@@ -195,8 +193,7 @@ fn calibration_of_real_photographs_cuts_residuals_and_matches_cedar_solve_field(
     for r in references() {
         let Some((_, _, fov)) = r.answer else { continue };
         let (before, after, edge) = calibrate(&[&r.image]);
-        let limit = if r.image == "pleiades.jpg" { 0.005 } else { 0.002 };
-        let ok = after <= before && (edge / fov - 1.0).abs() < limit;
+        let ok = after <= before && (edge / fov - 1.0).abs() < 0.002;
         report.push(format!(
             "{}: RMS {before:.3} -> {after:.3} px, field {edge:.4}° vs {fov:.3}° {}",
             r.image,
@@ -206,4 +203,19 @@ fn calibration_of_real_photographs_cuts_residuals_and_matches_cedar_solve_field(
     assert!(report.iter().all(|l| !l.ends_with("FAIL")), "{report:#?}");
     let (before, after, edge) = calibrate(&["jan1_g90_e100ms.jpg", "jan1_g90_e50ms.jpg", "test_5mp_g100_e50ms.jpg"]);
     assert!(after < before && (edge / 10.951 - 1.0).abs() < 0.002, "{before} -> {after}, {edge}");
+}
+
+/// The catalog is compiled in: `sextant solve` works from a directory with no `data/` in it.
+#[test]
+fn solve_runs_from_any_directory() {
+    let elsewhere = tempfile::tempdir().expect("tempdir");
+    let image = data().join("orion_belt.jpg");
+    let o = Command::new(env!("CARGO_BIN_EXE_sextant"))
+        .current_dir(elsewhere.path())
+        .args(["solve", image.to_str().expect("utf-8"), "--fov-deg", "10"])
+        .output()
+        .expect("sextant runs");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let (ra, dec, _) = parse(&String::from_utf8_lossy(&o.stdout));
+    assert!(separation_deg(ra, dec, 84.010, -0.770) < 0.1, "{ra} {dec}");
 }

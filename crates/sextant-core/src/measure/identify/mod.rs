@@ -34,7 +34,9 @@ use nalgebra::Vector3;
 use std::collections::HashMap;
 
 mod unknown_focal;
-pub use unknown_focal::{lost_in_space_unknown_focal, FieldSearch, FieldSolution, PixelObservation};
+pub use unknown_focal::{
+    lost_in_space_fields, lost_in_space_unknown_focal, FieldSearch, FieldSolution, PixelObservation,
+};
 
 /// Settings of the identifier.
 #[derive(Clone, Copy, Debug, PartialEq)]

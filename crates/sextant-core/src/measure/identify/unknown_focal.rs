@@ -130,41 +130,66 @@ pub fn lost_in_space_unknown_focal(
     stars: &[PixelObservation],
     search: &FieldSearch,
 ) -> Option<FieldSolution> {
-    let cfg = &db.cfg;
-    let [f_min, f_max] = search.focal_length_px_range;
-    if stars.len() < 4
-        || !(f_min > 0.0 && f_max >= f_min && f_max.is_finite())
-        || stars.iter().any(|s| !(s.x_px.is_finite() && s.y_px.is_finite() && s.sigma_px > 0.0))
-    {
+    lost_in_space_fields(&[(db, *search)], catalog, stars)
+}
+
+/// Lost in space over several field ranges at once, each with the database built for it (a
+/// ladder of fields when nothing is known): every pattern of detections, brightest first, is
+/// looked up in every range's database before the next pattern, so the answer comes from the
+/// brightest pattern that verifies in any range instead of after every pattern of the ranges
+/// tried before. The detections' order and verification set are those of the first range.
+pub fn lost_in_space_fields(
+    fields: &[(&Database, FieldSearch)],
+    catalog: &Catalog,
+    stars: &[PixelObservation],
+) -> Option<FieldSolution> {
+    if stars.len() < 4 || stars.iter().any(|s| !(s.x_px.is_finite() && s.y_px.is_finite() && s.sigma_px > 0.0)) {
         return None;
     }
-    let f0 = (f_min * f_max).sqrt();
-    let obs0 = observe_at(stars, search, f0);
+    let ranges_ok = fields.iter().all(|(_, s)| {
+        let [lo, hi] = s.focal_length_px_range;
+        lo > 0.0 && hi >= lo && hi.is_finite()
+    });
+    let (first_db, first) = fields.first()?;
+    if !ranges_ok {
+        return None;
+    }
+    // Per range: its mid focal length, the detections seen with it, and the largest pattern its
+    // database holds as it would look with that focal length at the range's shortest one.
+    let views: Vec<(f64, Vec<Observed>, f64)> = fields
+        .iter()
+        .map(|(db, search)| {
+            let [f_min, f_max] = search.focal_length_px_range;
+            let f0 = (f_min * f_max).sqrt();
+            (f0, observe_at(stars, search, f0), db.cfg.max_pattern_sep_rad * f0 / f_min * 1.02)
+        })
+        .collect();
     let mut order: Vec<usize> = (0..stars.len()).collect();
     order.sort_by(|&a, &b| stars[b].flux.total_cmp(&stars[a].flux));
-    let verify: Vec<usize> = order.iter().copied().take(search.verify_observations).collect();
-    order.truncate(cfg.query_stars);
-    // The largest pattern the database holds, as it would look with f0 at the range's shortest f.
-    let max_sep = cfg.max_pattern_sep_rad * f0 / f_min * 1.02;
+    let verify: Vec<usize> = order.iter().copied().take(first.verify_observations).collect();
+    order.truncate(first_db.cfg.query_stars);
     let mut key_buf = Vec::new();
-    let m = order.len();
-    for [a, b, c, d] in quads(m) {
+    for [a, b, c, d] in quads(order.len()) {
         let idx = [order[a], order[b], order[c], order[d]];
-        let v = idx.map(|i| obs0[i].direction_sensor);
-        let (sh, ord) = shape(&v);
-        if sh[5] > max_sep {
-            continue;
-        }
-        keys(&sh, cfg.bins, cfg.ratio_tolerance, &mut key_buf);
-        for k in &key_buf {
-            for cand in db.candidates(*k) {
-                let refs = cand.map(|j| db.dirs[j as usize]);
-                let f = f0 * sh[5] / largest_angle(&refs);
-                if !(f >= f_min * 0.98 && f <= f_max * 1.02) {
-                    continue;
-                }
-                if let Some(found) = verify_candidate(db, catalog, stars, search, &idx, &ord, &refs, f, &verify) {
-                    return Some(found);
+        for ((db, search), (f0, obs0, max_sep)) in fields.iter().zip(&views) {
+            let cfg = &db.cfg;
+            let [f_min, f_max] = search.focal_length_px_range;
+            let v = idx.map(|i| obs0[i].direction_sensor);
+            let (sh, ord) = shape(&v);
+            if sh[5] > *max_sep {
+                continue;
+            }
+            keys(&sh, cfg.bins, cfg.ratio_tolerance, &mut key_buf);
+            for k in &key_buf {
+                for cand in db.candidates(*k) {
+                    let refs = cand.map(|j| db.dirs[j as usize]);
+                    let f = f0 * sh[5] / largest_angle(&refs);
+                    if !(f >= f_min * 0.98 && f <= f_max * 1.02) {
+                        continue;
+                    }
+                    if let Some(found) = verify_candidate(db, catalog, stars, search, &idx, &ord, &refs, f, &verify) {
+                        return Some(found);
+                    }
                 }
             }
         }
@@ -291,4 +316,81 @@ fn verify_candidate(
     };
     let horizontal_fov_deg = 2.0 * (0.5 * f64::from(search.width_px) / f).atan().to_degrees();
     Some(FieldSolution { identification, focal_length_px: f, horizontal_fov_deg, observations: obs, matched_icrf })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::attitude::Attitude;
+    use crate::camera::Camera;
+    use crate::catalog::default_synthetic_catalog;
+    use crate::measure::identify::IdentifyConfig;
+    use crate::sim::frame::FrameModel;
+    use crate::sim::sky::stars_in_view;
+    use rand::Rng;
+
+    /// Star lists of a 14.3° camera (1280x960, f = 5000 px) at 20 seeded attitudes, 0.1 px of
+    /// noise and 3 false stars, searched over a ladder of three fields (10.5°, 13.1°, 16.4°)
+    /// without being told which: every boresight within 5″ (roll within 60″), the focal length
+    /// within 0.1 %.
+    #[test]
+    fn a_ladder_of_fields_finds_the_attitude_and_the_focal_length() {
+        let catalog = default_synthetic_catalog().unwrap();
+        let model = FrameModel {
+            camera: Camera {
+                width_px: 1280,
+                height_px: 960,
+                focal_length_mm: 5.0,
+                pixel_pitch_um: 1.0,
+                ..Camera::default()
+            },
+            ..FrameModel::default()
+        };
+        let fields = [10.5f64, 13.1, 16.4];
+        let dbs: Vec<Database> =
+            fields.iter().map(|f| Database::build(&catalog, IdentifyConfig::for_field(f.to_radians()))).collect();
+        let ladder: Vec<(&Database, FieldSearch)> = dbs
+            .iter()
+            .zip(fields)
+            .map(|(db, f)| (db, FieldSearch::for_fov_range(1280, 960, f / 1.12, f * 1.12)))
+            .collect();
+        let mut rng = crate::rng::stream(3, &[]);
+        for _ in 0..20 {
+            let truth = Attitude::random(&mut rng);
+            let mut stars: Vec<PixelObservation> = stars_in_view(&catalog, &model, &truth, [0.0; 3], 7.0, 6.0)
+                .unwrap()
+                .iter()
+                .map(|t| PixelObservation {
+                    x_px: t.x_px + 0.1 * (rng.random::<f64>() - 0.5) * 3.46,
+                    y_px: t.y_px + 0.1 * (rng.random::<f64>() - 0.5) * 3.46,
+                    sigma_px: 0.1,
+                    flux: t.flux_dn,
+                })
+                .collect();
+            let top = stars.iter().map(|s| s.flux).fold(0.0, f64::max);
+            for _ in 0..3 {
+                stars.push(PixelObservation {
+                    x_px: rng.random::<f64>() * 1279.0,
+                    y_px: rng.random::<f64>() * 959.0,
+                    sigma_px: 0.1,
+                    flux: top,
+                });
+            }
+            let found = lost_in_space_fields(&ladder, &catalog, &stars).expect("solved");
+            let (cb, roll) =
+                crate::measure::wahba::attitude_error_arcsec(&found.identification.solution.attitude, &truth);
+            assert!(cb < 5.0 && roll.abs() < 60.0, "{cb}″ {roll}″");
+            assert!((found.focal_length_px / 5000.0 - 1.0).abs() < 1e-3, "{}", found.focal_length_px);
+        }
+        // Too few stars, or a bad range: no answer, no panic.
+        assert!(lost_in_space_fields(&ladder, &catalog, &[]).is_none());
+        let bad = FieldSearch { focal_length_px_range: [0.0, -1.0], ..ladder[0].1 };
+        assert!(lost_in_space_unknown_focal(
+            &dbs[0],
+            &catalog,
+            &[PixelObservation { x_px: 1.0, y_px: 1.0, sigma_px: 0.1, flux: 1.0 }; 5],
+            &bad
+        )
+        .is_none());
+    }
 }
