@@ -8,8 +8,9 @@
 //! - FITS: the first HDU holding a 2-D (or 3-D, first plane) image is read; `BZERO`/`BSCALE` are
 //!   applied. FITS stores the bottom row first (its `y` axis points up, as ds9 and astropy's
 //!   `origin="lower"` display it), so rows are reversed to give the top-down frame a viewer shows.
-//!   Integer data within 0..=65535 are kept as they are; anything else (floats, negative values)
-//!   is scaled linearly from its minimum..maximum onto 0..=65535, and the read says so.
+//!   Data within 0..=65535 are kept as they are (floats rounded to whole DN, and the read says
+//!   so); anything else (negative values, larger ones) is scaled linearly from its
+//!   minimum..maximum onto 0..=65535, and the read says so.
 
 use anyhow::{bail, Context, Result};
 use sextant_core::image::Frame;
@@ -173,9 +174,14 @@ fn read_fits(bytes: &[u8]) -> Result<LoadedImage> {
             if naxis > 2 && dims[2..].iter().any(|&d| d > 1) {
                 notes.push(format!("HDU {hdu} has axes {dims:?}: the first {w}x{rows} plane is read"));
             }
-            let integral = bitpix > 0 && lo >= 0.0 && hi <= 65535.0 && finite().all(|v| v.fract() == 0.0);
-            let map: Box<dyn Fn(f64) -> u16> = if integral {
-                Box::new(|v: f64| if v.is_finite() { v as u16 } else { 0 })
+            // Values already in the DN range (integers, or floats such as calibrated DN) are
+            // kept (floats rounded); anything else is rescaled.
+            let in_range = lo >= 0.0 && hi <= 65535.0;
+            if in_range && bitpix < 0 && finite().any(|v| v.fract() != 0.0) {
+                notes.push(format!("HDU {hdu}: floating-point values rounded to whole DN"));
+            }
+            let map: Box<dyn Fn(f64) -> u16> = if in_range {
+                Box::new(|v: f64| if v.is_finite() { v.round() as u16 } else { 0 })
             } else {
                 notes.push(format!("HDU {hdu}: values {lo}..{hi} scaled linearly onto 0..65535"));
                 let span = (hi - lo).max(f64::MIN_POSITIVE);
@@ -279,6 +285,22 @@ mod tests {
         let img = read_fits(&f).unwrap();
         assert_eq!(img.frame.dn, vec![32768, 65535, 0, 16384]);
         assert!(img.notes[0].contains("scaled"), "{:?}", img.notes);
+    }
+
+    #[test]
+    fn fits_floats_in_the_dn_range_are_kept() {
+        let vals: [f32; 4] = [56.0, 57.4, 1023.0, 0.0];
+        let data: Vec<u8> = vals.iter().flat_map(|v| v.to_be_bytes()).collect();
+        let cards = [
+            "SIMPLE  =                    T",
+            "BITPIX  =                  -32",
+            "NAXIS   =                    2",
+            "NAXIS1  =                    2",
+            "NAXIS2  =                    2",
+        ];
+        let img = read_fits(&fits(&cards, &data)).unwrap();
+        assert_eq!(img.frame.dn, vec![1023, 0, 56, 57]);
+        assert!(img.notes[0].contains("rounded"), "{:?}", img.notes);
     }
 
     #[test]

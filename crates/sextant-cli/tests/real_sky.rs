@@ -219,3 +219,68 @@ fn solve_runs_from_any_directory() {
     let (ra, dec, _) = parse(&String::from_utf8_lossy(&o.stdout));
     assert!(separation_deg(ra, dec, 84.010, -0.770) < 0.1, "{ra} {dec}");
 }
+
+/// FITS written by astropy (an independent writer: BZERO unsigned 16-bit in the primary HDU;
+/// float32 DN in an IMAGE extension after an empty primary) and 16-bit TIFF written by Pillow
+/// give the detections of the PNG they were made from, row order included; an 8-bit PNG of it
+/// (Pillow) reads as 8-bit and keeps its bright stars. Needs `pip install astropy pillow`.
+#[test]
+fn fits_from_astropy_detects_like_the_png() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let d = dir.path().to_str().expect("utf-8");
+    let o = sextant(&["render", "--ra", "83.8", "--dec", "-5.4", "--out", d]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/interop/write_formats.py");
+    let png = dir.path().join("frame.png");
+    let w = Command::new("python3").arg(&script).arg(&png).arg(dir.path()).output().expect("python3");
+    assert!(
+        w.status.success(),
+        "write_formats.py (pip install astropy pillow): {}",
+        String::from_utf8_lossy(&w.stderr)
+    );
+    let camera = dir.path().join("camera.toml");
+    let detect = |image: &Path, sub: &str| -> Vec<Vec<f64>> {
+        let out = dir.path().join(sub);
+        let o = sextant(&[
+            "detect",
+            image.to_str().expect("utf-8"),
+            "--camera",
+            camera.to_str().expect("utf-8"),
+            "--out",
+            out.to_str().expect("utf-8"),
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let stem = image.file_stem().expect("stem").to_str().expect("utf-8");
+        std::fs::read_to_string(out.join(format!("{stem}.csv")))
+            .expect("csv")
+            .lines()
+            .skip(1)
+            .filter(|l| !l.contains(",,"))
+            .map(|l| l.split(',').take(2).map(|v| v.parse().expect("number")).collect())
+            .collect()
+    };
+    let from_png = detect(&png, "png");
+    assert!(from_png.len() > 100, "{} detections", from_png.len());
+    assert_eq!(detect(&dir.path().join("uint16.fits"), "u16"), from_png);
+    assert_eq!(detect(&dir.path().join("float32_ext.fits"), "f32"), from_png);
+    assert_eq!(detect(&dir.path().join("frame16.tiff"), "tiff"), from_png);
+    // 8-bit: without a camera file the model is estimated; the bright stars are all there.
+    let eight = dir.path().join("frame8.png");
+    let o = sextant(&["detect", eight.to_str().expect("utf-8"), "--out", d]);
+    let text = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert!(o.status.success() && text.contains("1024x1024 8-bit"), "{text}");
+    let csv = std::fs::read_to_string(dir.path().join("frame8.csv")).expect("csv");
+    let found: Vec<(f64, f64)> = csv
+        .lines()
+        .skip(1)
+        .filter(|l| !l.contains(",,"))
+        .map(|l| {
+            let v: Vec<f64> = l.split(',').take(2).map(|x| x.parse().expect("number")).collect();
+            (v[0], v[1])
+        })
+        .collect();
+    for p in &from_png[..20] {
+        let near = found.iter().map(|q| (p[0] - q.0).hypot(p[1] - q.1)).fold(f64::INFINITY, f64::min);
+        assert!(near < 0.5, "a bright star at {p:?} is {near} px from any 8-bit detection");
+    }
+}
