@@ -2,14 +2,32 @@
 //! `--params-file` YAML, then `-p key:=value`. Each layer is merged into a TOML table (nested tables
 //! merge key by key), and the result is deserialised into the node's config type, whose
 //! `deny_unknown_fields` turns a typo into an error naming the key.
+//!
+//! Tagged tables (serde's internally tagged enums: a string `kind`, as `scenario`, or `model`, as
+//! `camera.distortion`) are variants, not bags of keys: a layer that changes the tag starts the
+//! table anew, so `-p scenario.kind:=inertial_hold` over the default slew does not drag the slew's
+//! `rate_deg_s` along. Within one layer the tag is applied first, so `-p scenario.ra_deg:=10
+//! -p scenario.kind:=inertial_hold` keeps the right ascension whatever the order.
 
 use crate::args::NodeArgs;
 use anyhow::{bail, Context, Result};
 use serde::{de::DeserializeOwned, Serialize};
 use toml::{Table, Value};
 
-/// Deep-merge `over` into `base`.
+/// The keys that name the variant of a tagged table (when their value is a string).
+const TAG_KEYS: [&str; 2] = ["kind", "model"];
+
+/// Whether setting `key` to `value` in `table` changes the table's variant.
+fn changes_variant(table: &Table, key: &str, value: &Value) -> bool {
+    TAG_KEYS.contains(&key)
+        && matches!((table.get(key), value), (Some(Value::String(old)), Value::String(new)) if old != new)
+}
+
+/// Deep-merge `over` into `base` (a changed tag replaces the table, see the module docs).
 pub fn merge(base: &mut Table, over: Table) {
+    if over.iter().any(|(k, v)| changes_variant(base, k, v)) {
+        base.clear();
+    }
     for (k, v) in over {
         match (base.get_mut(&k), v) {
             (Some(Value::Table(b)), Value::Table(o)) => merge(b, o),
@@ -31,6 +49,9 @@ pub fn set_dotted(table: &mut Table, key: &str, value: Value) -> Result<()> {
             Value::Table(t) => t,
             _ => bail!("parameter '{key}': '{p}' is not a table"),
         };
+    }
+    if changes_variant(t, last, &value) {
+        t.clear();
     }
     t.insert(last.to_string(), value);
     Ok(())
@@ -108,7 +129,10 @@ pub fn load<T: Serialize + DeserializeOwned + Default>(args: &NodeArgs, fq_name:
         t.remove("use_sim_time");
         merge(&mut table, t);
     }
-    for (k, v) in &args.ros.params {
+    // Tags first, so that a variant change does not drop the fields set beside it.
+    let mut params: Vec<&(String, String)> = args.ros.params.iter().collect();
+    params.sort_by_key(|(k, _)| !TAG_KEYS.contains(&k.rsplit('.').next().unwrap_or(k)));
+    for (k, v) in params {
         if k == "use_sim_time" {
             continue;
         }
@@ -180,6 +204,62 @@ mod tests {
         assert!(load::<Cfg>(&args, "/c").is_err());
         let args = NodeArgs::parse(["--config", "/nonexistent.toml"].map(String::from)).unwrap();
         assert!(load::<Cfg>(&args, "/c").unwrap_err().to_string().contains("/nonexistent.toml"));
+    }
+
+    #[derive(Debug, Serialize, Deserialize, PartialEq)]
+    #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+    enum Motion {
+        Hold {
+            #[serde(default)]
+            ra_deg: f64,
+        },
+        Slew {
+            ra_deg: f64,
+            rate_deg_s: f64,
+        },
+    }
+    #[derive(Debug, Serialize, Deserialize, PartialEq)]
+    #[serde(deny_unknown_fields, default)]
+    struct WithScenario {
+        scenario: Motion,
+        rate_hz: f64,
+    }
+    impl Default for WithScenario {
+        fn default() -> Self {
+            WithScenario { scenario: Motion::Slew { ra_deg: 83.8, rate_deg_s: 0.1 }, rate_hz: 10.0 }
+        }
+    }
+
+    /// The documented `-p scenario.kind:=inertial_hold` over a default slew (the bug of issue
+    /// 13): the variant changes, the slew's other fields go; fields set beside the tag stay in
+    /// either order; TOML and YAML layers behave the same; the same tag keeps merging.
+    #[test]
+    fn a_changed_tag_replaces_the_variant() {
+        let load_with = |argv: &[&str]| -> Result<WithScenario> {
+            load(&NodeArgs::parse(argv.iter().map(|s| s.to_string())).unwrap(), "/sky_simulator")
+        };
+        let hold = load_with(&["--ros-args", "-p", "scenario.kind:=hold"]).unwrap();
+        assert_eq!(hold.scenario, Motion::Hold { ra_deg: 0.0 });
+        for argv in [
+            ["--ros-args", "-p", "scenario.ra_deg:=10.0", "-p", "scenario.kind:=hold"],
+            ["--ros-args", "-p", "scenario.kind:=hold", "-p", "scenario.ra_deg:=10.0"],
+        ] {
+            assert_eq!(load_with(&argv).unwrap().scenario, Motion::Hold { ra_deg: 10.0 }, "{argv:?}");
+        }
+        let same = load_with(&["--ros-args", "-p", "scenario.kind:=slew", "-p", "scenario.rate_deg_s:=0.5"]).unwrap();
+        assert_eq!(same.scenario, Motion::Slew { ra_deg: 83.8, rate_deg_s: 0.5 });
+        let dir = tempfile::tempdir().unwrap();
+        let toml_path = dir.path().join("c.toml");
+        std::fs::write(&toml_path, "[scenario]\nkind = \"hold\"\nra_deg = 5.0\n").unwrap();
+        let from_toml = load_with(&["--config", toml_path.to_str().unwrap()]).unwrap();
+        assert_eq!(from_toml.scenario, Motion::Hold { ra_deg: 5.0 });
+        let yaml_path = dir.path().join("p.yaml");
+        std::fs::write(&yaml_path, "/**:\n  ros__parameters:\n    scenario:\n      kind: hold\n").unwrap();
+        let from_yaml = load_with(&["--ros-args", "--params-file", yaml_path.to_str().unwrap()]).unwrap();
+        assert_eq!(from_yaml.scenario, Motion::Hold { ra_deg: 0.0 });
+        // A typo is still an error naming the key.
+        let e = load_with(&["--ros-args", "-p", "scenario.kind:=hold", "-p", "scenario.rate:=1.0"]).unwrap_err();
+        assert!(e.to_string().contains("unknown field `rate`"), "{e}");
     }
 
     #[test]

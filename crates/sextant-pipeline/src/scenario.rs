@@ -17,20 +17,26 @@ use std::path::PathBuf;
 pub enum Scenario {
     /// A fixed attitude.
     InertialHold {
-        /// Boresight right ascension, degrees.
+        /// Boresight right ascension, degrees (default 83.8, as the default slew's start).
+        #[serde(default = "default_ra_deg")]
         ra_deg: f64,
-        /// Boresight declination, degrees.
+        /// Boresight declination, degrees (default −1.2).
+        #[serde(default = "default_dec_deg")]
         dec_deg: f64,
-        /// Roll about the boresight, degrees.
+        /// Roll about the boresight, degrees (default 0).
+        #[serde(default)]
         roll_deg: f64,
     },
     /// A constant body rate from the start attitude.
     Slew {
-        /// Start boresight right ascension, degrees.
+        /// Start boresight right ascension, degrees (default 83.8).
+        #[serde(default = "default_ra_deg")]
         ra_deg: f64,
-        /// Start boresight declination, degrees.
+        /// Start boresight declination, degrees (default −1.2).
+        #[serde(default = "default_dec_deg")]
         dec_deg: f64,
-        /// Start roll, degrees.
+        /// Start roll, degrees (default 0).
+        #[serde(default)]
         roll_deg: f64,
         /// Body rate, sensor frame, degrees per second.
         rate_deg_s: [f64; 3],
@@ -38,11 +44,14 @@ pub enum Scenario {
     /// Torque-free axisymmetric tumble: the body rate's cross-boresight part turns about the
     /// boresight at `nutation_deg_s` while its boresight part stays (a spinning, nutating body).
     Tumble {
-        /// Start boresight right ascension, degrees.
+        /// Start boresight right ascension, degrees (default 83.8).
+        #[serde(default = "default_ra_deg")]
         ra_deg: f64,
-        /// Start boresight declination, degrees.
+        /// Start boresight declination, degrees (default −1.2).
+        #[serde(default = "default_dec_deg")]
         dec_deg: f64,
-        /// Start roll, degrees.
+        /// Start roll, degrees (default 0).
+        #[serde(default)]
         roll_deg: f64,
         /// Body rate at t = 0, sensor frame, degrees per second.
         rate_deg_s: [f64; 3],
@@ -58,11 +67,25 @@ pub enum Scenario {
     },
 }
 
+/// The default pointing of every scenario kind: the default slew's start (Orion).
+fn default_ra_deg() -> f64 {
+    83.8
+}
+
+fn default_dec_deg() -> f64 {
+    -1.2
+}
+
 impl Default for Scenario {
     /// A slow slew across Orion (0.1°/s about sensor x, 0.05°/s roll: 0.5 px of smear in the
     /// default 0.1 s exposure).
     fn default() -> Self {
-        Scenario::Slew { ra_deg: 83.8, dec_deg: -1.2, roll_deg: 0.0, rate_deg_s: [0.1, 0.0, 0.05] }
+        Scenario::Slew {
+            ra_deg: default_ra_deg(),
+            dec_deg: default_dec_deg(),
+            roll_deg: 0.0,
+            rate_deg_s: [0.1, 0.0, 0.05],
+        }
     }
 }
 
