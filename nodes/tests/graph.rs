@@ -456,3 +456,40 @@ fn the_closed_gnc_loop_converges_and_is_deterministic() {
     let rms = (rows.iter().map(|r| r[3] * r[3]).sum::<f64>() / rows.len() as f64).sqrt();
     assert!(rms < 3.0, "estimation error RMS {rms}\"");
 }
+
+/// The documented scenario change (`-- -p scenario.kind:=inertial_hold`, docs/nodes.md), with a
+/// pointing given before the kind: the simulator runs and holds that attitude on every frame.
+#[test]
+fn a_scenario_kind_given_as_a_parameter_replaces_the_default_slew() {
+    let _one_graph_at_a_time = serial();
+    if !isolated("a_scenario_kind_given_as_a_parameter_replaces_the_default_slew") {
+        return;
+    }
+    let domain = 41;
+    let dir = tempfile::tempdir().unwrap();
+    let mut me = listener("scenario_test", domain);
+    let truth_sub = me.subscription::<SkyTruth>("/star_tracker/truth", QosClass::Results.profile()).unwrap();
+    std::thread::sleep(Duration::from_millis(500));
+    let mut sim =
+        simulator(domain, dir.path(), 20, 0, &["-p", "scenario.ra_deg:=120.0", "-p", "scenario.kind:=inertial_hold"]);
+    let mut truths = Vec::new();
+    let mut status = None;
+    wait_until(Duration::from_secs(30), || {
+        drain(&truth_sub, &mut truths);
+        status = sim.child.try_wait().ok().flatten();
+        status.is_some()
+    });
+    std::thread::sleep(Duration::from_millis(300));
+    drain(&truth_sub, &mut truths);
+    assert!(status.is_some_and(|s| s.success()), "{status:?}\n{}", sim.log_text());
+    assert!(sim.log_text().contains("published 20 frames"), "{}", sim.log_text());
+    assert!(truths.len() >= 10, "{} truths", truths.len());
+    for t in &truths {
+        let q = &t.inertial_from_sensor;
+        let a = sextant_core::attitude::Attitude::from_xyzw(q.x, q.y, q.z, q.w).unwrap();
+        let [ra, dec, _] = a.to_ra_dec_roll_deg();
+        assert!((ra - 120.0).abs() < 1e-9 && (dec + 1.2).abs() < 1e-9, "frame {}: RA {ra} Dec {dec}", t.frame_index);
+        let w = &t.angular_rate_sensor_rad_s;
+        assert!(w.x == 0.0 && w.y == 0.0 && w.z == 0.0, "a hold has no rate: {w:?}");
+    }
+}
