@@ -127,7 +127,8 @@ fn algorithm_switch_through_the_parameter_service_loses_no_frame() {
     let mut me = listener("switch_test", domain);
     let stars_sub = me.subscription::<StarObservations>("/star_tracker/stars", QosClass::Results.profile()).unwrap();
     let mut nodes = chain(domain, dir.path(), None, "gauss_fit");
-    nodes.push(simulator(domain, dir.path(), 60, 1, &[]));
+    // 150 frames (15 s): room for a parameter call made again after a lost answer.
+    nodes.push(simulator(domain, dir.path(), 150, 1, &[]));
     let mut lists = Vec::new();
     let ok = wait_until(Duration::from_secs(30), || {
         drain(&stars_sub, &mut lists);
@@ -136,12 +137,46 @@ fn algorithm_switch_through_the_parameter_service_loses_no_frame() {
     assert!(ok, "no star lists\n{}", logs(&nodes));
     // Refused: an unknown name, with the valid ones listed.
     let param = env!("CARGO_BIN_EXE_sextant_param");
-    let run = |args: &[&str]| {
-        std::process::Command::new(param).args(args).env("ROS_DOMAIN_ID", domain.to_string()).output().unwrap()
+    // One DDS participant per call: discovery of the service and of the reply path starts anew
+    // each time. About 1 call in 20 here got no answer within its 10 s (exit status 3, "no
+    // answer"; rustdds 0.15 service discovery); such a call is made again, at most three times,
+    // and every answer that does come is checked.
+    // The star lists keep coming while a call runs: they are drained meanwhile (the reader's
+    // queue is bounded), so a slow call cannot lose lists.
+    let mut run = |args: &[&str]| {
+        let mut out = None;
+        for _ in 0..3 {
+            let child = std::process::Command::new(param)
+                .args(args)
+                .env("ROS_DOMAIN_ID", domain.to_string())
+                .stdout(std::process::Stdio::piped())
+                .stderr(std::process::Stdio::piped())
+                .spawn()
+                .unwrap();
+            let pid = child.id();
+            let waiter = std::thread::spawn(move || child.wait_with_output().unwrap());
+            while !waiter.is_finished() {
+                drain(&stars_sub, &mut lists);
+                std::thread::sleep(Duration::from_millis(10));
+            }
+            let o = waiter.join().unwrap_or_else(|_| panic!("sextant_param {pid}"));
+            let no_answer = o.status.code() == Some(3);
+            out = Some(o);
+            if !no_answer {
+                break;
+            }
+        }
+        out.unwrap()
     };
     let bad = run(&["/centroider", "set", "algorithm", "nope"]);
     let text = String::from_utf8_lossy(&bad.stdout);
-    assert!(!bad.status.success() && text.contains("unknown algorithm 'nope'") && text.contains("iwcog"), "{text}");
+    assert!(
+        !bad.status.success() && text.contains("unknown algorithm 'nope'") && text.contains("iwcog"),
+        "{:?}: {text}{}\n{}",
+        bad.status,
+        String::from_utf8_lossy(&bad.stderr),
+        logs(&nodes)
+    );
     let good = run(&["/centroider", "set", "algorithm", "iwcog"]);
     assert!(
         good.status.success(),
@@ -150,14 +185,20 @@ fn algorithm_switch_through_the_parameter_service_loses_no_frame() {
         String::from_utf8_lossy(&good.stderr)
     );
     let get = run(&["/centroider", "get", "algorithm"]);
-    assert!(String::from_utf8_lossy(&get.stdout).contains("iwcog"));
+    assert!(
+        String::from_utf8_lossy(&get.stdout).contains("iwcog"),
+        "{:?}: {}{}",
+        get.status,
+        String::from_utf8_lossy(&get.stdout),
+        String::from_utf8_lossy(&get.stderr)
+    );
     let done = wait_until(Duration::from_secs(30), || {
         drain(&stars_sub, &mut lists);
-        lists.len() >= 60
+        lists.len() >= 150
     });
-    assert!(done, "{} of 60 star lists\n{}", lists.len(), logs(&nodes));
+    assert!(done, "{} of 150 star lists\n{}", lists.len(), logs(&nodes));
     let stamps: Vec<i64> = lists.iter().map(|l| l.header.stamp.as_nanos()).collect();
-    assert_eq!(stamps, (0..60).map(|k| k * 100_000_000).collect::<Vec<_>>(), "every frame, in order");
+    assert_eq!(stamps, (0..150).map(|k| k * 100_000_000).collect::<Vec<_>>(), "every frame, in order");
     let first_new = lists.iter().position(|l| l.algorithm == "iwcog").expect("switch took effect");
     assert!(lists[..first_new].iter().all(|l| l.algorithm == "gauss_fit"));
     assert!(lists[first_new..].iter().all(|l| l.algorithm == "iwcog"), "the switch sticks");
