@@ -4,7 +4,9 @@
 //! - **Noise**: the background map's median sigma (the tiles' sigma-clipped scatter) becomes the
 //!   read noise at a gain of 1 e⁻/DN; star shot noise is left out (without a gain it cannot be
 //!   known). Covariances are therefore read-noise Cramér–Rao bounds: optimistic for bright stars.
-//! - **Saturation**: the ADC range of the file's bit depth (255 for 8-bit, 65535 for 16-bit).
+//! - **Saturation**: the ADC range of the file's bit depth (255 for 8-bit, 65535 for 16-bit),
+//!   or of a smaller depth when the frame's largest value is a plateau at `2^k − 1`
+//!   ([`effective_bits`]: a 10-bit sensor stored in 16-bit PNGs saturates at 1023).
 //! - **PSF**: σ from the second moments of the brightest isolated, unsaturated peaks (median of
 //!   up to 40, background-subtracted, pixels above 3σ of the noise within a 9x9 box, minus the
 //!   1/12 px² of pixel sampling), clamped to 0.4..4 px; 1 px when no peak qualifies.
@@ -48,7 +50,8 @@ pub fn characterise(frame: &Frame, bits: u32, horizontal_fov_deg: f64, base: &De
     };
     let level = median(&bg.level_dn);
     let noise = median(&bg.sigma_dn).max(0.5);
-    let sat = f64::from((1u32 << bits.clamp(1, 16)) - 1);
+    let bits = effective_bits(frame, bits);
+    let sat = f64::from((1u32 << bits) - 1);
     let (sigma, n) = psf_sigma_px(frame, &bg, sat);
     let pitch_um = 1.0;
     let f_px = 0.5 * frame.width as f64 / (0.5 * horizontal_fov_deg.to_radians()).tan();
@@ -67,13 +70,28 @@ pub fn characterise(frame: &Frame, bits: u32, horizontal_fov_deg: f64, base: &De
         background_shot_noise: false,
         star_shot_noise: false,
         read_noise_e: noise,
-        adc_bits: bits.clamp(1, 16),
+        adc_bits: bits,
     };
     let model = InstrumentModel { camera, psf: GaussianPsf { sigma_px: sigma }, sensor, ..InstrumentModel::default() };
     let roi = ((2.0 * (2.5 * sigma).ceil() + 1.0) as usize).clamp(7, 15) | 1;
     let area = (sigma / 0.663).powi(2);
     let detection = DetectionConfig { roi_px: roi, max_blob_px: ((150.0 * area) as usize).max(150), ..*base };
     Characterisation { model, detection, background_dn: level, noise_dn: noise, psf_stars: n }
+}
+
+/// The ADC depth of the frame's data: the container's `bits`, unless the frame's largest value
+/// is a plateau at `2^k − 1` for a smaller `k ≥ 8` (at least 3 pixels there: a 10- or 12-bit
+/// sensor stored in 16-bit words, saturated), then `k`.
+pub fn effective_bits(frame: &Frame, bits: u32) -> u32 {
+    let bits = bits.clamp(1, 16);
+    let Some(&max) = frame.dn.iter().max() else { return bits };
+    let k = (u32::from(max) + 1).trailing_zeros();
+    let plateau = frame.dn.iter().filter(|&&d| d == max).count() >= 3;
+    if (u32::from(max) + 1).is_power_of_two() && (8..bits).contains(&k) && plateau {
+        k
+    } else {
+        bits
+    }
 }
 
 /// The PSF σ from the brightest isolated unsaturated peaks, and how many were used.
@@ -173,6 +191,24 @@ mod tests {
             assert!((c.noise_dn - read).abs() < 0.1 * read, "{} vs {read}", c.noise_dn);
             assert!(c.detection.roi_px % 2 == 1 && c.detection.roi_px >= 7);
         }
+    }
+
+    /// A 10-bit frame in 16-bit words with a saturated star reads as 10-bit; without a plateau
+    /// (nothing saturated) or with a single hot pixel at 1023 it stays at the container's depth.
+    #[test]
+    fn the_adc_depth_of_a_saturated_frame_is_found() {
+        let model = FrameModel::default();
+        let star = PixelStar { x_px: 500.3, y_px: 400.6, flux_dn: model.sensor.flux_dn(-0.5), smear_px: [0.0, 0.0] };
+        let frame = model.render(&[star], &FixedPattern::new(&model), 1, 0).unwrap();
+        assert_eq!(effective_bits(&frame, 16), 10);
+        let c = characterise(&frame, 16, 20.0, &DetectionConfig::default());
+        assert_eq!(c.model.sensor.adc_bits, 10);
+        let faint = model.render(&[], &FixedPattern::new(&model), 1, 0).unwrap();
+        assert_eq!(effective_bits(&faint, 16), 16);
+        let mut one = faint.clone();
+        one.dn[10] = 1023;
+        assert_eq!(effective_bits(&one, 16), 16);
+        assert_eq!(effective_bits(&Frame { width: 0, height: 0, dn: vec![] }, 8), 8);
     }
 
     #[test]
