@@ -4,6 +4,7 @@ use crate::args::DetectArgs;
 use crate::imageio::{read_image, LoadedImage};
 use crate::render::load_model;
 use anyhow::{bail, Context, Result};
+use sextant_core::camera::Camera;
 use sextant_core::instrument::InstrumentModel;
 use sextant_core::measure::centroid::AlgorithmId;
 use sextant_core::measure::characterise::characterise;
@@ -26,18 +27,7 @@ pub fn model_for(
     match camera {
         Some(file) => {
             let model = load_model(Some(file))?;
-            let cam = &model.camera;
-            if (img.frame.width, img.frame.height) != (cam.width_px as usize, cam.height_px as usize) {
-                bail!(
-                    "{}: {}x{} pixels, the camera file {} says {}x{}",
-                    path.display(),
-                    img.frame.width,
-                    img.frame.height,
-                    file.display(),
-                    cam.width_px,
-                    cam.height_px
-                );
-            }
+            check_image_size(img, path, &model.camera, &format!("the camera file {}", file.display()))?;
             Ok((model.instrument(), base))
         }
         None => {
@@ -45,6 +35,21 @@ pub fn model_for(
             Ok((c.model, c.detection))
         }
     }
+}
+
+/// Refuse an image whose size is not `camera`'s (`source` names where the camera came from).
+pub fn check_image_size(img: &LoadedImage, path: &Path, camera: &Camera, source: &str) -> Result<()> {
+    if (img.frame.width, img.frame.height) != (camera.width_px as usize, camera.height_px as usize) {
+        bail!(
+            "{}: {}x{} pixels, {source} says {}x{}",
+            path.display(),
+            img.frame.width,
+            img.frame.height,
+            camera.width_px,
+            camera.height_px
+        );
+    }
+    Ok(())
 }
 
 /// `x_px,y_px,flux_dn,magnitude,snr,flags`: every detection; flagged ones without a measurement

@@ -140,18 +140,8 @@ pub fn solve_field(
             (c.model, c.detection, plan)
         }
         CameraKnowledge::Known(m) => {
-            let cam = &m.camera;
-            if (img.frame.width, img.frame.height) != (cam.width_px as usize, cam.height_px as usize) {
-                bail!(
-                    "{}: {}x{} pixels, the camera file says {}x{}",
-                    path.display(),
-                    img.frame.width,
-                    img.frame.height,
-                    cam.width_px,
-                    cam.height_px
-                );
-            }
-            let f = cam.horizontal_fov_deg();
+            crate::detect::check_image_size(&img, path, &m.camera, "the camera file")?;
+            let f = m.camera.horizontal_fov_deg();
             (m.instrument(), base, vec![(f, [f / KNOWN_TOLERANCE, f * KNOWN_TOLERANCE])])
         }
     };

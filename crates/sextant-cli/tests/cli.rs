@@ -393,16 +393,19 @@ fn solve_rejects_bad_input_clearly() {
         junk.to_str().expect("utf-8"),
     ]);
     assert!(!o.status.success() && stderr(&o).contains("truncated"), "{}", stderr(&o));
+    let solve_frame_with = |database: &std::path::Path| {
+        sextant(&[
+            "solve",
+            frame.to_str().expect("utf-8"),
+            "--synthetic-catalog",
+            "--camera",
+            camera.to_str().expect("utf-8"),
+            "--database",
+            database.to_str().expect("utf-8"),
+        ])
+    };
     // An image's --database is a directory; a file there is refused, not overwritten.
-    let o = sextant(&[
-        "solve",
-        frame.to_str().expect("utf-8"),
-        "--synthetic-catalog",
-        "--camera",
-        camera.to_str().expect("utf-8"),
-        "--database",
-        junk.to_str().expect("utf-8"),
-    ]);
+    let o = solve_frame_with(&junk);
     assert!(
         !o.status.success() && stderr(&o).contains("is a directory of databases, and it is a file"),
         "{}",
@@ -411,28 +414,12 @@ fn solve_rejects_bad_input_clearly() {
     // A damaged database in the directory is reported.
     let store = dir.path().join("store");
     std::fs::create_dir_all(&store).expect("dir");
-    let o = sextant(&[
-        "solve",
-        frame.to_str().expect("utf-8"),
-        "--synthetic-catalog",
-        "--camera",
-        camera.to_str().expect("utf-8"),
-        "--database",
-        store.to_str().expect("utf-8"),
-    ]);
+    let o = solve_frame_with(&store);
     assert!(o.status.success(), "{}", stderr(&o));
     for entry in std::fs::read_dir(&store).expect("dir") {
         std::fs::write(entry.expect("entry").path(), b"SXDB\x01\x00\x00\x00short").expect("damage");
     }
-    let o = sextant(&[
-        "solve",
-        frame.to_str().expect("utf-8"),
-        "--synthetic-catalog",
-        "--camera",
-        camera.to_str().expect("utf-8"),
-        "--database",
-        store.to_str().expect("utf-8"),
-    ]);
+    let o = solve_frame_with(&store);
     assert!(!o.status.success() && stderr(&o).contains("truncated"), "{}", stderr(&o));
     // Three stars cannot be identified: a clear "no attitude", not a guess.
     let few = dir.path().join("few.csv");

@@ -64,14 +64,15 @@ impl CatalogConfig {
             return Ok(default_synthetic_catalog()?);
         }
         let path = &self.path;
-        let (text, origin) = if path.as_os_str() == DEFAULT_CATALOG_PATH && !path.exists() {
-            (EMBEDDED_HIPPARCOS_CSV.to_string(), "the compiled-in data/hipparcos.csv".to_string())
+        let file_text;
+        let (text, origin): (&str, String) = if path.as_os_str() == DEFAULT_CATALOG_PATH && !path.exists() {
+            (EMBEDDED_HIPPARCOS_CSV, "the compiled-in data/hipparcos.csv".to_string())
         } else {
-            let text = std::fs::read_to_string(path)
+            file_text = std::fs::read_to_string(path)
                 .with_context(|| format!("reading the star catalog {} (catalog.path)", path.display()))?;
-            (text, path.display().to_string())
+            (&file_text, path.display().to_string())
         };
-        Catalog::parse_csv(&text, self.catalog_epoch_jyear, self.epoch_jyear)
+        Catalog::parse_csv(text, self.catalog_epoch_jyear, self.epoch_jyear)
             .with_context(|| format!("parsing the star catalog {origin}"))
     }
 }

@@ -161,8 +161,7 @@ fn names(terms: &[Term]) -> Vec<&'static str> {
 }
 
 fn start(terms: &[Term], base: &Camera) -> Vec<f64> {
-    let cam = camera_from(&[], &[], base);
-    let [cx, cy] = cam.principal_point();
+    let [cx, cy] = base.principal_point();
     let (k1, k2, p1, p2) = match base.distortion {
         Distortion::BrownConrady { k1, k2, p1, p2, .. } => (k1, k2, p1, p2),
         Distortion::None => (0.0, 0.0, 0.0, 0.0),
@@ -309,10 +308,11 @@ fn levenberg_marquardt(
     let mut cost: f64 = r.iter().map(|x| x * x).sum();
     let n = p.len();
     // Finite-difference steps: relative for f, absolute for the rest.
+    let term_names = names(terms);
     let step = |k: usize, v: f64| {
-        if k < n_cam && names(terms)[k] == "f_px" {
+        if k < n_cam && term_names[k] == "f_px" {
             1e-6 * v.abs().max(1.0)
-        } else if k < n_cam && names(terms)[k].starts_with('c') {
+        } else if k < n_cam && term_names[k].starts_with('c') {
             1e-3
         } else if k < n_cam {
             1e-6

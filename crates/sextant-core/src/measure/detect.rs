@@ -437,7 +437,11 @@ fn measure_blob(
     };
     if flags_set & (flags::SATURATED | flags::MERGED) != 0 && flags_set & (flags::HOT_PIXEL | flags::FAINT) == 0 {
         let pair = (flags_set & flags::SATURATED == 0 && maxima >= 2).then_some(top);
-        match fit_blob(frame, blob, bg, tile_of, model, sat, pair) {
+        let Some(moments) = blob_moments(frame, blob, bg, tile_of) else {
+            out.push(det);
+            return;
+        };
+        match fit_blob(frame, &moments, bg, tile_of, model, sat, pair) {
             Some(fitted) => {
                 for f in fitted {
                     let (fu, fv) =
@@ -451,7 +455,7 @@ fn measure_blob(
                 }
             }
             None => {
-                det.star = blob_measurement(frame, blob, bg, tile_of, model, wm, var_floor, nea, flags_set);
+                det.star = blob_measurement(&moments, model, wm, var_floor, nea, flags_set);
                 out.push(det);
             }
         }
@@ -503,7 +507,7 @@ fn measure_blob(
 /// gravity stands).
 fn fit_blob(
     frame: &Frame,
-    blob: &[usize],
+    moments: &BlobMoments,
     bg: &BackgroundMap,
     tile_of: &dyn Fn(usize, usize) -> usize,
     model: &InstrumentModel,
@@ -512,19 +516,8 @@ fn fit_blob(
 ) -> Option<Vec<crate::measure::deblend::FittedStar>> {
     use crate::measure::deblend::{fit_stars, Region, MARGIN_PX};
     let (w, h) = (frame.width, frame.height);
-    let (mut u0, mut u1, mut v0, mut v1) = (w, 0, h, 0);
-    let (mut s, mut sx, mut sy) = (0.0, 0.0, 0.0);
-    for &p in blob {
-        let (u, v) = (p % w, p / w);
-        (u0, u1, v0, v1) = (u0.min(u), u1.max(u + 1), v0.min(v), v1.max(v + 1));
-        let signal = f64::from(frame.dn[p]) - bg.level_dn[tile_of(u, v)];
-        if signal > 0.0 {
-            s += signal;
-            sx += signal * u as f64;
-            sy += signal * v as f64;
-        }
-    }
-    if !(s > 0.0) || (u1 - u0) * (v1 - v0) > 4096 {
+    let ([u0, u1], [v0, v1], s) = (moments.cols, moments.rows, moments.signal_dn);
+    if (u1 - u0) * (v1 - v0) > 4096 {
         return None;
     }
     let background = |u: usize, v: usize| bg.level_dn[tile_of(u, v)];
@@ -544,7 +537,7 @@ fn fit_blob(
             let share = f64::from(top[0].0) / (f64::from(top[0].0) + f64::from(top[1].0));
             top.iter().zip([share, 1.0 - share]).map(|(&(_, p), f)| ((p % w) as f64, (p / w) as f64, s * f)).collect()
         }
-        None => vec![(sx / s, sy / s, s)],
+        None => vec![(moments.x_px, moments.y_px, s)],
     };
     let fitted = fit_stars(&region, sigma, &start)?;
     if fitted.len() == 2 && (fitted[0].x_px - fitted[1].x_px).hypot(fitted[0].y_px - fitted[1].y_px) < 0.5 {
@@ -575,29 +568,30 @@ fn star_measurement(
     })
 }
 
-/// The fallback measurement of a saturated or merged blob whose fit failed, kept beside its flag
-/// (real trackers use the bright stars; users can still reject them by the flag): the
-/// background-subtracted centre of gravity of the blob's pixels. A clipped top is symmetric about the centre, so the estimate
-/// stays unbiased for a saturated star; for a blend it is the flux-weighted mean of the pair.
-/// Covariance: the Cramér–Rao bound at the blob's flux plus (0.25 px)² per axis, the error of a
-/// CoG on a clipped or blended profile (an allowance, not a bound); flux: the blob's sum, which
-/// underestimates a clipped star.
-#[allow(clippy::too_many_arguments)]
-fn blob_measurement(
+/// The background-subtracted centre of gravity, signal and bounding box of a blob: what the
+/// fits start from and the fallback measurement.
+struct BlobMoments {
+    x_px: f64,
+    y_px: f64,
+    signal_dn: f64,
+    /// Columns `[u0, u1)` and rows `[v0, v1)` of the blob's pixels.
+    cols: [usize; 2],
+    rows: [usize; 2],
+}
+
+/// [`BlobMoments`] of `blob`; `None` when no pixel is above the background.
+fn blob_moments(
     frame: &Frame,
     blob: &[usize],
     bg: &BackgroundMap,
     tile_of: &dyn Fn(usize, usize) -> usize,
-    model: &InstrumentModel,
-    wm: &WindowModel,
-    var_floor: f64,
-    nea: f64,
-    flags_set: u32,
-) -> Option<StarMeasurement> {
+) -> Option<BlobMoments> {
     let w = frame.width;
+    let (mut u0, mut u1, mut v0, mut v1) = (w, 0, frame.height, 0);
     let (mut s, mut sx, mut sy) = (0.0, 0.0, 0.0);
     for &p in blob {
         let (u, v) = (p % w, p / w);
+        (u0, u1, v0, v1) = (u0.min(u), u1.max(u + 1), v0.min(v), v1.max(v + 1));
         let signal = f64::from(frame.dn[p]) - bg.level_dn[tile_of(u, v)];
         if signal > 0.0 {
             s += signal;
@@ -605,10 +599,25 @@ fn blob_measurement(
             sy += signal * v as f64;
         }
     }
-    if !(s > 0.0) {
-        return None;
-    }
-    let (x, y) = (sx / s, sy / s);
+    (s > 0.0).then(|| BlobMoments { x_px: sx / s, y_px: sy / s, signal_dn: s, cols: [u0, u1], rows: [v0, v1] })
+}
+
+/// The fallback measurement of a saturated or merged blob whose fit failed, kept beside its flag
+/// (real trackers use the bright stars; users can still reject them by the flag): the
+/// background-subtracted centre of gravity of the blob's pixels. A clipped top is symmetric about the centre, so the estimate
+/// stays unbiased for a saturated star; for a blend it is the flux-weighted mean of the pair.
+/// Covariance: the Cramér–Rao bound at the blob's flux plus (0.25 px)² per axis, the error of a
+/// CoG on a clipped or blended profile (an allowance, not a bound); flux: the blob's sum, which
+/// underestimates a clipped star.
+fn blob_measurement(
+    moments: &BlobMoments,
+    model: &InstrumentModel,
+    wm: &WindowModel,
+    var_floor: f64,
+    nea: f64,
+    flags_set: u32,
+) -> Option<StarMeasurement> {
+    let (x, y, s) = (moments.x_px, moments.y_px, moments.signal_dn);
     let info = fisher_information(wm, 0.5 * (wm.size_px as f64 - 1.0), 0.5 * (wm.size_px as f64 - 1.0), s);
     let crlb = info.try_inverse().filter(|m| m.iter().all(|c| c.is_finite()));
     let allowance = if flags_set != 0 { 0.25f64.powi(2) } else { 0.0 };

@@ -9,8 +9,7 @@
 //! - **Query.** The brightest `query_stars` detections; every four of them make a shape, the
 //!   brightest stars' sets first (all of the first `k` before any with star `k`: a false star
 //!   among the brightest costs only its own sets); the key (and the neighbouring bins of ratios
-//!   within `ratio_tolerance` of a bin edge) is looked up, and a candidate whose largest angle
-//!   differs from the observed one (the key is scale-free) is dropped before any solve.
+//!   within `ratio_tolerance` of a bin edge) is looked up.
 //! - **Correspondence.** Within a pattern, stars are ordered by their distance to the pattern's
 //!   mean direction, in the image and in the catalog alike.
 //! - **Verification** (a wrong attitude is worse than none): each candidate attitude (Wahba, 4
