@@ -24,7 +24,7 @@ def _bin(name):
     return os.path.join(os.environ.get("SEXTANT_BIN", os.path.join(ROOT, "target", "release")), name)
 
 
-def _chain(ns, algorithm):
+def _chain(ns, algorithm, tf=True):
     remap = []
     if ns:
         remap = ["-r", f"__ns:={ns}", "-r", "star_tracker/image:=/star_tracker/image",
@@ -35,7 +35,9 @@ def _chain(ns, algorithm):
         centroider += ["-p", f"algorithm:={algorithm}"]
     return [
         ExecuteProcess(cmd=centroider, cwd=ROOT, output="screen", sigterm_timeout="5"),
-        ExecuteProcess(cmd=[_bin("attitude_estimator"), "--ros-args", *remap], cwd=ROOT, output="screen"),
+        # One estimate of the sensor frame in the TF tree: the first chain's.
+        ExecuteProcess(cmd=[_bin("attitude_estimator"), "--ros-args", *remap,
+                            *([] if tf else ["-p", "tf.publish:=false"])], cwd=ROOT, output="screen"),
         ExecuteProcess(cmd=[_bin("evaluator"), "--ros-args", *remap], cwd=ROOT, output="screen"),
     ]
 
@@ -46,8 +48,8 @@ def _graph(context):
     algorithms = [a for a in LaunchConfiguration("algorithms").perform(context).split(",") if a]
     actions = []
     if algorithms:
-        for a in algorithms:
-            actions += _chain(f"/alg/{a}", a)
+        for i, a in enumerate(algorithms):
+            actions += _chain(f"/alg/{a}", a, tf=i == 0)
     else:
         actions += _chain(None, None)
     chains = max(1, len(algorithms))

@@ -3,7 +3,8 @@
 //!
 //! * [`sextant`]: the `sextant_msgs` interface package (`msgs/msg/*.msg`, built by `colcon` for
 //!   ROS 2 users).
-//! * [`builtin_interfaces`], [`std_msgs`], [`sensor_msgs`], [`geometry_msgs`], [`rosgraph_msgs`]: the
+//! * [`builtin_interfaces`], [`std_msgs`], [`sensor_msgs`], [`geometry_msgs`], [`rosgraph_msgs`],
+//!   [`tf2_msgs`], [`diagnostic_msgs`]: the
 //!   standard types Sextant uses, with their definitions in `msgs/defs/`.
 //!
 //! Every type implements [`RosMessage`]: its ROS name (`package/msg/Name`, the one place that holds
@@ -14,11 +15,13 @@
 //! Conventions (pixels, frames, quaternions, units) are the project's: `docs/conventions.md`.
 
 pub mod builtin_interfaces;
+pub mod diagnostic_msgs;
 pub mod geometry_msgs;
 pub mod rosgraph_msgs;
 pub mod sensor_msgs;
 pub mod sextant;
 pub mod std_msgs;
+pub mod tf2_msgs;
 
 /// A ROS 2 message type: its name and definition.
 pub trait RosMessage: serde::Serialize + serde::de::DeserializeOwned + 'static {
@@ -112,6 +115,15 @@ pub fn all_definitions() -> Vec<(String, &'static str)> {
         entry::<geometry_msgs::Pose>(),
         entry::<geometry_msgs::PoseStamped>(),
         entry::<rosgraph_msgs::Clock>(),
+        entry::<sensor_msgs::CompressedImage>(),
+        entry::<geometry_msgs::Transform>(),
+        entry::<geometry_msgs::TransformStamped>(),
+        entry::<geometry_msgs::PoseWithCovariance>(),
+        entry::<geometry_msgs::PoseWithCovarianceStamped>(),
+        entry::<tf2_msgs::TFMessage>(),
+        entry::<diagnostic_msgs::KeyValue>(),
+        entry::<diagnostic_msgs::DiagnosticStatus>(),
+        entry::<diagnostic_msgs::DiagnosticArray>(),
         entry::<sextant::TrueStar>(),
         entry::<sextant::SkyTruth>(),
         entry::<sextant::StarObservation>(),

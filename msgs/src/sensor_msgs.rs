@@ -82,3 +82,25 @@ crate::ros_message!(
     "../defs/sensor_msgs/CameraInfo.msg",
     [Header, RegionOfInterest]
 );
+
+/// `sensor_msgs/msg/CompressedImage`: the image_transport `compressed` convention. Sextant
+/// publishes `format = "mono16; png compressed mono16"` (16-bit grey PNG, the pixel values of the
+/// raw `mono16` image unchanged) on `<image topic>/compressed`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct CompressedImage {
+    /// Stamp (mid-exposure) and sensor frame, as the raw image's.
+    pub header: Header,
+    /// `"<raw encoding>; <codec> compressed <encoding>"`.
+    pub format: String,
+    /// The encoded file (PNG bytes).
+    #[serde(with = "serde_bytes")]
+    pub data: Vec<u8>,
+}
+
+crate::ros_message!(
+    CompressedImage,
+    "sensor_msgs",
+    "CompressedImage",
+    "../defs/sensor_msgs/CompressedImage.msg",
+    [Header]
+);

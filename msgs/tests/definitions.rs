@@ -124,6 +124,15 @@ fn every_struct_matches_its_msg_field_by_field() {
     errors.extend(check::<geometry_msgs::Pose>());
     errors.extend(check::<geometry_msgs::PoseStamped>());
     errors.extend(check::<rosgraph_msgs::Clock>());
+    errors.extend(check::<sensor_msgs::CompressedImage>());
+    errors.extend(check::<geometry_msgs::Transform>());
+    errors.extend(check::<geometry_msgs::TransformStamped>());
+    errors.extend(check::<geometry_msgs::PoseWithCovariance>());
+    errors.extend(check::<geometry_msgs::PoseWithCovarianceStamped>());
+    errors.extend(check::<tf2_msgs::TFMessage>());
+    errors.extend(check::<diagnostic_msgs::KeyValue>());
+    errors.extend(check::<diagnostic_msgs::DiagnosticStatus>());
+    errors.extend(check::<diagnostic_msgs::DiagnosticArray>());
     errors.extend(check::<sextant::TrueStar>());
     errors.extend(check::<sextant::SkyTruth>());
     errors.extend(check::<sextant::StarObservation>());
@@ -131,7 +140,7 @@ fn every_struct_matches_its_msg_field_by_field() {
     errors.extend(check::<sextant::AttitudeSolution>());
     errors.extend(check::<sextant::AttitudeError>());
     errors.extend(check::<sextant::CentroidError>());
-    assert_eq!(all_definitions().len(), 19, "a type was added: check it here too");
+    assert_eq!(all_definitions().len(), 28, "a type was added: check it here too");
     assert!(errors.is_empty(), "\n{}", errors.join("\n"));
 }
 
@@ -193,6 +202,14 @@ fn constants_match_the_rust_constants() {
         assert_eq!((ty.as_str(), name.as_str()), ("uint8", rname));
         assert_eq!(value.parse::<u8>().unwrap(), rvalue, "{name}");
     }
+    use diagnostic_msgs::DiagnosticStatus as D;
+    let rust_levels = [("OK", D::OK), ("WARN", D::WARN), ("ERROR", D::ERROR), ("STALE", D::STALE)];
+    let msg = consts(D::DEFINITION);
+    assert_eq!(msg.len(), rust_levels.len());
+    for ((ty, name, value), (rname, rvalue)) in msg.iter().zip(rust_levels) {
+        assert_eq!((ty.as_str(), name.as_str()), ("byte", rname));
+        assert_eq!(value.parse::<u8>().unwrap(), rvalue, "{name}");
+    }
 }
 
 #[test]
@@ -248,6 +265,10 @@ fn schema_texts_carry_every_dependency() {
     closure::<geometry_msgs::QuaternionStamped>();
     closure::<geometry_msgs::PoseStamped>();
     closure::<rosgraph_msgs::Clock>();
+    closure::<sensor_msgs::CompressedImage>();
+    closure::<geometry_msgs::PoseWithCovarianceStamped>();
+    closure::<tf2_msgs::TFMessage>();
+    closure::<diagnostic_msgs::DiagnosticArray>();
     closure::<sextant::SkyTruth>();
     closure::<sextant::StarObservations>();
     closure::<sextant::AttitudeSolution>();

@@ -11,7 +11,7 @@
 
 use crate::args::NodeArgs;
 use anyhow::{bail, Context, Result};
-use serde::{de::DeserializeOwned, Serialize};
+use serde::{de::DeserializeOwned, Deserialize, Serialize};
 use toml::{Table, Value};
 
 /// The keys that name the variant of a tagged table (when their value is a string).
@@ -113,9 +113,102 @@ pub fn params_file_table(text: &str, fq_name: &str) -> Result<Table> {
     Ok(out)
 }
 
+/// DDS settings every node has beside its own configuration, under `dds.` (`-p
+/// dds.send_rate_mb_s:=0`, a `[dds]` table in `--config`, `dds:` in a params file).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(deny_unknown_fields, default)]
+pub struct DdsConfig {
+    /// Pace every writer of the node to this rate, MB/s (10^6 bytes), with bursts of
+    /// `send_burst_kib`: large samples (2 MiB images) then reach readers with default socket
+    /// buffers (a stock ROS 2 subscriber: 208 KiB on Linux) instead of overflowing them. 0 sends
+    /// at full speed. docs/nodes.md ("Images that arrive") has the measurements behind the
+    /// default and what it costs in latency.
+    #[schemars(range(min = 0.0))]
+    pub send_rate_mb_s: f64,
+    /// Largest burst sent back to back, KiB (a 208 KiB receive buffer holds about half its size
+    /// of datagrams: the kernel counts its bookkeeping against it).
+    #[schemars(range(min = 0.0))]
+    pub send_burst_kib: f64,
+    /// Pace also while every matched reader is a rustdds one (Sextant's own nodes, which ask
+    /// for 8 MiB socket buffers and take a frame in one burst). Default false: a Sextant-only
+    /// graph sends at full speed, and pacing starts when a reader of another DDS implementation
+    /// (Fast DDS, Cyclone DDS: a stock ROS 2 subscriber) matches.
+    pub pace_rustdds_readers: bool,
+}
+
+impl Default for DdsConfig {
+    fn default() -> Self {
+        DdsConfig {
+            send_rate_mb_s: DEFAULT_SEND_RATE_MB_S,
+            send_burst_kib: DEFAULT_SEND_BURST_KIB,
+            pace_rustdds_readers: false,
+        }
+    }
+}
+
+/// Default pacing rate (see [`DdsConfig::send_rate_mb_s`]).
+pub const DEFAULT_SEND_RATE_MB_S: f64 = 200.0;
+/// Default pacing burst (see [`DdsConfig::send_burst_kib`]).
+pub const DEFAULT_SEND_BURST_KIB: f64 = 96.0;
+
+impl DdsConfig {
+    /// Reject unusable settings.
+    pub fn validate(&self) -> Result<()> {
+        if !(self.send_rate_mb_s.is_finite() && self.send_rate_mb_s >= 0.0) {
+            bail!("dds.send_rate_mb_s = {} must be finite and >= 0", self.send_rate_mb_s);
+        }
+        if !(self.send_burst_kib.is_finite() && self.send_burst_kib >= 0.0) {
+            bail!("dds.send_burst_kib = {} must be finite and >= 0", self.send_burst_kib);
+        }
+        Ok(())
+    }
+}
+
+/// A node's configuration and its DDS settings.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Loaded<T> {
+    /// The node's own configuration.
+    pub node: T,
+    /// The DDS settings (`dds.*`).
+    pub dds: DdsConfig,
+}
+
+impl<T: Serialize> Loaded<T> {
+    /// The effective configuration as TOML (`--print-config`): the node's, then `[dds]`.
+    pub fn to_toml(&self) -> Result<String> {
+        let mut t = Table::try_from(&self.node)?;
+        t.insert("dds".into(), Value::Table(Table::try_from(&self.dds)?));
+        Ok(toml::to_string_pretty(&t)?)
+    }
+}
+
+/// Build the configuration of node `fq_name` from `args`, with its DDS settings.
+pub fn load_node<T: Serialize + DeserializeOwned + Default>(args: &NodeArgs, fq_name: &str) -> Result<Loaded<T>> {
+    let mut table =
+        layered(Table::try_from(T::default()).context("serialising the default configuration")?, args, fq_name)?;
+    let dds = match table.remove("dds") {
+        None => DdsConfig::default(),
+        Some(Value::Table(t)) => {
+            let mut base = Table::try_from(DdsConfig::default())?;
+            merge(&mut base, t);
+            DdsConfig::deserialize(Value::Table(base)).map_err(|e| anyhow::anyhow!("configuration: dds: {e}"))?
+        }
+        Some(other) => bail!("configuration: dds must be a table, not {other}"),
+    };
+    dds.validate()?;
+    let node = T::deserialize(Value::Table(table)).map_err(|e| anyhow::anyhow!("configuration: {e}"))?;
+    Ok(Loaded { node, dds })
+}
+
 /// Build the configuration of node `fq_name` from `args`.
 pub fn load<T: Serialize + DeserializeOwned + Default>(args: &NodeArgs, fq_name: &str) -> Result<T> {
-    let mut table = Table::try_from(T::default()).context("serialising the default configuration")?;
+    let table =
+        layered(Table::try_from(T::default()).context("serialising the default configuration")?, args, fq_name)?;
+    T::deserialize(Value::Table(table)).map_err(|e| anyhow::anyhow!("configuration: {e}"))
+}
+
+/// `table` (the defaults) with the layers of `args` merged in.
+fn layered(mut table: Table, args: &NodeArgs, fq_name: &str) -> Result<Table> {
     if let Some(path) = &args.config {
         let text = std::fs::read_to_string(path).with_context(|| format!("reading config {}", path.display()))?;
         let file: Table = toml::from_str(&text).with_context(|| format!("parsing config {}", path.display()))?;
@@ -138,7 +231,7 @@ pub fn load<T: Serialize + DeserializeOwned + Default>(args: &NodeArgs, fq_name:
         }
         set_dotted(&mut table, k, parse_param_value(v)?)?;
     }
-    T::deserialize(Value::Table(table)).map_err(|e| anyhow::anyhow!("configuration: {e}"))
+    Ok(table)
 }
 
 #[cfg(test)]

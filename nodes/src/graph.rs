@@ -41,13 +41,23 @@ pub enum MsgType {
     PoseStamped,
     /// rosgraph_msgs/msg/Clock
     Clock,
+    /// sensor_msgs/msg/CompressedImage
+    CompressedImage,
+    /// geometry_msgs/msg/PoseWithCovarianceStamped
+    PoseWithCovarianceStamped,
+    /// tf2_msgs/msg/TFMessage
+    TfMessage,
+    /// diagnostic_msgs/msg/DiagnosticArray
+    DiagnosticArray,
 }
 
 /// Expand `$body` with `$t` bound to the Rust type of `$ty`.
 #[macro_export]
 macro_rules! with_msg_type {
     ($ty:expr, $t:ident => $body:expr) => {{
-        use sextant_msgs::{geometry_msgs as g, rosgraph_msgs as r, sensor_msgs as s, sextant as x};
+        use sextant_msgs::{
+            diagnostic_msgs as d, geometry_msgs as g, rosgraph_msgs as r, sensor_msgs as s, sextant as x, tf2_msgs as t,
+        };
         match $ty {
             $crate::graph::MsgType::Image => {
                 type $t = s::Image;
@@ -89,13 +99,29 @@ macro_rules! with_msg_type {
                 type $t = r::Clock;
                 $body
             }
+            $crate::graph::MsgType::CompressedImage => {
+                type $t = s::CompressedImage;
+                $body
+            }
+            $crate::graph::MsgType::PoseWithCovarianceStamped => {
+                type $t = g::PoseWithCovarianceStamped;
+                $body
+            }
+            $crate::graph::MsgType::TfMessage => {
+                type $t = t::TFMessage;
+                $body
+            }
+            $crate::graph::MsgType::DiagnosticArray => {
+                type $t = d::DiagnosticArray;
+                $body
+            }
         }
     }};
 }
 
 impl MsgType {
     /// Every known type.
-    pub const ALL: [MsgType; 10] = [
+    pub const ALL: [MsgType; 14] = [
         MsgType::Image,
         MsgType::CameraInfo,
         MsgType::SkyTruth,
@@ -106,6 +132,10 @@ impl MsgType {
         MsgType::QuaternionStamped,
         MsgType::PoseStamped,
         MsgType::Clock,
+        MsgType::CompressedImage,
+        MsgType::PoseWithCovarianceStamped,
+        MsgType::TfMessage,
+        MsgType::DiagnosticArray,
     ];
 
     /// `package/msg/Name`.
@@ -123,8 +153,9 @@ impl MsgType {
     /// The QoS class of this type.
     pub fn qos_class(self) -> QosClass {
         match self {
-            MsgType::Image => QosClass::Image,
+            MsgType::Image | MsgType::CompressedImage => QosClass::Image,
             MsgType::CameraInfo => QosClass::CameraInfo,
+            MsgType::TfMessage => QosClass::Tf,
             MsgType::Clock => QosClass::Clock,
             _ => QosClass::Results,
         }
@@ -156,6 +187,9 @@ pub enum QosClass {
     Results,
     /// `/clock`: newest only (ROS 2's clock QoS depth); reliable so it matches every reader.
     Clock,
+    /// `/tf` and `/tf_static`: transient-local, keep last 1, tf2's static-broadcaster QoS, so a
+    /// late `tf2` listener gets the sensor mount; a volatile `/tf` listener matches it too.
+    Tf,
 }
 
 impl QosClass {
@@ -172,14 +206,14 @@ impl QosClass {
     pub const fn depth(self) -> usize {
         match self {
             QosClass::Image => 4,
-            QosClass::CameraInfo | QosClass::Clock => 1,
+            QosClass::CameraInfo | QosClass::Clock | QosClass::Tf => 1,
             QosClass::Results => 10,
         }
     }
 
     /// Transient-local durability (else volatile).
     pub const fn transient_local(self) -> bool {
-        matches!(self, QosClass::CameraInfo)
+        matches!(self, QosClass::CameraInfo | QosClass::Tf)
     }
 
     /// The writer's (and a default reader's) profile.
@@ -299,6 +333,37 @@ pub const POSE: Topic = Topic {
     publishers: &["attitude_estimator"],
     subscribers: &["recorder"],
 };
+/// The solution as a pose with its covariance (orientation block; position marked unknown).
+pub const POSE_WITH_COVARIANCE: Topic = Topic {
+    name: "star_tracker/pose_with_covariance",
+    ty: MsgType::PoseWithCovarianceStamped,
+    publishers: &["attitude_estimator"],
+    subscribers: &["recorder"],
+};
+/// The frames as 16-bit PNG (image_transport's `compressed`), when `publish_compressed` is on.
+pub const IMAGE_COMPRESSED: Topic = Topic {
+    name: "star_tracker/image/compressed",
+    ty: MsgType::CompressedImage,
+    publishers: &["sky_simulator"],
+    subscribers: &["recorder"],
+};
+/// The estimate as the TF edge `icrf` → sensor frame.
+pub const TF: Topic =
+    Topic { name: "/tf", ty: MsgType::TfMessage, publishers: &["attitude_estimator"], subscribers: &["recorder"] };
+/// The sensor mount `base_link` → sensor frame (configurable), once, transient-local.
+pub const TF_STATIC: Topic = Topic {
+    name: "/tf_static",
+    ty: MsgType::TfMessage,
+    publishers: &["attitude_estimator"],
+    subscribers: &["recorder"],
+};
+/// Every node's health (diagnostic_updater conventions), once a second.
+pub const DIAGNOSTICS: Topic = Topic {
+    name: "/diagnostics",
+    ty: MsgType::DiagnosticArray,
+    publishers: &["sky_simulator", "centroider", "attitude_estimator"],
+    subscribers: &["recorder"],
+};
 /// The attitude score per frame.
 pub const ATTITUDE_ERROR: Topic = Topic {
     name: "star_tracker/attitude_error",
@@ -315,8 +380,23 @@ pub const CENTROID_ERROR: Topic = Topic {
 };
 
 /// Every topic of the graph.
-pub const GRAPH: [Topic; 10] =
-    [ATTITUDE_COMMAND, IMAGE, CAMERA_INFO, TRUTH, CLOCK, STARS, ATTITUDE, POSE, ATTITUDE_ERROR, CENTROID_ERROR];
+pub const GRAPH: [Topic; 15] = [
+    ATTITUDE_COMMAND,
+    IMAGE,
+    IMAGE_COMPRESSED,
+    CAMERA_INFO,
+    TRUTH,
+    CLOCK,
+    STARS,
+    ATTITUDE,
+    POSE,
+    POSE_WITH_COVARIANCE,
+    TF,
+    TF_STATIC,
+    DIAGNOSTICS,
+    ATTITUDE_ERROR,
+    CENTROID_ERROR,
+];
 
 /// The topic table of `docs/nodes.md`, as [`GRAPH`] says it (a test keeps the two equal).
 pub fn docs_table() -> String {

@@ -14,8 +14,10 @@
 
 pub mod args;
 pub mod config;
+pub mod diagnostics;
 pub mod graph;
 pub mod names;
+pub mod params;
 pub mod player;
 pub mod recorder;
 pub mod runtime;

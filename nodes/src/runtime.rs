@@ -2,12 +2,12 @@
 //! publishers and subscriptions by resolved name, the spinner, and shutdown on SIGINT/SIGTERM.
 
 use crate::args::{NodeArgs, RosArgs};
+use crate::config::DdsConfig;
 use crate::graph::Topic;
 use crate::names::Names;
 use anyhow::{bail, Context as _, Result};
 use ros2_client::{
-    Context, ContextOptions, Message, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, QosProfile,
-    Subscription,
+    Context, Message, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, QosProfile, Subscription,
 };
 use sextant_msgs::RosMessage;
 use std::future::Future;
@@ -228,20 +228,40 @@ pub fn parse_args(name: &str, about: &str) -> Result<NodeArgs> {
 }
 
 impl RosNode {
-    /// Join the DDS domain and create the node (with parameter services), then start its spinner.
+    /// Join the DDS domain and create the node (with parameter services), then start its spinner,
+    /// with the default DDS settings.
     pub fn start(names: Names, options: NodeOptions) -> Result<RosNode> {
-        Self::start_in_domain(names, options, domain_id()?)
+        Self::start_with(names, options, &DdsConfig::default())
+    }
+
+    /// [`RosNode::start`] with the node's DDS settings (`dds.*`).
+    pub fn start_with(names: Names, options: NodeOptions, dds: &DdsConfig) -> Result<RosNode> {
+        Self::start_in_domain_with(names, options, domain_id()?, dds)
     }
 
     /// [`RosNode::start`] on an explicit domain (tests run graphs side by side on separate ones).
     pub fn start_in_domain(names: Names, options: NodeOptions, domain_id: u16) -> Result<RosNode> {
+        Self::start_in_domain_with(names, options, domain_id, &DdsConfig::default())
+    }
+
+    /// [`RosNode::start_in_domain`] with the node's DDS settings.
+    pub fn start_in_domain_with(
+        names: Names,
+        options: NodeOptions,
+        domain_id: u16,
+        dds: &DdsConfig,
+    ) -> Result<RosNode> {
         if std::env::var_os("ROS_DISTRO").is_none() {
             // ros2-client checks it against the distribution it was built for and warns otherwise.
             std::env::set_var("ROS_DISTRO", "jazzy");
         }
         let shutdown = Shutdown::global();
+        let pacing = send_rate_limit(dds);
         let context = shutdown
-            .shielded(|| Context::with_options(ContextOptions::new().domain_id(domain_id)))
+            .shielded(|| {
+                let participant = rustdds::DomainParticipantBuilder::new(domain_id).send_rate_limit(pacing).build()?;
+                Context::from_domain_participant(participant)
+            })
             .context("joining the DDS domain (on a shared machine, run inside launch-scripts/isolated)")?;
         let node_name = NodeName::new(&names.namespace, &names.node)
             .map_err(|e| anyhow::anyhow!("node name {}: {e:?}", names.fully_qualified()))?;
@@ -321,6 +341,19 @@ impl RosNode {
         log::debug!("subscribing {} on {resolved}", M::ros_name());
         self.node.create_subscription(&topic, None).with_context(|| format!("subscription on {resolved}"))
     }
+}
+
+/// The rustdds rate limit of the DDS settings (`None`: unpaced).
+pub fn send_rate_limit(dds: &DdsConfig) -> Option<rustdds::SendRateLimit> {
+    (dds.send_rate_mb_s > 0.0).then(|| {
+        let limit =
+            rustdds::SendRateLimit::new((dds.send_rate_mb_s * 1e6) as u64, (dds.send_burst_kib * 1024.0) as usize);
+        if dds.pace_rustdds_readers {
+            limit
+        } else {
+            limit.applied(rustdds::PacedWhen::OtherImplementationReaders)
+        }
+    })
 }
 
 fn check_type<M: RosMessage>(topic: &Topic) -> Result<()> {

@@ -192,6 +192,17 @@ fn algorithm_switch_through_the_parameter_service_loses_no_frame() {
         String::from_utf8_lossy(&get.stdout),
         String::from_utf8_lossy(&get.stderr)
     );
+    // A read-only setting: described, and a change refused with the reason.
+    let described = run(&["/centroider", "describe", "detection.detect_k_sigma"]);
+    let text = String::from_utf8_lossy(&described.stdout);
+    assert!(described.status.success(), "{text}{}", String::from_utf8_lossy(&described.stderr));
+    assert!(
+        text.contains("Type: double") && text.contains("Read only: true") && text.contains("Description: "),
+        "{text}"
+    );
+    let refused = run(&["/centroider", "set", "detection.detect_k_sigma", "4.0"]);
+    let text = String::from_utf8_lossy(&refused.stdout);
+    assert!(!refused.status.success() && text.contains("read-only"), "{text}");
     let done = wait_until(Duration::from_secs(30), || {
         drain(&stars_sub, &mut lists);
         lists.len() >= 150

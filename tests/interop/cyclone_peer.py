@@ -14,7 +14,6 @@ import json
 import math
 import os
 import sys
-import tempfile
 import time
 from dataclasses import dataclass
 
@@ -24,16 +23,12 @@ parser.add_argument("--command", type=float, nargs=4, required=True, metavar=("Q
 parser.add_argument("--timeout", type=float, default=40.0)
 args = parser.parse_args()
 
-# 2 MiB samples need a socket receive buffer of a few MB; without it images arrive late or not at all.
+# 2 MiB samples need a socket receive buffer of a few MB; without it images arrive late or not at
+# all. The configuration Sextant ships for Cyclone subscribers (launch-scripts/dds/) is the one used.
 if "CYCLONEDDS_URI" not in os.environ:
-    cfg = tempfile.NamedTemporaryFile("w", suffix=".xml", delete=False)
-    cfg.write(
-        "<CycloneDDS><Domain id='any'><Internal>"
-        "<SocketReceiveBufferSize min='4MB'/>"
-        "</Internal></Domain></CycloneDDS>"
-    )
-    cfg.close()
-    os.environ["CYCLONEDDS_URI"] = "file://" + cfg.name
+    shipped = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "launch-scripts", "dds",
+                           "cyclonedds-large-data.xml")
+    os.environ["CYCLONEDDS_URI"] = "file://" + os.path.abspath(shipped)
 
 from cyclonedds.core import Qos, Policy  # noqa: E402
 from cyclonedds.domain import DomainParticipant  # noqa: E402

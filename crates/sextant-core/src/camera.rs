@@ -25,6 +25,7 @@ use serde::{Deserialize, Serialize};
 
 /// Lens distortion.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, Default)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(rename_all = "snake_case", tag = "model")]
 pub enum Distortion {
     /// An ideal pinhole.
@@ -71,6 +72,7 @@ impl Distortion {
 
 /// A pinhole camera with square pixels.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(deny_unknown_fields, default)]
 pub struct Camera {
     /// Image width, pixels. Default 1024.

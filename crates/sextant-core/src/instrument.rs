@@ -14,6 +14,7 @@ use serde::{Deserialize, Serialize};
 
 /// Camera, PSF, sampling and sensor noise model of a star tracker.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(deny_unknown_fields, default)]
 pub struct InstrumentModel {
     /// Camera geometry.

@@ -25,6 +25,7 @@ const CHUNK_RUNS: u32 = 500;
 
 /// A Monte Carlo experiment.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(deny_unknown_fields, default)]
 pub struct MonteCarloConfig {
     /// Windows per magnitude. Paper: 10,000.

@@ -23,6 +23,7 @@ pub const MAX_WINDOW_PX: usize = 31;
 
 /// How the expected signal of a pixel is obtained from the PSF density.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(rename_all = "snake_case")]
 pub enum PixelSampling {
     /// Mean of the density over `n x n` uniformly spaced sub-pixel centres, times the pixel area.
@@ -39,6 +40,7 @@ impl Default for PixelSampling {
 
 /// A circular Gaussian PSF of standard deviation `sigma_px` (pixels), unit total flux.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 pub struct GaussianPsf {
     /// Standard deviation of the Gaussian, pixels. Paper: 0.663 px.
     pub sigma_px: f64,

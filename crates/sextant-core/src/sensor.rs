@@ -14,6 +14,7 @@ use serde::{Deserialize, Serialize};
 
 /// Photometric and noise parameters of the detector.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(deny_unknown_fields, default)]
 pub struct SensorModel {
     /// Total signal of a magnitude-0 star for the exposure, DN. Default 10,046.34.

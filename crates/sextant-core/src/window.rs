@@ -16,6 +16,7 @@ use serde::{Deserialize, Serialize};
 
 /// Everything needed to render a window: geometry, PSF and sampling, sensor.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(deny_unknown_fields, default)]
 pub struct WindowModel {
     /// Window side, pixels (odd, 5..=31). Default 7.

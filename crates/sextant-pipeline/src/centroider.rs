@@ -13,6 +13,7 @@ use std::time::Instant;
 
 /// Configuration of the `centroider` node.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(deny_unknown_fields, default)]
 pub struct CentroiderConfig {
     /// Centroiding algorithm at start (a ROS 2 parameter of the same name changes it at run time).
@@ -36,6 +37,7 @@ pub struct CentroiderConfig {
 /// What the centroider does when frames arrive faster than it processes them. It also picks
 /// the reliability of the image reader (docs/nodes.md, "Topics", says why).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(rename_all = "snake_case")]
 pub enum WhenBehind {
     /// Live use (default): process the newest queued frame and count the older ones as skipped

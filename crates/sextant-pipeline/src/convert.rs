@@ -11,7 +11,7 @@ use sextant_core::camera::{Camera, Distortion};
 use sextant_core::image::Frame;
 use sextant_msgs::builtin_interfaces::Time;
 use sextant_msgs::geometry_msgs::Quaternion;
-use sextant_msgs::sensor_msgs::{CameraInfo, Image};
+use sextant_msgs::sensor_msgs::{CameraInfo, CompressedImage, Image};
 use sextant_msgs::std_msgs::Header;
 
 /// A header.
@@ -64,6 +64,63 @@ pub fn frame_from_image(img: &Image) -> Result<Frame> {
             dn.extend(row.chunks_exact(2).map(|c| u16::from_le_bytes([c[0], c[1]])));
         }
     }
+    Ok(Frame { width: w, height: h, dn })
+}
+
+/// The `format` of Sextant's compressed frames (image_transport's `compressed` convention:
+/// raw encoding; codec `compressed` encoding).
+pub const COMPRESSED_FORMAT: &str = "mono16; png compressed mono16";
+
+/// A grey PNG (fast deflate, `Up` filter) of `width` x `height` samples: 16-bit when `samples`
+/// are `u16` DN (big endian inside, as PNG stores them), else 8-bit.
+fn png_grey(width: usize, height: usize, depth: png::BitDepth, bytes: &[u8]) -> Result<Vec<u8>> {
+    let mut out = Vec::with_capacity(bytes.len() / 2);
+    {
+        let mut enc = png::Encoder::new(&mut out, width as u32, height as u32);
+        enc.set_color(png::ColorType::Grayscale);
+        enc.set_depth(depth);
+        enc.set_compression(png::Compression::Fast);
+        enc.set_filter(png::FilterType::Up);
+        let mut w = enc.write_header()?;
+        w.write_image_data(bytes)?;
+        w.finish()?;
+    }
+    Ok(out)
+}
+
+/// The frame's DN as a 16-bit grey PNG.
+pub fn png_mono16(frame: &Frame) -> Result<Vec<u8>> {
+    let be: Vec<u8> = frame.dn.iter().flat_map(|v| v.to_be_bytes()).collect();
+    png_grey(frame.width, frame.height, png::BitDepth::Sixteen, &be)
+}
+
+/// 8-bit grey pixels (`width * height` of them) as a PNG.
+pub fn png_mono8(width: usize, height: usize, pixels: &[u8]) -> Result<Vec<u8>> {
+    ensure!(pixels.len() == width * height, "{} pixels for {width}x{height}", pixels.len());
+    png_grey(width, height, png::BitDepth::Eight, pixels)
+}
+
+/// A frame as `sensor_msgs/CompressedImage`: [`png_mono16`] of the DN, with the raw image's
+/// header.
+pub fn compressed_from_frame(frame: &Frame, header: Header) -> Result<CompressedImage> {
+    Ok(CompressedImage { header, format: COMPRESSED_FORMAT.into(), data: png_mono16(frame)? })
+}
+
+/// A compressed frame back to DN (PNG 8- or 16-bit grey).
+pub fn frame_from_compressed(img: &CompressedImage) -> Result<Frame> {
+    ensure!(img.format.contains("png"), "compressed image format '{}' is not PNG", img.format);
+    let mut dec = png::Decoder::new(std::io::Cursor::new(&img.data));
+    dec.set_transformations(png::Transformations::IDENTITY);
+    let mut reader = dec.read_info()?;
+    let mut buf = vec![0; reader.output_buffer_size()];
+    let info = reader.next_frame(&mut buf)?;
+    ensure!(info.color_type == png::ColorType::Grayscale, "PNG is not grey ({:?})", info.color_type);
+    let (w, h) = (info.width as usize, info.height as usize);
+    let dn = match info.bit_depth {
+        png::BitDepth::Sixteen => buf[..w * h * 2].chunks_exact(2).map(|c| u16::from_be_bytes([c[0], c[1]])).collect(),
+        png::BitDepth::Eight => buf[..w * h].iter().map(|&b| u16::from(b)).collect(),
+        d => bail!("PNG bit depth {d:?} is not supported (8 or 16)"),
+    };
     Ok(Frame { width: w, height: h, dn })
 }
 
@@ -140,6 +197,20 @@ pub fn msg_from_attitude(a: &Attitude) -> Quaternion {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_compressed_frame_decodes_to_the_same_dn() {
+        let dn: Vec<u16> = (0..64 * 48).map(|i| ((i * 37) % 1024) as u16).collect();
+        let frame = Frame { width: 64, height: 48, dn };
+        let c = compressed_from_frame(&frame, header(Time::default(), "star_tracker")).unwrap();
+        assert_eq!(c.format, COMPRESSED_FORMAT);
+        assert_eq!(&c.data[1..4], b"PNG");
+        assert_eq!(frame_from_compressed(&c).unwrap(), frame);
+        let bad = CompressedImage { data: vec![1, 2, 3], ..c.clone() };
+        assert!(frame_from_compressed(&bad).is_err());
+        let jpeg = CompressedImage { format: "mono8; jpeg compressed mono8".into(), ..c };
+        assert!(frame_from_compressed(&jpeg).unwrap_err().to_string().contains("not PNG"));
+    }
 
     #[test]
     fn images_round_trip_and_bad_ones_are_refused() {

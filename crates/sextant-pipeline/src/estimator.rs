@@ -19,6 +19,7 @@ use std::time::Instant;
 
 /// Configuration of the `attitude_estimator` node.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(deny_unknown_fields, default)]
 pub struct EstimatorConfig {
     /// The star catalog (the same as the simulator's, or ids will not agree).
@@ -43,6 +44,8 @@ pub struct EstimatorConfig {
     /// covariance cannot know about (smear under rate, PSF mismatch). Default 0 (docs/nodes.md
     /// has what it buys and costs).
     pub centroid_floor_px: f64,
+    /// TF output (`/tf`, `/tf_static`) and the body frame the sensor is mounted in.
+    pub tf: crate::tf::TfConfig,
 }
 
 impl Default for EstimatorConfig {
@@ -56,7 +59,15 @@ impl Default for EstimatorConfig {
             max_track_gap_s: 1.0,
             frame_id: "icrf".into(),
             centroid_floor_px: 0.0,
+            tf: crate::tf::TfConfig::default(),
         }
+    }
+}
+
+impl Estimator {
+    /// The configuration in use (after the camera file).
+    pub fn config(&self) -> &EstimatorConfig {
+        &self.cfg
     }
 }
 
@@ -89,6 +100,7 @@ impl Estimator {
             cfg.max_track_gap_s.is_finite() && cfg.max_track_gap_s >= 0.0,
             "max_track_gap_s must be finite and >= 0"
         );
+        cfg.tf.base_from_sensor()?;
         let db = match &cfg.database {
             Some(path) if !path.as_os_str().is_empty() => {
                 let bytes = std::fs::read(path).with_context(|| format!("reading the database {}", path.display()))?;

@@ -14,6 +14,7 @@ use std::collections::BTreeMap;
 
 /// Configuration of the `evaluator` node.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(deny_unknown_fields, default)]
 pub struct EvaluatorConfig {
     /// True stars up to this V count towards completeness. Default 6.0.

@@ -11,7 +11,8 @@
 //! | attitude estimator | [`estimator::Estimator`] | [`estimator::EstimatorConfig`] |
 //! | evaluator | [`evaluator::Evaluator`], with [`evaluator::Scores`] as the one aggregate of its scores | [`evaluator::EvaluatorConfig`] |
 //!
-//! [`convert`] maps core types to messages and back; [`replay`] reads a recorded bag back for the
+//! [`convert`] maps core types to messages and back; [`tf`] gives the estimate as TF edges and a
+//! pose with covariance; [`replay`] reads a recorded bag back for the
 //! offline chain (`sextant eval`). Dependency arrows point one way: `nodes/` and `sextant-cli` →
 //! this crate → `sextant-core`; nothing here opens a DDS participant, and the measurement nodes
 //! (centroider, estimator) use only the core's measurement side.
@@ -23,6 +24,7 @@ pub mod evaluator;
 pub mod replay;
 pub mod scenario;
 pub mod sky_simulator;
+pub mod tf;
 
 use anyhow::{Context, Result};
 use serde::{Deserialize, Serialize};
@@ -31,6 +33,7 @@ use std::path::PathBuf;
 
 /// Where the star catalog comes from (shared by the simulator and the estimator).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(deny_unknown_fields, default)]
 pub struct CatalogConfig {
     /// CSV catalog (`data/hipparcos.csv` format), relative to the working directory. The default

@@ -18,6 +18,7 @@ use sextant_msgs::sextant::{SkyTruth, TrueStar};
 
 /// How frames are triggered.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(rename_all = "snake_case")]
 pub enum Mode {
     /// Frames at `rate_hz` of wall time, attitude from the scenario; once an `/attitude/command`
@@ -30,6 +31,7 @@ pub enum Mode {
 
 /// What the frames' stamps count.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(rename_all = "snake_case")]
 pub enum ClockSource {
     /// `start_time_s + k / rate_hz`: reproducible.
@@ -41,6 +43,7 @@ pub enum ClockSource {
 
 /// Configuration of the `sky_simulator` node (TOML; every field optional).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(deny_unknown_fields, default)]
 pub struct SkySimulatorConfig {
     /// The star catalog.
@@ -69,6 +72,10 @@ pub struct SkySimulatorConfig {
     pub publish_clock: bool,
     /// `frame_id` of images, camera info and truth. Default `star_tracker`.
     pub frame_id: String,
+    /// Also publish every frame as a 16-bit PNG on `star_tracker/image/compressed`
+    /// (`sensor_msgs/CompressedImage`, image_transport's `compressed`), for viewers on thin links.
+    /// Default false (encoding costs the simulator ~10–20 ms per 1024x1024 frame).
+    pub publish_compressed: bool,
     /// The attitude scenario of free run.
     pub scenario: Scenario,
 }
@@ -89,6 +96,7 @@ impl Default for SkySimulatorConfig {
             wait_timeout_s: 10.0,
             publish_clock: true,
             frame_id: "star_tracker".into(),
+            publish_compressed: false,
             scenario: Scenario::default(),
         }
     }

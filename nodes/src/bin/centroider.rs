@@ -2,15 +2,17 @@
 //! (changeable at run time through the ROS 2 parameter services) and publishes the star list.
 
 use anyhow::Result;
-use ros2_client::{NodeOptions, ParameterValue};
+use ros2_client::ParameterValue;
 use sextant_core::measure::centroid::AlgorithmId;
 use sextant_msgs::sensor_msgs::{CameraInfo, Image};
 use sextant_msgs::sextant::StarObservations;
-use sextant_nodes::config;
+use sextant_nodes::diagnostics::{self, Health};
 use sextant_nodes::graph::{self, QosClass};
 use sextant_nodes::runtime::{init_logging, names_from_args, next, parse_args, publish_or_log, RosNode, SequenceGaps};
+use sextant_nodes::{config, params};
 use sextant_pipeline::centroider::{Centroider, CentroiderConfig, WhenBehind};
 use std::process::ExitCode;
+use std::sync::{Arc, Mutex};
 
 /// Count the images lost in DDS before `info`'s (the reader fell more than its depth behind);
 /// `false` for a repeat of a frame seen already.
@@ -30,24 +32,34 @@ fn run() -> Result<()> {
     let args = parse_args("centroider", "detects and centroids stars with a run-time selectable algorithm")?;
     init_logging(args.ros.log_level.as_deref());
     let names = names_from_args(&args.ros, "centroider")?;
-    let cfg: CentroiderConfig = config::load(&args, &names.fully_qualified())?;
+    let loaded: config::Loaded<CentroiderConfig> = config::load_node(&args, &names.fully_qualified())?;
     if args.print_config {
-        print!("{}", toml::to_string_pretty(&cfg)?);
+        print!("{}", loaded.to_toml()?);
         return Ok(());
     }
+    let cfg = loaded.node.clone();
     let mut cen = Centroider::new(&cfg)?;
-    let options = NodeOptions::new()
-        .declare_parameter("algorithm", ParameterValue::String(cen.algorithm().name().to_string()))
+    let mut declared = params::for_node(&loaded, &["algorithm"])?;
+    for p in declared.iter_mut().filter(|p| p.descriptor.name == "algorithm") {
+        // The canonical name of what was configured (an alias resolves to it).
+        p.value = ParameterValue::String(cen.algorithm().name().to_string());
+        p.descriptor.additional_constraints = format!(
+            "one of: {}; changeable at run time (effective from the next frame)",
+            AlgorithmId::ALL.iter().map(|a| a.name()).collect::<Vec<_>>().join(", ")
+        );
+    }
+    // Read-only settings and ranges are enforced by their descriptors; this checks the value.
+    let options = params::options(&declared)
         .parameter_validator(Box::new(|name, value| match (name, value) {
             ("algorithm", ParameterValue::String(s)) => s.parse::<AlgorithmId>().map(|_| ()).map_err(|e| e.to_string()),
             ("algorithm", other) => Err(format!("algorithm must be a string, got {other:?}")),
-            (other, _) => Err(format!("'{other}' is not a parameter of the centroider (only: algorithm)")),
+            _ => Ok(()),
         }))
         .parameter_set_action(Box::new(|name, value| {
             log::info!("parameter {name} set to {value:?} (effective from the next frame)");
             Ok(())
         }));
-    let mut ros = RosNode::start(names, options)?;
+    let mut ros = RosNode::start_with(names, options, &loaded.dds)?;
     // Live: best effort, so a starved reader recovers (docs/nodes.md, "Topics"); replays and
     // lockstep loops read every frame reliably.
     let image_qos = match cfg.when_behind {
@@ -58,6 +70,9 @@ fn run() -> Result<()> {
     let infos = ros.subscribe_to::<CameraInfo>(&graph::CAMERA_INFO)?;
     let stars = ros.publisher_on::<StarObservations>(&graph::STARS)?;
     log::info!("algorithm {}", cen.algorithm().name());
+    let health = Arc::new(Mutex::new(Health::new("images centroided", std::time::Instant::now())));
+    diagnostics::spawn(&mut ros, health.clone())?;
+    let mut dropped_reported = 0u64;
     let (mut frames, mut failed) = (0u64, 0u64);
     let mut gaps = SequenceGaps::default();
     smol::block_on(async {
@@ -109,7 +124,21 @@ fn run() -> Result<()> {
                     }
                 }
             }
-            match cen.process(&img) {
+            let result = cen.process(&img);
+            if let Ok(mut h) = health.lock() {
+                h.dropped(cen.frames_dropped() - dropped_reported);
+                dropped_reported = cen.frames_dropped();
+                h.set("algorithm", cen.algorithm().name());
+                match &result {
+                    Ok(obs) => {
+                        h.frame(obs.processing_time_ms, std::time::Instant::now());
+                        h.set("stars in the last frame", obs.stars.len());
+                        h.error(None);
+                    }
+                    Err(e) => h.error(Some(format!("image refused: {e:#}"))),
+                }
+            }
+            match result {
                 Ok(obs) => {
                     frames += 1;
                     log::debug!(

@@ -3,11 +3,10 @@
 //! `graph::ATTITUDE_ERROR`); its closing line is `sextant_pipeline::evaluator::Scores`.
 
 use anyhow::Result;
-use ros2_client::NodeOptions;
 use sextant_msgs::sextant::{AttitudeError, AttitudeSolution, CentroidError, SkyTruth, StarObservations};
-use sextant_nodes::config;
 use sextant_nodes::graph;
 use sextant_nodes::runtime::{init_logging, names_from_args, parse_args, publish_or_log, RosNode};
+use sextant_nodes::{config, params};
 use sextant_pipeline::evaluator::{Evaluator, EvaluatorConfig, Outputs, Scores};
 use std::process::ExitCode;
 
@@ -22,13 +21,14 @@ fn run() -> Result<()> {
     let args = parse_args("evaluator", "scores star lists and attitudes against the simulator's truth")?;
     init_logging(args.ros.log_level.as_deref());
     let names = names_from_args(&args.ros, "evaluator")?;
-    let cfg: EvaluatorConfig = config::load(&args, &names.fully_qualified())?;
+    let loaded: config::Loaded<EvaluatorConfig> = config::load_node(&args, &names.fully_qualified())?;
     if args.print_config {
-        print!("{}", toml::to_string_pretty(&cfg)?);
+        print!("{}", loaded.to_toml()?);
         return Ok(());
     }
-    let mut ev = Evaluator::new(cfg);
-    let mut ros = RosNode::start(names, NodeOptions::new())?;
+    let options = params::options(&params::for_node(&loaded, &[])?);
+    let mut ev = Evaluator::new(loaded.node.clone());
+    let mut ros = RosNode::start_with(names, options, &loaded.dds)?;
     let truth = ros.subscribe_to::<SkyTruth>(&graph::TRUTH)?;
     let stars = ros.subscribe_to::<StarObservations>(&graph::STARS)?;
     let attitude = ros.subscribe_to::<AttitudeSolution>(&graph::ATTITUDE)?;

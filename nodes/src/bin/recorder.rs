@@ -2,22 +2,23 @@
 //! (`RecorderConfig`; `sextant record` is the same with CLI flags).
 
 use anyhow::Result;
-use ros2_client::NodeOptions;
-use sextant_nodes::config;
 use sextant_nodes::recorder::{record, RecorderConfig};
 use sextant_nodes::runtime::{init_logging, names_from_args, parse_args, RosNode};
+use sextant_nodes::{config, params};
 use std::process::ExitCode;
 
 fn run() -> Result<()> {
     let args = parse_args("recorder", "records Sextant's topics to a ROS 2 MCAP bag")?;
     init_logging(args.ros.log_level.as_deref());
     let names = names_from_args(&args.ros, "recorder")?;
-    let cfg: RecorderConfig = config::load(&args, &names.fully_qualified())?;
+    let loaded: config::Loaded<RecorderConfig> = config::load_node(&args, &names.fully_qualified())?;
     if args.print_config {
-        print!("{}", toml::to_string_pretty(&cfg)?);
+        print!("{}", loaded.to_toml()?);
         return Ok(());
     }
-    let mut ros = RosNode::start(names, NodeOptions::new())?;
+    let cfg = loaded.node.clone();
+    let options = params::options(&params::for_node(&loaded, &[])?);
+    let mut ros = RosNode::start_with(names, options, &loaded.dds)?;
     log::info!("recording to {}", cfg.output.display());
     let s = record(&mut ros, &cfg, || false)?;
     let total: u64 = s.per_topic.iter().map(|(_, n)| n).sum();

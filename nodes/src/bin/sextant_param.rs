@@ -5,13 +5,14 @@
 //! sextant_param /centroider set algorithm iwcog
 //! sextant_param /centroider get algorithm
 //! sextant_param /centroider list
+//! sextant_param /centroider describe detection.detect_k_sigma
 //! ```
 //! Exit status 0 when the service answered and accepted, 1 when it refused (the reason is
 //! printed), 2 for usage errors, 3 when no answer came within `--timeout` seconds (default 10).
 
 use ros2_client::rcl_interfaces::{
-    GetParametersRequest, GetParametersResponse, ListParametersRequest, ListParametersResponse, SetParametersRequest,
-    SetParametersResponse,
+    DescribeParametersRequest, DescribeParametersResponse, GetParametersRequest, GetParametersResponse,
+    ListParametersRequest, ListParametersResponse, SetParametersRequest, SetParametersResponse,
 };
 use ros2_client::service::Client;
 use ros2_client::{
@@ -23,7 +24,7 @@ use std::process::ExitCode;
 use std::time::Duration;
 
 fn usage() -> ExitCode {
-    eprintln!("usage: sextant_param NODE (get NAME | set NAME VALUE | list) [--timeout S]");
+    eprintln!("usage: sextant_param NODE (get NAME | set NAME VALUE | list | describe NAME) [--timeout S]");
     ExitCode::from(2)
 }
 
@@ -181,6 +182,54 @@ fn main() -> ExitCode {
                         Ok(ExitCode::SUCCESS)
                     }
                 }
+            }
+            ("describe", [name]) => {
+                let c = client::<DescribeParametersRequest, DescribeParametersResponse>(
+                    &mut node,
+                    &service_ns,
+                    "describe_parameters",
+                    "DescribeParameters",
+                )?;
+                let req = DescribeParametersRequest { names: vec![name.clone()] };
+                let Some(resp) = smol::block_on(call(&node, &c, req, timeout))? else { return timed_out() };
+                let Some(d) = resp.values.into_iter().next() else {
+                    println!("No descriptor.");
+                    return Ok(ExitCode::FAILURE);
+                };
+                // The layout of `ros2 param describe`.
+                const TYPES: [&str; 10] = [
+                    "not set",
+                    "boolean",
+                    "integer",
+                    "double",
+                    "string",
+                    "byte array",
+                    "boolean array",
+                    "integer array",
+                    "double array",
+                    "string array",
+                ];
+                println!("Parameter name: {}", d.name);
+                println!("  Type: {}", TYPES.get(usize::from(d.r#type)).copied().unwrap_or("unknown"));
+                println!("  Description: {}", d.description);
+                println!("  Constraints:");
+                if d.read_only {
+                    println!("    Read only: true");
+                }
+                for r in &d.integer_range {
+                    println!("    Min value: {}\n    Max value: {}", r.from_value, r.to_value);
+                }
+                for r in &d.floating_point_range {
+                    println!("    Min value: {}\n    Max value: {}", r.from_value, r.to_value);
+                }
+                if !d.additional_constraints.is_empty() {
+                    println!("    {}", d.additional_constraints);
+                }
+                Ok(if d.r#type == 0 && d.description == "unknown parameter" {
+                    ExitCode::FAILURE
+                } else {
+                    ExitCode::SUCCESS
+                })
             }
             ("list", []) => {
                 let c = client::<ListParametersRequest, ListParametersResponse>(

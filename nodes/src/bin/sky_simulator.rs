@@ -1,22 +1,25 @@
 //! `sky_simulator`: renders star-tracker frames for the commanded (or scenario) attitude and
-//! publishes image, camera info, truth and `/clock`. Configuration: `SkySimulatorConfig`
-//! (docs/nodes.md).
+//! publishes image, camera info, truth and `/clock` (and, with `publish_compressed`, the image as
+//! PNG on `star_tracker/image/compressed`), with its health on `/diagnostics`. Configuration:
+//! `SkySimulatorConfig` (docs/nodes.md).
 
 use anyhow::Result;
-use ros2_client::{NodeOptions, Publisher, Subscription};
+use ros2_client::{Publisher, Subscription};
 use sextant_core::attitude::Attitude;
 use sextant_msgs::builtin_interfaces::Time;
 use sextant_msgs::geometry_msgs::QuaternionStamped;
 use sextant_msgs::rosgraph_msgs::Clock;
-use sextant_msgs::sensor_msgs::{CameraInfo, Image};
+use sextant_msgs::sensor_msgs::{CameraInfo, CompressedImage, Image};
 use sextant_msgs::sextant::SkyTruth;
-use sextant_nodes::config;
+use sextant_nodes::diagnostics::{self, Health, SharedHealth};
 use sextant_nodes::graph;
 use sextant_nodes::runtime::{init_logging, names_from_args, parse_args, publish_or_log, RosNode};
-use sextant_pipeline::convert::attitude_from_msg;
+use sextant_nodes::{config, params};
+use sextant_pipeline::convert::{attitude_from_msg, compressed_from_frame, frame_from_image};
 use sextant_pipeline::scenario::Trajectory;
 use sextant_pipeline::sky_simulator::{ClockSource, Mode, SimFrame, SkySimulator, SkySimulatorConfig};
 use std::process::ExitCode;
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 struct Outputs {
@@ -24,17 +27,31 @@ struct Outputs {
     info: Publisher<CameraInfo>,
     truth: Publisher<SkyTruth>,
     clock: Option<Publisher<Clock>>,
+    compressed: Option<Publisher<CompressedImage>>,
+    health: SharedHealth,
 }
 
 impl Outputs {
-    fn publish(&self, f: SimFrame) {
+    /// Publish a frame rendered in `render_ms`.
+    fn publish(&self, f: SimFrame, render_ms: f64) {
         let stamp = f.image.header.stamp;
+        let compressed = self.compressed.as_ref().map(|_| {
+            frame_from_image(&f.image).and_then(|frame| compressed_from_frame(&frame, f.image.header.clone()))
+        });
         // Truth first: the evaluator then usually has it before the star list.
         publish_or_log(&self.truth, f.truth, "truth");
         publish_or_log(&self.info, f.camera_info, "camera info");
         publish_or_log(&self.image, f.image, "image");
+        match (&self.compressed, compressed) {
+            (Some(p), Some(Ok(c))) => publish_or_log(p, c, "compressed image"),
+            (_, Some(Err(e))) => log::warn!("compressing the frame failed: {e:#}"),
+            _ => {}
+        }
         if let Some(c) = &self.clock {
             publish_or_log(c, Clock { clock: stamp }, "clock");
+        }
+        if let Ok(mut h) = self.health.lock() {
+            h.frame(render_ms, Instant::now());
         }
     }
 }
@@ -107,7 +124,9 @@ async fn free_run(
             Some(a) => (a, [0.0; 3]),
             None => traj.at(t_rel),
         };
+        let t_render = Instant::now();
         let mut frame = sim.render(stamp, &att, rate)?;
+        let render_ms = t_render.elapsed().as_secs_f64() * 1e3;
         if cfg.clock == ClockSource::Wall {
             // Stamped when it leaves, so a latency measured from the stamp is the pipeline's.
             let now = wall_stamp();
@@ -115,7 +134,7 @@ async fn free_run(
             frame.camera_info.header.stamp = now;
             frame.truth.header.stamp = now;
         }
-        out.publish(frame);
+        out.publish(frame, render_ms);
         k += 1;
         let next = wall0 + Duration::from_secs_f64(k as f64 * period);
         let now = Instant::now();
@@ -125,6 +144,9 @@ async fn free_run(
             }
         } else if now - next > Duration::from_secs_f64(period) {
             late += 1;
+            if let Ok(mut h) = out.health.lock() {
+                h.set("frames more than a period late", late);
+            }
             if late.is_power_of_two() {
                 log::warn!("rendering cannot keep up with {} Hz ({late} frames late so far)", cfg.rate_hz);
             }
@@ -173,7 +195,9 @@ async fn lockstep(
             None => [0.0; 3],
         };
         prev = Some((stamp, att));
-        out.publish(sim.render(stamp, &att, rate)?);
+        let t_render = Instant::now();
+        let frame = sim.render(stamp, &att, rate)?;
+        out.publish(frame, t_render.elapsed().as_secs_f64() * 1e3);
     }
     log::info!("published {} frames", sim.frames_rendered());
     Ok(())
@@ -183,25 +207,31 @@ fn run() -> Result<()> {
     let args = parse_args("sky_simulator", "renders star-tracker frames for a commanded attitude")?;
     init_logging(args.ros.log_level.as_deref());
     let names = names_from_args(&args.ros, "sky_simulator")?;
-    let cfg: SkySimulatorConfig = config::load(&args, &names.fully_qualified())?;
+    let loaded: config::Loaded<SkySimulatorConfig> = config::load_node(&args, &names.fully_qualified())?;
     if args.print_config {
-        print!("{}", toml::to_string_pretty(&cfg)?);
+        print!("{}", loaded.to_toml()?);
         return Ok(());
     }
+    let options = params::options(&params::for_node(&loaded, &[])?);
+    let cfg = loaded.node.clone();
     cfg.validate()?;
     Trajectory::new(&cfg.scenario)?;
     let catalog = cfg.catalog.load()?;
     log::info!("catalog: {} stars", catalog.len());
     let publish_clock = cfg.publish_clock;
+    let publish_compressed = cfg.publish_compressed;
     let mode = cfg.mode;
     let mut sim = SkySimulator::new(cfg, catalog)?;
-    let mut ros = RosNode::start(names, NodeOptions::new())?;
+    let mut ros = RosNode::start_with(names, options, &loaded.dds)?;
     let out = Outputs {
         image: ros.publisher_on(&graph::IMAGE)?,
         info: ros.publisher_on(&graph::CAMERA_INFO)?,
         truth: ros.publisher_on(&graph::TRUTH)?,
         clock: if publish_clock { Some(ros.publisher_on(&graph::CLOCK)?) } else { None },
+        compressed: if publish_compressed { Some(ros.publisher_on(&graph::IMAGE_COMPRESSED)?) } else { None },
+        health: Arc::new(Mutex::new(Health::new("frames rendered", Instant::now()))),
     };
+    diagnostics::spawn(&mut ros, out.health.clone())?;
     let cmd = ros.subscribe_to::<QuaternionStamped>(&graph::ATTITUDE_COMMAND)?;
     smol::block_on(async {
         match mode {

@@ -65,6 +65,7 @@ pub mod flags {
 
 /// Settings of the detector.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(deny_unknown_fields, default)]
 pub struct DetectionConfig {
     /// Background tile side, pixels. Default 64.

@@ -34,6 +34,7 @@ use serde::{Deserialize, Serialize};
 
 /// Detector effects beyond the window model. All off by default (the paper's model).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(deny_unknown_fields, default)]
 pub struct SensorEffects {
     /// Dark current, electrons per second per pixel. Default 0.
@@ -67,6 +68,7 @@ impl Default for SensorEffects {
 
 /// Everything that turns a star list into a frame.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(deny_unknown_fields, default)]
 pub struct FrameModel {
     /// Camera geometry.

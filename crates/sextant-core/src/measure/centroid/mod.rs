@@ -36,6 +36,7 @@ use std::str::FromStr;
 
 /// Stable algorithm names (CLI flags, parameters, CSV, messages).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(rename_all = "snake_case")]
 pub enum AlgorithmId {
     /// ALG-1: thresholded centre of gravity.
@@ -139,6 +140,7 @@ impl FromStr for AlgorithmId {
 
 /// Which pixels the shape fit uses.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(rename_all = "snake_case")]
 pub enum FitRegion {
     /// The whole window, edge ring included (the ring pins the background). Default.
@@ -149,6 +151,7 @@ pub enum FitRegion {
 
 /// ALG-6 settings.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(deny_unknown_fields, default)]
 pub struct GaussFitConfig {
     /// Sub-grid of the model per pixel (paper: 4).
@@ -181,6 +184,7 @@ impl Default for GaussFitConfig {
 /// Settings of every algorithm, plus what they may know of the sensor (PSF width, noise,
 /// saturation level) — a flight tracker knows its own calibration.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(deny_unknown_fields, default)]
 pub struct CentroidConfig {
     /// Threshold `T = b + k σ` of ALG-1 and ALG-5; paper 3.5.
