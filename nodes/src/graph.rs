@@ -224,6 +224,12 @@ impl QosClass {
             .history(History::KeepLast { depth: self.depth() as _ })
     }
 
+    /// A reliable reader of this class that queues `depth` samples (the writer keeps
+    /// [`QosClass::depth`]): the centroider's image reader when it must process every frame.
+    pub fn deep_reader(self, depth: usize) -> QosProfile {
+        self.profile().history(History::KeepLast { depth: depth as _ })
+    }
+
     /// A best-effort reader of this class (it matches the reliable writer): the live
     /// centroider's image reader.
     pub fn best_effort_reader(self) -> QosProfile {

@@ -40,23 +40,33 @@ pub struct PlaySummary {
     pub skipped: u64,
     /// Passes over the bag.
     pub passes: u32,
+    /// Topics whose reliable subscribers had not acknowledged every message [`ACK_WAIT`] after
+    /// the last one (they may have missed some).
+    pub unacknowledged: Vec<String>,
 }
 
 /// Decodes a serialized message and publishes it.
 type PublishFn = Box<dyn Fn(&[u8]) -> Result<()>>;
+/// Waits until every reliable subscriber acknowledged all published messages (false: timed out).
+type AckFn = Box<dyn Fn(Duration) -> bool>;
 
 enum AnyPublisher {
-    Typed(PublishFn),
+    Typed(PublishFn, AckFn),
 }
+
+/// How long the end of a play waits for reliable subscribers to acknowledge the last messages.
+pub const ACK_WAIT: Duration = Duration::from_secs(10);
 
 fn publisher(ros: &mut RosNode, topic: &str, ty: MsgType) -> Result<AnyPublisher> {
     with_msg_type!(ty, T => {
-        let p: Publisher<T> = ros.publisher::<T>(topic, ty.qos())?;
+        let p: std::rc::Rc<Publisher<T>> = std::rc::Rc::new(ros.publisher::<T>(topic, ty.qos())?);
+        let p2 = p.clone();
         let f = move |data: &[u8]| -> Result<()> {
             let m: T = cdr::decode(data)?;
             p.publish(m).map_err(|e| anyhow::anyhow!("publishing: {e}"))
         };
-        Ok(AnyPublisher::Typed(Box::new(f)))
+        let ack = move |max_wait: Duration| p2.wait_for_acknowledgments(max_wait).unwrap_or(false);
+        Ok(AnyPublisher::Typed(Box::new(f), Box::new(ack)))
     })
 }
 
@@ -128,7 +138,7 @@ pub fn play(ros: &mut RosNode, bag: &Path, opts: &PlayOptions) -> Result<PlaySum
             }
             let entry = pubs.get(&m.topic).and_then(|p| p.as_ref());
             match entry {
-                Some(AnyPublisher::Typed(f)) => match f(&m.data) {
+                Some(AnyPublisher::Typed(f, _)) => match f(&m.data) {
                     Ok(()) => summary.published += 1,
                     Err(e) => {
                         summary.skipped += 1;
@@ -153,5 +163,17 @@ pub fn play(ros: &mut RosNode, bag: &Path, opts: &PlayOptions) -> Result<PlaySum
             break;
         }
     }
+    // The process may exit next: a reliable subscriber still repairing the last messages
+    // would lose them.
+    let deadline = Instant::now() + ACK_WAIT;
+    for (topic, p) in &pubs {
+        if let Some(AnyPublisher::Typed(_, ack)) = p {
+            if !ack(deadline.saturating_duration_since(Instant::now())) {
+                summary.unacknowledged.push(topic.clone());
+                log::warn!("{topic}: a subscriber had not acknowledged every message after {ACK_WAIT:?}");
+            }
+        }
+    }
+    summary.unacknowledged.sort();
     Ok(summary)
 }

@@ -53,7 +53,8 @@ pub fn play(a: &PlayArgs) -> Result<()> {
     std::thread::sleep(std::time::Duration::from_millis(500));
     let s = play_bag(&mut ros, &a.bag, &opts)?;
     eprintln!("published {} messages in {} pass(es); {} skipped", s.published, s.passes, s.skipped);
-    // Let reliable writers deliver the last messages.
-    std::thread::sleep(std::time::Duration::from_millis(300));
+    if !s.unacknowledged.is_empty() {
+        eprintln!("not acknowledged by every subscriber: {}", s.unacknowledged.join(", "));
+    }
     Ok(())
 }

@@ -355,13 +355,23 @@ fn play_republishes_a_bag_with_its_timing_for_the_nodes() {
     let dir = tempfile::tempdir().unwrap();
     let bag = record(dir.path(), 32);
     let mut recorded = Vec::new();
+    // (log time, frame stamp) of every recorded image: what play's timing and windows follow.
+    let mut images: Vec<(u64, f64)> = Vec::new();
     read_bag(&bag, |m| {
         if m.topic == "/star_tracker/stars" {
             recorded.push(cdr::decode::<StarObservations>(&m.data).unwrap());
         }
+        if m.topic == "/star_tracker/image" {
+            let img = cdr::decode::<Image>(&m.data).unwrap();
+            images.push((m.log_time_ns, img.header.stamp.as_secs_f64()));
+        }
         Flow::Continue
     })
     .unwrap();
+    assert_eq!(images.len(), 20);
+    // Seconds into the bag, computed as play computes them.
+    let bag_s = |t: u64| t.saturating_sub(images[0].0) as f64 * 1e-9;
+    let bag_span_s = bag_s(images[19].0);
     // A fresh centroider on another domain, fed by `sextant play`.
     let domain = 33;
     let mut me = listener("play_test", domain);
@@ -373,7 +383,7 @@ fn play_republishes_a_bag_with_its_timing_for_the_nodes() {
     std::thread::sleep(Duration::from_millis(500));
     let t0 = std::time::Instant::now();
     let play = |extra: &[&str]| {
-        let mut args = vec!["play", bag.to_str().unwrap(), "--topics", "/star_tracker/image,/star_tracker/camera_info"];
+        let mut args = vec!["play", bag.to_str().unwrap()];
         args.extend_from_slice(extra);
         let o = Command::new(env!("CARGO_BIN_EXE_sextant"))
             .args(&args)
@@ -383,11 +393,12 @@ fn play_republishes_a_bag_with_its_timing_for_the_nodes() {
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         String::from_utf8_lossy(&o.stderr).to_string()
     };
-    let log = play(&["--rate", "2"]);
+    let log = play(&["--topics", "/star_tracker/image,/star_tracker/camera_info", "--rate", "2"]);
     let took = t0.elapsed().as_secs_f64();
     assert!(log.contains("published 40 messages"), "{log}");
-    // 20 frames recorded over ~1.9 s, played at twice the speed: about a second, not instantly.
-    assert!(took > 0.9, "played in {took} s");
+    // 20 frames recorded over bag_span_s (1.9 s at 10 Hz, more when the machine was busy),
+    // played at twice the speed: half of that, not instantly.
+    assert!(took > 0.95 * bag_span_s / 2.0, "played in {took} s, the bag spans {bag_span_s} s");
     let mut lists = Vec::new();
     let all = wait_until(Duration::from_secs(10), || {
         drain(&sub, &mut lists);
@@ -400,19 +411,22 @@ fn play_republishes_a_bag_with_its_timing_for_the_nodes() {
     for (k, (a, b)) in lists.iter().zip(&recorded).enumerate() {
         assert!(bytes(a) == bytes(b), "frame {k}: the replayed frame gives a different star list");
     }
-    // --start/--duration: half a second of bag from 1 s in.
+    // --start/--duration: 0.45 s of bag from 1 s in (bag time: the recorder's receive times, so
+    // the frames in that window are read from the bag, not assumed from the 10 Hz rate).
     lists.clear();
+    let window: Vec<f64> =
+        images.iter().filter(|&&(t, _)| (1.0..=1.45).contains(&bag_s(t))).map(|&(_, stamp)| stamp).collect();
+    assert!(!window.is_empty(), "{images:?}");
     let log = play(&["--start", "1.0", "--duration", "0.45", "--topics", "/star_tracker/image"]);
-    assert!(wait_until(Duration::from_secs(10), || {
+    assert!(log.contains(&format!("published {} messages", window.len())), "{log}\n{images:?}");
+    let all = wait_until(Duration::from_secs(10), || {
         drain(&sub, &mut lists);
-        !lists.is_empty() && log.contains("published")
-    }));
-    std::thread::sleep(Duration::from_millis(500));
+        lists.len() >= window.len()
+    });
+    std::thread::sleep(Duration::from_millis(300));
     drain(&sub, &mut lists);
     let secs: Vec<f64> = lists.iter().map(|l| l.header.stamp.as_secs_f64()).collect();
-    // Bag time is the recorder's receive time, which trails the frame stamps by a few ms with
-    // jitter: allow one frame either side of the [1.0, 1.45] s window.
-    assert!((4..=7).contains(&lists.len()) && secs.iter().all(|&s| (0.85..1.6).contains(&s)), "{secs:?}\n{log}");
+    assert!(all && secs == window, "got {secs:?}, the window holds {window:?}\n{log}\n{}", cen.log_text());
     drop(cen);
 }
 

@@ -47,9 +47,10 @@ pub enum WhenBehind {
     #[default]
     SkipToNewest,
     /// Re-runs on a bag (`sextant play`) and tests that count frames: every frame in order,
-    /// read reliably; latency grows while behind. A reader more than the image QoS depth (4
-    /// frames) behind still loses the oldest, and with rustdds 0.15.1 a reliable reader starved
-    /// of CPU for a second or more can stop receiving images altogether.
+    /// read reliably into a queue of 32 frames (64 MiB at 1024 x 1024 x 16 bit); latency grows
+    /// while behind. A reader more than 32 frames behind still loses the oldest, and with
+    /// rustdds 0.15.1 a reliable reader starved of CPU for a second or more can stop receiving
+    /// images altogether.
     ProcessAll,
 }
 

@@ -64,7 +64,7 @@ fn run() -> Result<()> {
     // lockstep loops read every frame reliably.
     let image_qos = match cfg.when_behind {
         WhenBehind::SkipToNewest => QosClass::Image.best_effort_reader(),
-        WhenBehind::ProcessAll => QosClass::Image.profile(),
+        WhenBehind::ProcessAll => QosClass::Image.deep_reader(32),
     };
     let images = ros.subscribe_with::<Image>(&graph::IMAGE, image_qos)?;
     let infos = ros.subscribe_to::<CameraInfo>(&graph::CAMERA_INFO)?;
