@@ -13,7 +13,7 @@
 //! [`Health`] is the pure part (counts in, status out, tested here); [`spawn`] publishes it.
 
 use crate::graph;
-use crate::runtime::{dds_failure, publish_or_log, RosNode};
+use crate::runtime::{dds_failure, publish_or_log, wall_stamp, RosNode};
 use anyhow::Result;
 use sextant_msgs::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus, KeyValue};
 use sextant_msgs::std_msgs::Header;
@@ -189,10 +189,7 @@ pub fn spawn(ros: &mut RosNode, health: SharedHealth) -> Result<()> {
                 Ok(mut h) => h.status(&hardware_id, Instant::now(), dds_failure()),
                 Err(_) => break,
             };
-            let stamp = std::time::SystemTime::now()
-                .duration_since(std::time::UNIX_EPOCH)
-                .map(|d| sextant_msgs::builtin_interfaces::Time::from_nanos(d.as_nanos() as i64))
-                .unwrap_or_default();
+            let stamp = wall_stamp();
             let msg = DiagnosticArray { header: Header { stamp, frame_id: String::new() }, status: vec![status] };
             publish_or_log(&publisher, msg, "diagnostics");
         }

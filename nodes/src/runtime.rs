@@ -36,6 +36,13 @@ pub fn init_logging(level: Option<&str>) {
     }
 }
 
+/// The wall clock as a ROS stamp (ns since the Unix epoch; the epoch itself if the clock is set
+/// before it): the stamp of what is not tied to a frame (diagnostics, the static mount).
+pub fn wall_stamp() -> sextant_msgs::builtin_interfaces::Time {
+    let d = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap_or_default();
+    sextant_msgs::builtin_interfaces::Time::from_nanos(d.as_nanos() as i64)
+}
+
 static DDS_FAILURE: OnceLock<String> = OnceLock::new();
 
 /// Why the DDS stack stopped working, if it did: rustdds 0.15 ends its event loop (and its

@@ -10,7 +10,7 @@ use sextant_msgs::sextant::{AttitudeSolution, StarObservations};
 use sextant_msgs::tf2_msgs::TFMessage;
 use sextant_nodes::diagnostics::{self, Health};
 use sextant_nodes::graph;
-use sextant_nodes::runtime::{init_logging, names_from_args, next, parse_args, publish_or_log, RosNode};
+use sextant_nodes::runtime::{self, init_logging, names_from_args, next, parse_args, publish_or_log, RosNode};
 use sextant_nodes::{config, params};
 use sextant_pipeline::estimator::{Estimator, EstimatorConfig};
 use sextant_pipeline::tf;
@@ -42,10 +42,7 @@ fn run() -> Result<()> {
     let (tf_pub, tf_static_pub) = if tf_cfg.publish {
         let dynamic = ros.publisher_on::<TFMessage>(&graph::TF)?;
         let fixed = ros.publisher_on::<TFMessage>(&graph::TF_STATIC)?;
-        let now = std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .map(|d| sextant_msgs::builtin_interfaces::Time::from_nanos(d.as_nanos() as i64))
-            .unwrap_or_default();
+        let now = runtime::wall_stamp();
         if let Some(mount) = tf::static_mount(&tf_cfg, now)? {
             // Transient-local: a listener that joins later still gets it.
             publish_or_log(&fixed, mount, "tf_static");
@@ -57,6 +54,7 @@ fn run() -> Result<()> {
     let health = Arc::new(Mutex::new(Health::new("attitude solutions", std::time::Instant::now())));
     diagnostics::spawn(&mut ros, health.clone())?;
     let mut failures_in_a_row = 0u32;
+    let mut frame_mismatch_warned = false;
     let (mut solved, mut unsolved, mut unreadable) = (0u64, 0u64, 0u64);
     smol::block_on(async {
         loop {
@@ -76,6 +74,21 @@ fn run() -> Result<()> {
                     Ok(false) => {}
                     Err(e) => log::warn!("ignoring camera_info: {e:#}"),
                 }
+            }
+            let frame = &list.header.frame_id;
+            if tf_pub.is_some()
+                && tf_cfg.has_mount()
+                && !frame.is_empty()
+                && *frame != tf_cfg.sensor_frame_id
+                && !frame_mismatch_warned
+            {
+                frame_mismatch_warned = true;
+                log::warn!(
+                    "star lists come in frame '{frame}' but tf.sensor_frame_id is '{}': the mount on /tf_static \
+                     (tf.base_frame_id -> '{}') is not that sensor's (set tf.sensor_frame_id)",
+                    tf_cfg.sensor_frame_id,
+                    tf_cfg.sensor_frame_id
+                );
             }
             let sol = est.process(&list);
             if let Ok(mut h) = health.lock() {

@@ -13,14 +13,14 @@ use sextant_msgs::sensor_msgs::{CameraInfo, CompressedImage, Image};
 use sextant_msgs::sextant::SkyTruth;
 use sextant_nodes::diagnostics::{self, Health, SharedHealth};
 use sextant_nodes::graph;
-use sextant_nodes::runtime::{init_logging, names_from_args, parse_args, publish_or_log, RosNode};
+use sextant_nodes::runtime::{init_logging, names_from_args, parse_args, publish_or_log, wall_stamp, RosNode};
 use sextant_nodes::{config, params};
 use sextant_pipeline::convert::{attitude_from_msg, compressed_from_frame, frame_from_image};
 use sextant_pipeline::scenario::Trajectory;
 use sextant_pipeline::sky_simulator::{ClockSource, Mode, SimFrame, SkySimulator, SkySimulatorConfig};
 use std::process::ExitCode;
 use std::sync::{Arc, Mutex};
-use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use std::time::{Duration, Instant};
 
 struct Outputs {
     image: Publisher<Image>,
@@ -54,11 +54,6 @@ impl Outputs {
             h.frame(render_ms, Instant::now());
         }
     }
-}
-
-fn wall_stamp() -> Time {
-    let d = SystemTime::now().duration_since(UNIX_EPOCH).unwrap_or_default();
-    Time::from_nanos(d.as_nanos() as i64)
 }
 
 fn take_command(sub: &Subscription<QuaternionStamped>) -> Option<(Time, Attitude)> {
