@@ -45,28 +45,33 @@ pub struct PlaySummary {
     pub unacknowledged: Vec<String>,
 }
 
-/// Decodes a serialized message and publishes it.
-type PublishFn = Box<dyn Fn(&[u8]) -> Result<()>>;
-/// Waits until every reliable subscriber acknowledged all published messages (false: timed out).
-type AckFn = Box<dyn Fn(Duration) -> bool>;
-
-enum AnyPublisher {
-    Typed(PublishFn, AckFn),
-}
-
 /// How long the end of a play waits for reliable subscribers to acknowledge the last messages.
 pub const ACK_WAIT: Duration = Duration::from_secs(10);
 
-fn publisher(ros: &mut RosNode, topic: &str, ty: MsgType) -> Result<AnyPublisher> {
+/// A publisher of any of the graph's types, fed serialized messages.
+trait ReplayPublisher {
+    /// Decode a serialized message and publish it.
+    fn publish_serialized(&self, data: &[u8]) -> Result<()>;
+    /// Wait until every reliable subscriber acknowledged all published messages (false: timed
+    /// out).
+    fn wait_for_acknowledgments(&self, max_wait: Duration) -> bool;
+}
+
+impl<T: serde::Serialize + serde::de::DeserializeOwned> ReplayPublisher for Publisher<T> {
+    fn publish_serialized(&self, data: &[u8]) -> Result<()> {
+        let m: T = cdr::decode(data)?;
+        self.publish(m).map_err(|e| anyhow::anyhow!("publishing: {e}"))
+    }
+
+    fn wait_for_acknowledgments(&self, max_wait: Duration) -> bool {
+        Publisher::wait_for_acknowledgments(self, max_wait).unwrap_or(false)
+    }
+}
+
+fn publisher(ros: &mut RosNode, topic: &str, ty: MsgType) -> Result<Box<dyn ReplayPublisher>> {
     with_msg_type!(ty, T => {
-        let p: std::rc::Rc<Publisher<T>> = std::rc::Rc::new(ros.publisher::<T>(topic, ty.qos())?);
-        let p2 = p.clone();
-        let f = move |data: &[u8]| -> Result<()> {
-            let m: T = cdr::decode(data)?;
-            p.publish(m).map_err(|e| anyhow::anyhow!("publishing: {e}"))
-        };
-        let ack = move |max_wait: Duration| p2.wait_for_acknowledgments(max_wait).unwrap_or(false);
-        Ok(AnyPublisher::Typed(Box::new(f), Box::new(ack)))
+        let p: Publisher<T> = ros.publisher::<T>(topic, ty.qos())?;
+        Ok(Box::new(p))
     })
 }
 
@@ -74,7 +79,7 @@ fn publisher(ros: &mut RosNode, topic: &str, ty: MsgType) -> Result<AnyPublisher
 pub fn play(ros: &mut RosNode, bag: &Path, opts: &PlayOptions) -> Result<PlaySummary> {
     ensure!(opts.rate.is_finite() && opts.rate > 0.0, "--rate must be > 0");
     ensure!(opts.start_s.is_finite() && opts.start_s >= 0.0, "--start must be >= 0");
-    let mut pubs: HashMap<String, Option<AnyPublisher>> = HashMap::new();
+    let mut pubs: HashMap<String, Option<Box<dyn ReplayPublisher>>> = HashMap::new();
     // Every topic's publisher first, then a moment for subscribers to match them: a volatile
     // publisher created at its first message would lose it.
     let mut topics: Vec<(String, String)> = Vec::new();
@@ -138,7 +143,7 @@ pub fn play(ros: &mut RosNode, bag: &Path, opts: &PlayOptions) -> Result<PlaySum
             }
             let entry = pubs.get(&m.topic).and_then(|p| p.as_ref());
             match entry {
-                Some(AnyPublisher::Typed(f, _)) => match f(&m.data) {
+                Some(p) => match p.publish_serialized(&m.data) {
                     Ok(()) => summary.published += 1,
                     Err(e) => {
                         summary.skipped += 1;
@@ -167,8 +172,8 @@ pub fn play(ros: &mut RosNode, bag: &Path, opts: &PlayOptions) -> Result<PlaySum
     // would lose them.
     let deadline = Instant::now() + ACK_WAIT;
     for (topic, p) in &pubs {
-        if let Some(AnyPublisher::Typed(_, ack)) = p {
-            if !ack(deadline.saturating_duration_since(Instant::now())) {
+        if let Some(p) = p {
+            if !p.wait_for_acknowledgments(deadline.saturating_duration_since(Instant::now())) {
                 summary.unacknowledged.push(topic.clone());
                 log::warn!("{topic}: a subscriber had not acknowledged every message after {ACK_WAIT:?}");
             }

@@ -71,33 +71,22 @@ pub fn frame_from_image(img: &Image) -> Result<Frame> {
 /// raw encoding; codec `compressed` encoding).
 pub const COMPRESSED_FORMAT: &str = "mono16; png compressed mono16";
 
-/// A grey PNG (fast deflate, `Up` filter) of `width` x `height` samples: 16-bit when `samples`
-/// are `u16` DN (big endian inside, as PNG stores them), else 8-bit.
-fn png_grey(width: usize, height: usize, depth: png::BitDepth, bytes: &[u8]) -> Result<Vec<u8>> {
-    let mut out = Vec::with_capacity(bytes.len() / 2);
+/// The frame's DN as a 16-bit grey PNG (fast deflate, `Up` filter; big-endian samples, as PNG
+/// stores them).
+pub fn png_mono16(frame: &Frame) -> Result<Vec<u8>> {
+    let be: Vec<u8> = frame.dn.iter().flat_map(|v| v.to_be_bytes()).collect();
+    let mut out = Vec::with_capacity(be.len() / 2);
     {
-        let mut enc = png::Encoder::new(&mut out, width as u32, height as u32);
+        let mut enc = png::Encoder::new(&mut out, frame.width as u32, frame.height as u32);
         enc.set_color(png::ColorType::Grayscale);
-        enc.set_depth(depth);
+        enc.set_depth(png::BitDepth::Sixteen);
         enc.set_compression(png::Compression::Fast);
         enc.set_filter(png::FilterType::Up);
         let mut w = enc.write_header()?;
-        w.write_image_data(bytes)?;
+        w.write_image_data(&be)?;
         w.finish()?;
     }
     Ok(out)
-}
-
-/// The frame's DN as a 16-bit grey PNG.
-pub fn png_mono16(frame: &Frame) -> Result<Vec<u8>> {
-    let be: Vec<u8> = frame.dn.iter().flat_map(|v| v.to_be_bytes()).collect();
-    png_grey(frame.width, frame.height, png::BitDepth::Sixteen, &be)
-}
-
-/// 8-bit grey pixels (`width * height` of them) as a PNG.
-pub fn png_mono8(width: usize, height: usize, pixels: &[u8]) -> Result<Vec<u8>> {
-    ensure!(pixels.len() == width * height, "{} pixels for {width}x{height}", pixels.len());
-    png_grey(width, height, png::BitDepth::Eight, pixels)
 }
 
 /// A frame as `sensor_msgs/CompressedImage`: [`png_mono16`] of the DN, with the raw image's
