@@ -359,8 +359,23 @@ fn rclpy_sees_the_launched_graph_its_parameters_tf_pose_and_diagnostics() {
             .unwrap_or_else(|| panic!("no {name}\n{}", context()));
         assert_eq!(s["hardware_id"], format!("/{node}"));
         assert!(s["level"].as_u64().unwrap() <= 1, "{s}");
-        let rate: f64 = s["values"]["frame rate (Hz)"].as_str().unwrap().parse().unwrap();
-        assert!(rate > 2.0 && rate < 8.0, "{name}: {rate} Hz at 5 Hz frames");
+        // Each status rates one 1 s window: the first starts with the node, before its first
+        // frame, and one with a stall of the 2-core machine in it reads low too (1.99 Hz once in
+        // CI). The median window of the node's statuses (the peer waits for three each) is the
+        // rate.
+        let mut rates: Vec<f64> = diags
+            .iter()
+            .filter(|d| d["name"] == name.as_str())
+            .map(|d| d["values"]["frame rate (Hz)"].as_str().unwrap().parse().unwrap())
+            .collect();
+        assert!(
+            rates.len() >= 3,
+            "{name}: {rates:?} of {:?}",
+            diags.iter().map(|d| d["name"].to_string()).collect::<Vec<_>>()
+        );
+        rates.sort_by(f64::total_cmp);
+        let rate = rates[rates.len() / 2];
+        assert!(rate > 2.0 && rate < 8.0, "{name}: {rate} Hz (median of {rates:?}) at 5 Hz frames");
     }
 }
 

@@ -192,8 +192,9 @@ def graph(args):
         name, value = args.set_read_only.split("=", 1)
         out["set_read_only"] = set_param(name, ParameterType.PARAMETER_DOUBLE, double_value=float(value))
 
-    # --- the estimate: pose with covariance, TF, diagnostics
-    _wait(node, lambda: len(poses) >= 3 and len(statics) >= 1 and len(tfs) >= 3 and len(diags) >= 3
+    # --- the estimate: pose with covariance, TF, diagnostics (three 1 s windows per node: the
+    # first one of each starts with the node, before its first frame)
+    _wait(node, lambda: len(poses) >= 3 and len(statics) >= 1 and len(tfs) >= 3 and len(diags) >= 9
           and len(solutions) >= 3, args.timeout)
     out["poses"] = len(poses)
     out["solutions"] = len(solutions)
@@ -240,7 +241,7 @@ def graph(args):
         {"name": st.name, "level": int.from_bytes(st.level, "little") if isinstance(st.level, bytes) else int(st.level),
          "message": st.message, "hardware_id": st.hardware_id,
          "values": {kv.key: kv.value for kv in st.values}}
-        for m in diags[-12:] for st in m.status
+        for m in diags for st in m.status
     ]
     node.destroy_node()
     rclpy.shutdown()
