@@ -40,7 +40,9 @@ def unit(ra, dec):
 
 
 def sep_arcsec(a, b):
-    return math.degrees(math.acos(max(-1.0, min(1.0, float(np.dot(unit(*a), unit(*b))))))) * 3600
+    # atan2(|a x b|, a . b): acos of the dot product cannot resolve separations below ~0.003".
+    u, v = unit(*a), unit(*b)
+    return math.degrees(math.atan2(float(np.linalg.norm(np.cross(u, v))), float(np.dot(u, v)))) * 3600
 
 
 def main():

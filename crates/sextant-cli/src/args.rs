@@ -136,6 +136,22 @@ pub struct SolveArgs {
     /// Run N seeded random attitudes through render, detect, identify, attitude.
     #[arg(long, value_name = "N")]
     pub benchmark: Option<u32>,
+    /// With --benchmark: body rates to sweep, deg/s, a list `0,2,4` or a range `0:5:0.5`; each
+    /// rate runs the N attitudes (lost in space and tracking) and prints a row; writes
+    /// `rate_sweep.csv` and `rate_sweep.png` into --sweep-out.
+    #[arg(long, value_name = "LIST|RANGE", requires = "benchmark")]
+    pub rate_deg_s: Option<String>,
+    /// With --rate-deg-s: `cross` (about a random axis perpendicular to the boresight, per
+    /// frame) or `boresight` (roll).
+    #[arg(long, default_value = "cross", value_parser = ["cross", "boresight"], requires = "rate_deg_s")]
+    pub rate_axis: String,
+    /// With --rate-deg-s: give the detector the true rate (a perfect gyro) instead of letting it
+    /// estimate the smear from the frame's streaks.
+    #[arg(long, requires = "rate_deg_s")]
+    pub gyro: bool,
+    /// With --rate-deg-s: the output directory.
+    #[arg(long, value_name = "DIR", default_value = "out/rate_sweep")]
+    pub sweep_out: PathBuf,
     /// Benchmark: false stars (bright, at random pixels) added to every frame's star list.
     #[arg(long, default_value_t = 0, requires = "benchmark")]
     pub false_stars: u32,
@@ -287,6 +303,11 @@ pub struct MonteCarloArgs {
     /// Reproduce Table 1 instead: time per run (image generation included) at magnitude 5.
     #[arg(long)]
     pub timing: bool,
+    /// Calibrate the centroid error model instead (each algorithm's mean NEES against the
+    /// Cramér–Rao bound, per magnitude) and write its table to FILE.csv, with `inflation.png` in
+    /// --out (docs/error-model.md).
+    #[arg(long, value_name = "FILE.csv", conflicts_with = "timing")]
+    pub error_model: Option<PathBuf>,
     /// Skip the figures.
     #[arg(long)]
     pub no_plots: bool,

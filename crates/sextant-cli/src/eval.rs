@@ -17,7 +17,7 @@ use sextant_core::measure::crlb::crlb;
 use sextant_core::units::ARCSEC_PER_RAD;
 use sextant_core::window::WindowModel;
 use sextant_pipeline::convert::attitude_from_msg;
-use sextant_pipeline::evaluator::{clean_points, matches, pair_nearest, EvaluatorConfig, Scores};
+use sextant_pipeline::evaluator::{clean_points, error_axes_arcsec, matches, pair_nearest, EvaluatorConfig, Scores};
 use sextant_pipeline::replay::{self, FrameResult, Recording};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -199,6 +199,9 @@ fn statistics(
                 }
                 if let Some(t) = bag.truth_at(&r.stars) {
                     add_to_bins(&mut st.bins, t, r, &ecfg);
+                    if let Ok(Some(axes)) = error_axes_arcsec(t, &r.solution) {
+                        st.scores.add_error_axes(r.stars.header.stamp.as_secs_f64(), axes);
+                    }
                 }
             }
             st
@@ -438,6 +441,56 @@ fn consistency_table(
     table
 }
 
+/// Per algorithm, the ECSS error terms of its valid attitudes.
+fn error_terms_table(algorithms: &[AlgorithmId], stats: &[AlgorithmStats]) -> String {
+    let mut table = String::from(
+        "| algorithm | frames | bias x / y / roll | low-frequency x / y / roll | temporal noise (NEA) x / y / roll | RMS x / y / roll |\n|---|---|---|---|---|---|\n",
+    );
+    let three = |v: [f64; 3]| format!("{:.2} / {:.2} / {:.2}", v[0], v[1], v[2]);
+    for (alg, st) in algorithms.iter().zip(stats) {
+        let t = st.scores.error_terms();
+        let _ = writeln!(
+            table,
+            "| {} | {} | {} | {} | {} | {} |",
+            alg.name(),
+            t.frames,
+            three(t.bias),
+            three(t.low_frequency),
+            three(t.nea),
+            three(t.rms)
+        );
+    }
+    table
+}
+
+/// Per algorithm, the running mean of its attitude NEES over 25 valid frames, by frame index.
+fn nees_curves(algorithms: &[AlgorithmId], results: &[Vec<Option<FrameResult>>]) -> Vec<Curve> {
+    const WINDOW: usize = 25;
+    algorithms
+        .iter()
+        .enumerate()
+        .map(|(ai, alg)| {
+            let pts: Vec<(f64, f64)> = results[ai]
+                .iter()
+                .enumerate()
+                .filter_map(|(fi, r)| {
+                    r.as_ref()
+                        .and_then(|r| r.attitude.as_ref())
+                        .filter(|e| e.valid && e.nees.is_finite())
+                        .map(|e| (fi as f64, e.nees))
+                })
+                .collect();
+            let running = (WINDOW.min(pts.len().max(1))..=pts.len())
+                .map(|end| {
+                    let w = &pts[end.saturating_sub(WINDOW)..end];
+                    (w[w.len() - 1].0, (w.iter().map(|p| p.1).sum::<f64>() / w.len() as f64).max(1e-3))
+                })
+                .collect();
+            (*alg, running)
+        })
+        .collect()
+}
+
 /// The per-frame attitude error curves.
 fn attitude_curves(algorithms: &[AlgorithmId], results: &[Vec<Option<FrameResult>>]) -> Vec<Curve> {
     algorithms
@@ -497,6 +550,7 @@ fn write_outputs(
         plot::eval_curves(
             &curves,
             &bound,
+            "Cramér–Rao bound (7x7 window)",
             "Centroid error vs magnitude (matched true stars)",
             "RMS centroid error [px]",
             true,
@@ -505,6 +559,7 @@ fn write_outputs(
         plot::eval_curves(
             &completeness,
             &[],
+            "",
             "Detection completeness vs magnitude",
             "fraction detected",
             false,
@@ -513,10 +568,22 @@ fn write_outputs(
         plot::eval_curves(
             &attitude_curves(algorithms, results),
             &[],
+            "",
             "Attitude error per frame",
             "total attitude error [arcsec]",
             true,
             &a.out.join("attitude_error.png"),
+        )?;
+        let nees = nees_curves(algorithms, results);
+        let frames = results.iter().map(Vec::len).max().unwrap_or(0) as f64;
+        plot::eval_curves(
+            &nees,
+            &[(0.0, 3.0), (frames.max(1.0) - 1.0, 3.0)],
+            "3: an honest covariance",
+            "Attitude NEES per frame (running mean over 25 frames)",
+            "NEES (3 degrees of freedom)",
+            true,
+            &a.out.join("nees.png"),
         )?;
         let _ = writeln!(report, "## Summary\n\n{table}");
         let _ = writeln!(
@@ -525,6 +592,13 @@ fn write_outputs(
             ecfg.mag_limit
         );
         let _ = writeln!(report, "![centroid error](centroid_error_vs_magnitude.png)\n\n![completeness](completeness_vs_magnitude.png)\n\n![attitude error](attitude_error.png)\n");
+        let terms = error_terms_table(algorithms, &stats);
+        let _ = writeln!(
+            report,
+            "## Error terms (ECSS-E-ST-60-20C)\n\nPer sensor axis (x, y cross-boresight; roll about the boresight), arcsec: bias (mean), low-frequency (the slowly varying part: spatial errors of the stars in view), temporal noise (the noise-equivalent angle, from frame-to-frame differences); definitions in `sextant_pipeline::evaluator::ErrorTerms`.\n\n{terms}\n![NEES](nees.png)\n"
+        );
+        table.push_str("\nerror terms (ECSS-E-ST-60-20C), arcsec:\n");
+        table.push_str(&terms);
         let _ = writeln!(report, "Per magnitude: `by_magnitude.csv` (with the Cramér–Rao bound of the 7x7 window model); per frame: `frames.csv`.\n");
         let agreement = live_agreement(algorithms, bag, results);
         if !agreement.is_empty() {

@@ -250,6 +250,9 @@ pub fn run(a: &MonteCarloArgs) -> Result<()> {
     if a.timing {
         return timing(&cfg, &a.out);
     }
+    if let Some(table) = &a.error_model {
+        return error_model(&cfg, threads(a), table, (!a.no_plots).then_some(a.out.as_path()));
+    }
     let total = u64::from(cfg.runs) * cfg.magnitudes.len() as u64;
     let bar = ProgressBar::new(total);
     bar.set_style(
@@ -284,6 +287,102 @@ pub fn run(a: &MonteCarloArgs) -> Result<()> {
         cfg.algorithms.len(),
         cfg.seed,
         a.out.display()
+    );
+    Ok(())
+}
+
+/// `--error-model FILE`: calibrate every algorithm's inflation over the bound, write the table
+/// (the rows [`montecarlo::error_model_rows`] keeps; every cell in `error_model_cells.csv` beside
+/// the plot) and print it.
+fn error_model(cfg: &MonteCarloConfig, threads: usize, table: &Path, plots: Option<&Path>) -> Result<()> {
+    let total = u64::from(cfg.runs) * cfg.magnitudes.len() as u64;
+    let bar = ProgressBar::new(total);
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{spinner} error model [{elapsed_precise}] {wide_bar} {pos}/{len} windows ({eta} left)",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let started = Instant::now();
+    let cells = montecarlo::calibrate_errors(cfg, threads, &|n| bar.inc(n))?;
+    bar.finish_and_clear();
+    let rows = montecarlo::error_model_rows(&cells);
+    let header = "algorithm,magnitude,valid,snr,inflation,nees,nees_se,rms_px";
+    let line = |c: &montecarlo::ErrorCell| {
+        format!(
+            "{},{},{},{:.6},{:.6},{:.6},{:.6},{:.6}\n",
+            c.algorithm.name(),
+            c.magnitude,
+            c.valid,
+            c.snr,
+            c.inflation(),
+            c.nees,
+            c.nees_se,
+            c.rms_px
+        )
+    };
+    let mut csv = format!(
+        "# Centroid error model: per algorithm, the Cramér–Rao bound's inflation (mean 2-D NEES / 2) against the\n\
+         # signal-to-noise ratio it measured. Written by `sextant montecarlo --error-model` ({} windows per magnitude,\n\
+         # magnitudes {}..{}, seed {}, window {} px, PSF sigma {} px); docs/error-model.md.\n{header}\n",
+        cfg.runs,
+        cfg.magnitudes.first().copied().unwrap_or(f64::NAN),
+        cfg.magnitudes.last().copied().unwrap_or(f64::NAN),
+        cfg.seed,
+        cfg.model.size_px,
+        cfg.model.psf.sigma_px,
+    );
+    rows.iter().for_each(|c| csv.push_str(&line(c)));
+    if let Some(dir) = table.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+    std::fs::write(table, &csv).with_context(|| format!("writing {}", table.display()))?;
+    // The model must parse as the library reads it.
+    sextant_core::measure::error_model::ErrorModel::parse(&csv)?;
+    println!("| algorithm | inflation at V 2 / 4 / 6 / 7 | mean NEES over all windows (2 is honest for the bound) |");
+    println!("|---|---|---|");
+    for &alg in &cfg.algorithms {
+        let at = |m: f64| {
+            cells
+                .iter()
+                .find(|c| c.algorithm == alg && (c.magnitude - m).abs() < 1e-9)
+                .map_or("-".to_string(), |c| format!("{:.2}", c.inflation()))
+        };
+        let mine: Vec<_> = cells.iter().filter(|c| c.algorithm == alg && c.valid > 0).collect();
+        let n: f64 = mine.iter().map(|c| f64::from(c.valid)).sum();
+        let mean = mine.iter().map(|c| c.nees * f64::from(c.valid)).sum::<f64>() / n.max(1.0);
+        println!("| {} | {} / {} / {} / {} | {mean:.2} |", alg.name(), at(2.0), at(4.0), at(6.0), at(7.0));
+    }
+    if let Some(dir) = plots {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        let mut all = format!("{header}\n");
+        cells.iter().for_each(|c| all.push_str(&line(c)));
+        write(dir, "error_model_cells.csv", &all)?;
+        let curves: Vec<(AlgorithmId, Vec<(f64, f64)>)> = cfg
+            .algorithms
+            .iter()
+            .map(|&a| (a, rows.iter().filter(|c| c.algorithm == a).map(|c| (c.magnitude, c.inflation())).collect()))
+            .collect();
+        plot::eval_curves(
+            &curves,
+            &[],
+            "",
+            &format!(
+                "Centroid error model: inflation of the Cramér–Rao bound (mean NEES / 2), {} windows per point",
+                cfg.runs
+            ),
+            "inflation k (1 = efficient)",
+            true,
+            &dir.join("inflation.png"),
+        )?;
+    }
+    println!(
+        "{} rows to {} in {:.1} s ({} windows x {} algorithms)",
+        rows.len(),
+        table.display(),
+        started.elapsed().as_secs_f64(),
+        total,
+        cfg.algorithms.len()
     );
     Ok(())
 }

@@ -294,11 +294,14 @@ pub fn fig4(cfg: &MonteCarloConfig, r: &MonteCarloResults, dir: &Path) -> Result
     Ok(())
 }
 
-/// `sextant eval`'s charts: one curve per algorithm against magnitude (or frame), with an optional
-/// bound (dashed), log or linear y. PNG at `path`.
+/// `sextant eval`'s charts: one curve per algorithm against magnitude (or frame, when the title
+/// says "per frame"), with an optional reference curve (dashed, named `bound_label` in the legend
+/// of a log chart), log or linear y. PNG at `path`.
+#[allow(clippy::too_many_arguments)]
 pub fn eval_curves(
     curves: &[(AlgorithmId, Vec<(f64, f64)>)],
     bound: &[(f64, f64)],
+    bound_label: &str,
     title: &str,
     y_desc: &str,
     log_y: bool,
@@ -337,7 +340,7 @@ pub fn eval_curves(
             .axis_desc_style(("sans-serif", 18))
             .draw()
             .map_err(err)?;
-        draw_curves(&mut chart, &named, bound, "Cramér–Rao bound (7x7 window)")?;
+        draw_curves(&mut chart, &named, bound, bound_label)?;
         draw_legend(&mut chart, 15)?;
     } else {
         let mut chart = ChartBuilder::on(&root)
@@ -360,6 +363,79 @@ pub fn eval_curves(
     }
     root.present().map_err(err)?;
     Ok(())
+}
+
+/// A named curve of the rate sweep.
+pub type Named<'a> = (&'a str, Vec<(f64, f64)>);
+
+/// `sextant solve --benchmark N --rate-deg-s ...`: (a) the fraction of frames solved against the
+/// body rate, (b) the RMS errors of the solved frames (log). PNG at `path`.
+pub fn rate_sweep(title: &str, solved: &[Named], errors: &[Named], path: &Path) -> Result<()> {
+    register_font();
+    let root = BitMapBackend::new(path, (1500, 650)).into_drawing_area();
+    root.fill(&WHITE).map_err(err)?;
+    let (top, body) = root.split_vertically(40);
+    top.draw_text(title, &("sans-serif", 22).into_font().color(&BLACK), (16, 8)).map_err(err)?;
+    let panels = body.split_evenly((1, 2));
+    let hi = solved.iter().chain(errors).flat_map(|(_, p)| p.iter().map(|q| q.0)).fold(0.0f64, f64::max).max(1.0);
+    let x = 0.0..hi * 1.03;
+    let mut chart = ChartBuilder::on(&panels[0])
+        .caption("(a) frames solved", ("sans-serif", 18))
+        .margin(12)
+        .x_label_area_size(44)
+        .y_label_area_size(64)
+        .build_cartesian_2d(x.clone(), 0.0..1.05)
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc("body rate [deg/s]")
+        .y_desc("fraction solved, every star identified right")
+        .label_style(("sans-serif", 14))
+        .axis_desc_style(("sans-serif", 16))
+        .draw()
+        .map_err(err)?;
+    draw_named(&mut chart, solved)?;
+    let y = log_range(errors.iter().flat_map(|(_, p)| p.iter().map(|q| q.1)));
+    let mut chart = ChartBuilder::on(&panels[1])
+        .caption("(b) RMS attitude error of the solved frames", ("sans-serif", 18))
+        .margin(12)
+        .x_label_area_size(44)
+        .y_label_area_size(64)
+        .build_cartesian_2d(x, y.log_scale())
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc("body rate [deg/s]")
+        .y_desc("RMS error [arcsec]")
+        .y_label_formatter(&log_tick)
+        .label_style(("sans-serif", 14))
+        .axis_desc_style(("sans-serif", 16))
+        .draw()
+        .map_err(err)?;
+    draw_named(&mut chart, errors)?;
+    root.present().map_err(err)?;
+    Ok(())
+}
+
+/// Named curves with markers, one colour each, and their legend.
+fn draw_named<'a, DB: DrawingBackend + 'a, CT: CoordTranslate<From = (f64, f64)>>(
+    chart: &mut ChartContext<'a, DB, CT>,
+    curves: &[Named],
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let palette = [RGBColor(213, 94, 0), RGBColor(0, 114, 178), RGBColor(0, 158, 115)];
+    for (i, (label, pts)) in curves.iter().enumerate() {
+        let c = palette[i % palette.len()];
+        chart
+            .draw_series(LineSeries::new(pts.iter().copied(), c.stroke_width(2)))
+            .map_err(err)?
+            .label(*label)
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+        chart.draw_series(pts.iter().map(|&p| Circle::new(p, 3, c.filled()))).map_err(err)?;
+    }
+    draw_legend(chart, 14)
 }
 
 #[cfg(test)]

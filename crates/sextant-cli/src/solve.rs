@@ -9,12 +9,14 @@ use sextant_core::catalog::Catalog;
 use sextant_core::image::Frame;
 use sextant_core::measure::centroid::AlgorithmId;
 use sextant_core::measure::detect::DetectionConfig;
-use sextant_core::measure::identify::{lost_in_space, Database, Identification, IdentifyConfig, Observed};
-use sextant_core::measure::observe;
+use sextant_core::measure::identify::{
+    lost_in_space, propagate, track, Database, Identification, IdentifyConfig, Observed,
+};
 use sextant_core::measure::wahba::attitude_error_arcsec;
+use sextant_core::measure::{observe, observe_moving};
 use sextant_core::rng::stream;
 use sextant_core::sim::frame::{FixedPattern, FrameModel};
-use sextant_core::sim::sky::stars_in_view;
+use sextant_core::sim::sky::{stars_in_view, TrueStar};
 use std::time::Instant;
 
 use sextant_core::units::ARCSEC_PER_RAD;
@@ -200,6 +202,205 @@ fn benchmark(
     Ok(())
 }
 
+/// One body rate of the sweep: lost in space and tracking over the same frames.
+struct SweepRow {
+    rate_deg_s: f64,
+    smear_px: f64,
+    frames: u32,
+    stars: f64,
+    lis: Outcomes,
+    tracking: Outcomes,
+}
+
+/// Per rate and mode: frames solved with every star identified right, frames with a wrong
+/// identification, and of the right ones the errors and how many are inconsistent with their
+/// covariance (NEES above 16.27, the 99.9 % point of χ² with 3 degrees of freedom) or beyond 60″.
+#[derive(Default)]
+struct Outcomes {
+    solved: u32,
+    wrong_id: u32,
+    inconsistent: u32,
+    beyond_60: u32,
+    cross_boresight2: Vec<f64>,
+    roll2: Vec<f64>,
+    nees: Vec<f64>,
+}
+
+/// χ²(3) at 99.9 %.
+const NEES_999: f64 = 16.27;
+
+impl Outcomes {
+    /// Score `id` against the truth: every match `(observation, HIP)` must be the true star of
+    /// that HIP within 3 px of the observation.
+    fn add(&mut self, id: Option<Identification>, truth: &Attitude, obs: &[Observed], stars: &[TrueStar], f_px: f64) {
+        let Some(id) = id else { return };
+        let right = id.matches.iter().all(|&(oi, hip)| {
+            stars.iter().any(|t| {
+                let o = &obs[oi].direction_sensor;
+                let d = angle_rad(&[o.x, o.y, o.z], &t.direction_sensor);
+                t.hip == hip && d * f_px <= 3.0
+            })
+        });
+        if !right {
+            self.wrong_id += 1;
+            return;
+        }
+        let (cb, roll) = attitude_error_arcsec(&id.solution.attitude, truth);
+        self.solved += 1;
+        self.beyond_60 += u32::from(cb.hypot(roll) >= 60.0);
+        self.cross_boresight2.push(cb * cb);
+        self.roll2.push(roll * roll);
+        let phi = (truth.sensor_from_inertial() * id.solution.attitude.inertial_from_sensor()).scaled_axis();
+        if let Some(p_inv) = id.solution.covariance_rad2.try_inverse() {
+            let nees = (phi.transpose() * p_inv * phi)[0];
+            self.inconsistent += u32::from(nees > NEES_999);
+            self.nees.push(nees);
+        }
+    }
+
+    fn rms(v: &[f64]) -> f64 {
+        if v.is_empty() {
+            f64::NAN
+        } else {
+            (v.iter().sum::<f64>() / v.len() as f64).sqrt()
+        }
+    }
+
+    fn mean(v: &[f64]) -> f64 {
+        if v.is_empty() {
+            f64::NAN
+        } else {
+            v.iter().sum::<f64>() / v.len() as f64
+        }
+    }
+}
+
+/// The angle between two unit vectors, radians (atan2 of the cross and dot products).
+fn angle_rad(a: &[f64; 3], b: &[f64; 3]) -> f64 {
+    let c = [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]];
+    let dot = a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+    (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt().atan2(dot)
+}
+
+/// Tracking's prior is the truth off by this much about a random axis: what the previous
+/// solution (a few arcseconds) propagated over a frame by an estimated rate is off by.
+const TRACKING_PRIOR_ERROR_ARCSEC: f64 = 20.0;
+
+/// `--benchmark N --rate-deg-s ...`: per rate, N seeded attitudes rendered with the body rate
+/// (0.1 s default exposure smears the stars), detected (the smear estimated from the frame, or
+/// given by a perfect gyro with --gyro), then lost in space and tracking on the same frame.
+fn rate_sweep(
+    a: &SolveArgs,
+    n: u32,
+    catalog: &Catalog,
+    model: &FrameModel,
+    db: &Database,
+    algorithm: AlgorithmId,
+    rates_deg_s: &[f64],
+) -> Result<()> {
+    use rand::Rng;
+    use sextant_core::measure::streak::Motion;
+    let pattern = FixedPattern::new(model);
+    let instrument = model.instrument();
+    let cfg = DetectionConfig { algorithm, ..DetectionConfig::default() };
+    let f = model.camera.focal_length_px();
+    let roll_axis = a.rate_axis == "boresight";
+    let corner_px = f64::from(model.camera.width_px).hypot(f64::from(model.camera.height_px)) / 2.0;
+    let bar = indicatif::ProgressBar::new(u64::from(n) * rates_deg_s.len() as u64);
+    let mut rows = Vec::new();
+    for (ri, &rate) in rates_deg_s.iter().enumerate() {
+        let r = rate.to_radians();
+        let mut row = SweepRow {
+            rate_deg_s: rate,
+            smear_px: if roll_axis { corner_px * r * model.exposure_s } else { f * (r * model.exposure_s).tan() },
+            frames: n,
+            stars: 0.0,
+            lis: Outcomes::default(),
+            tracking: Outcomes::default(),
+        };
+        for k in 0..n {
+            // The same attitudes and axes at every rate: rows differ by the rate alone.
+            let mut rng = stream(a.seed, &[0x5a7e, u64::from(k)]);
+            let truth = Attitude::random(&mut rng);
+            let phi = rng.random::<f64>() * std::f64::consts::TAU;
+            let omega = if roll_axis { [0.0, 0.0, r] } else { [r * phi.cos(), r * phi.sin(), 0.0] };
+            let truth_stars = stars_in_view(catalog, model, &truth, omega, 7.5, 6.0)?;
+            let stars: Vec<_> = truth_stars.iter().map(|t| t.pixel_star()).collect();
+            let frame = model.render(&stars, &pattern, a.seed, ((ri as u64) << 32) | u64::from(k))?;
+            let motion = Motion { rate_sensor_rad_s: omega, exposure_s: model.exposure_s };
+            let obs = observe_moving(&frame, &instrument, &cfg, a.gyro.then_some(&motion))?;
+            row.stars += obs.len() as f64 / f64::from(n);
+            row.lis.add(lost_in_space(db, catalog, &obs), &truth, &obs, &truth_stars, f);
+            // The prior: the truth turned by TRACKING_PRIOR_ERROR_ARCSEC about a random axis.
+            let axis: [f64; 3] = std::array::from_fn(|_| rng.random::<f64>() - 0.5);
+            let norm = axis.iter().map(|x| x * x).sum::<f64>().sqrt().max(1e-12);
+            let off = axis.map(|x| x / norm * TRACKING_PRIOR_ERROR_ARCSEC / ARCSEC_PER_RAD);
+            let prior = propagate(&truth, off, 1.0);
+            row.tracking.add(track(db, catalog, &obs, &prior), &truth, &obs, &truth_stars, f);
+            bar.inc(1);
+        }
+        rows.push(row);
+    }
+    bar.finish_and_clear();
+    println!(
+        "{n} seeded attitudes per rate (seed {}), rate about {}, {} exposure {} s, smear {}, default detection with {algorithm}",
+        a.seed,
+        if roll_axis { "the boresight" } else { "a random cross-boresight axis" },
+        if a.gyro { "true rate given to the detector (gyro)," } else { "smear estimated from the frame," },
+        model.exposure_s,
+        if roll_axis { "at the image corner" } else { "at the centre" }
+    );
+    println!("| rate °/s | smear px | stars used | mode | solved | wrong id | NEES > 16.3 | beyond 60″ | cross-boresight RMS | roll RMS | mean NEES |");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|");
+    let mut csv = String::from("rate_deg_s,smear_px,frames,stars_used,mode,solved,wrong_id,inconsistent,beyond_60_arcsec,cross_boresight_rms_arcsec,roll_rms_arcsec,mean_nees\n");
+    for r in &rows {
+        for (mode, o) in [("lost in space", &r.lis), ("tracking", &r.tracking)] {
+            let pct = 100.0 * f64::from(o.solved) / f64::from(r.frames.max(1));
+            let (xb, roll, nees) =
+                (Outcomes::rms(&o.cross_boresight2), Outcomes::rms(&o.roll2), Outcomes::mean(&o.nees));
+            let counts = (o.wrong_id, o.inconsistent, o.beyond_60);
+            println!(
+                "| {} | {:.1} | {:.1} | {mode} | {pct:.1} % | {} | {} | {} | {xb:.2}″ | {roll:.2}″ | {nees:.2} |",
+                r.rate_deg_s, r.smear_px, r.stars, counts.0, counts.1, counts.2
+            );
+            csv.push_str(&format!(
+                "{},{:.3},{},{:.3},{},{},{},{},{},{xb:.4},{roll:.4},{nees:.4}\n",
+                r.rate_deg_s,
+                r.smear_px,
+                r.frames,
+                r.stars,
+                mode.replace(' ', "_"),
+                o.solved,
+                counts.0,
+                counts.1,
+                counts.2
+            ));
+        }
+    }
+    std::fs::create_dir_all(&a.sweep_out).with_context(|| format!("creating {}", a.sweep_out.display()))?;
+    std::fs::write(a.sweep_out.join("rate_sweep.csv"), csv)?;
+    let pts = |f: &dyn Fn(&SweepRow) -> f64| -> Vec<(f64, f64)> {
+        rows.iter().map(|r| (r.rate_deg_s, f(r))).filter(|p| p.1.is_finite()).collect()
+    };
+    let frac = |k: u32, r: &SweepRow| f64::from(k) / f64::from(r.frames.max(1));
+    crate::plot::rate_sweep(
+        &format!(
+            "Rate sweep: {n} attitudes per rate, {}, {algorithm}, {}",
+            if roll_axis { "about the boresight" } else { "cross-boresight" },
+            if a.gyro { "gyro" } else { "smear from the frame" }
+        ),
+        &[("lost in space", pts(&|r| frac(r.lis.solved, r))), ("tracking", pts(&|r| frac(r.tracking.solved, r)))],
+        &[
+            ("lost in space, cross-boresight", pts(&|r| Outcomes::rms(&r.lis.cross_boresight2))),
+            ("tracking, cross-boresight", pts(&|r| Outcomes::rms(&r.tracking.cross_boresight2))),
+            ("tracking, roll", pts(&|r| Outcomes::rms(&r.tracking.roll2))),
+        ],
+        &a.sweep_out.join("rate_sweep.png"),
+    )?;
+    println!("sweep: {} and rate_sweep.png", a.sweep_out.join("rate_sweep.csv").display());
+    Ok(())
+}
+
 /// Entry point of `sextant solve`.
 pub fn run(a: &SolveArgs) -> Result<()> {
     if let Some(image) = &a.frame {
@@ -213,6 +414,13 @@ pub fn run(a: &SolveArgs) -> Result<()> {
     let catalog = load_catalog(a.catalog.as_deref(), a.synthetic_catalog, a.catalog_epoch, a.epoch)?;
     let db = database(a, &catalog, &model)?;
     if let Some(n) = a.benchmark {
+        if let Some(rates) = &a.rate_deg_s {
+            let rates = crate::montecarlo::parse_mags(rates).context("--rate-deg-s")?;
+            if let Some(bad) = rates.iter().find(|r| !(r.is_finite() && (0.0..=90.0).contains(*r))) {
+                bail!("--rate-deg-s {bad}: rates must be 0 to 90 deg/s");
+            }
+            return rate_sweep(a, n, &catalog, &model, &db, algorithm, &rates);
+        }
         return benchmark(a, n, &catalog, &model, &db, algorithm);
     }
     let obs = match (&a.frame, &a.stars) {

@@ -225,9 +225,26 @@ fn recorded_bags_read_everywhere_and_eval_reproduces_the_live_evaluator() {
         "centroid_error_vs_magnitude.png",
         "completeness_vs_magnitude.png",
         "attitude_error.png",
+        "nees.png",
     ] {
         assert!(out_dir.join(f).exists(), "{f}");
     }
+    // The error terms: the roll's temporal noise recomputed from frames.csv's per-frame roll
+    // errors (consecutive frames: sqrt(Σ Δ² / 2(n−1))) is the report's.
+    let frames = std::fs::read_to_string(out_dir.join("frames.csv")).unwrap();
+    let roll: Vec<f64> = frames
+        .lines()
+        .filter(|l| l.starts_with("gauss_fit,"))
+        .map(|l| l.split(',').nth(12).unwrap().parse().unwrap())
+        .collect();
+    assert_eq!(roll.len(), 20);
+    let nea = (roll.windows(2).map(|w| (w[1] - w[0]).powi(2)).sum::<f64>() / (2.0 * 19.0)).sqrt();
+    let report = std::fs::read_to_string(out_dir.join("report.md")).unwrap();
+    assert!(report.contains("## Error terms (ECSS-E-ST-60-20C)"), "{report}");
+    let row = report.lines().find(|l| l.starts_with("| gauss_fit | 20 | ")).unwrap_or_else(|| panic!("{report}"));
+    let nea_cell = row.split('|').nth(5).unwrap().trim();
+    let reported: f64 = nea_cell.rsplit(" / ").next().unwrap().parse().unwrap();
+    assert!((reported - nea).abs() <= 0.006, "roll NEA {reported} in the report vs {nea:.3} from frames.csv: {row}");
 
     // Rerun: the offline evaluation's and the live bridge's recordings, read by the Rerun SDK
     // of the same version (`rerun rrd verify`, RrdReader): entities, rows, a blueprint, and the

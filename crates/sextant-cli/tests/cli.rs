@@ -334,6 +334,51 @@ fn solve_identifies_rendered_frames_and_star_lists() {
         "{}",
         String::from_utf8_lossy(&o.stdout)
     );
+    // A small rate sweep (docs/streaks.md): a row per rate, the CSV and the plot; no wrong attitude.
+    let sweep = dir.path().join("sweep");
+    let o = run(&["--benchmark", "4", "--rate-deg-s", "0,2", "--sweep-out", sweep.to_str().expect("utf-8")]);
+    let text = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert!(o.status.success(), "{text}{}", stderr(&o));
+    let csv = std::fs::read_to_string(sweep.join("rate_sweep.csv")).expect("rate_sweep.csv");
+    let rows: Vec<Vec<&str>> = csv.lines().skip(1).map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len(), 4, "lost in space and tracking at each rate: {csv}");
+    for r in &rows {
+        assert_eq!(r[6], "0", "no wrong identification: {csv}");
+    }
+    assert!(rows[2][1].parse::<f64>().unwrap() > 5.0, "2°/s smears the stars: {csv}");
+    assert!(sweep.join("rate_sweep.png").exists());
+    let o = run(&["--benchmark", "2", "--rate-deg-s", "-1"]);
+    assert!(!o.status.success() && stderr(&o).contains("rates must be 0 to 90"), "{}", stderr(&o));
+}
+
+/// `montecarlo --error-model` (docs/error-model.md) writes a table the library reads, its cells
+/// and the plot; the Gaussian fit comes out efficient (inflation 1 within 4 standard errors).
+#[test]
+fn montecarlo_calibrates_the_error_model() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let table = dir.path().join("em.csv");
+    let o = sextant(&[
+        "montecarlo",
+        "--runs",
+        "2000",
+        "--mags",
+        "3,5",
+        "--error-model",
+        table.to_str().expect("utf-8"),
+        "--out",
+        dir.path().to_str().expect("utf-8"),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = std::fs::read_to_string(&table).expect("the table");
+    let rows: Vec<Vec<&str>> =
+        text.lines().filter(|l| !l.starts_with('#')).skip(1).map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len(), 14, "{text}");
+    for r in rows.iter().filter(|r| r[0] == "gauss_fit") {
+        let (k, se) = (r[4].parse::<f64>().unwrap(), r[6].parse::<f64>().unwrap() / 2.0);
+        assert!((k - 1.0).abs() < 4.0 * se + 0.05, "{r:?}");
+    }
+    assert!(dir.path().join("inflation.png").exists() && dir.path().join("error_model_cells.csv").exists());
+    assert!(String::from_utf8_lossy(&o.stdout).contains("| iwcog |"));
 }
 
 #[test]

@@ -179,36 +179,27 @@ fn run_chunk(cfg: &MonteCarloConfig, magnitude: f64, runs: std::ops::Range<u32>,
     }
 }
 
-/// Run the experiment on `threads` threads (0 = 1). `progress` is called with the number of
-/// windows finished since its last call, from worker threads.
-pub fn run(cfg: &MonteCarloConfig, threads: usize, progress: &(dyn Fn(u64) + Sync)) -> Result<MonteCarloResults> {
-    cfg.validate()?;
-    let chunks_per_mag = cfg.runs.div_ceil(CHUNK_RUNS) as usize;
-    let items = cfg.magnitudes.len() * chunks_per_mag;
+/// `work(item)` for every `item` in `0..items` on `threads` threads (0 = 1), results in item
+/// order (threads take items in turn: same results for any thread count).
+fn parallel_items<T: Send>(items: usize, threads: usize, work: &(dyn Fn(usize) -> T + Sync)) -> Result<Vec<T>> {
     let next = AtomicUsize::new(0);
     let threads = threads.clamp(1, items.max(1));
-    let work = |_: usize| {
-        let mut done: Vec<(usize, Vec<Outcome>)> = Vec::new();
+    let worker = |_: usize| {
+        let mut done: Vec<(usize, T)> = Vec::new();
         loop {
             let item = next.fetch_add(1, Ordering::Relaxed);
             if item >= items {
                 break;
             }
-            let (mi, ci) = (item / chunks_per_mag, (item % chunks_per_mag) as u32);
-            let start = ci * CHUNK_RUNS;
-            let end = (start + CHUNK_RUNS).min(cfg.runs);
-            let mut out = Vec::with_capacity(((end - start) as usize) * cfg.algorithms.len());
-            run_chunk(cfg, cfg.magnitudes[mi], start..end, &mut out);
-            progress(u64::from(end - start));
-            done.push((item, out));
+            done.push((item, work(item)));
         }
         done
     };
-    let mut all: Vec<(usize, Vec<Outcome>)> = if threads == 1 {
-        work(0)
+    let mut all: Vec<(usize, T)> = if threads == 1 {
+        worker(0)
     } else {
         std::thread::scope(|s| {
-            let handles: Vec<_> = (0..threads).map(|t| s.spawn(move || work(t))).collect();
+            let handles: Vec<_> = (0..threads).map(|t| s.spawn(move || worker(t))).collect();
             handles.into_iter().flat_map(|h| h.join().unwrap_or_default()).collect()
         })
     };
@@ -221,11 +212,29 @@ pub fn run(cfg: &MonteCarloConfig, threads: usize, progress: &(dyn Fn(u64) + Syn
             expected: "every work item to finish (a worker thread panicked)",
         });
     }
+    Ok(all.into_iter().map(|(_, t)| t).collect())
+}
+
+/// Run the experiment on `threads` threads (0 = 1). `progress` is called with the number of
+/// windows finished since its last call, from worker threads.
+pub fn run(cfg: &MonteCarloConfig, threads: usize, progress: &(dyn Fn(u64) + Sync)) -> Result<MonteCarloResults> {
+    cfg.validate()?;
+    let chunks_per_mag = cfg.runs.div_ceil(CHUNK_RUNS) as usize;
+    let items = cfg.magnitudes.len() * chunks_per_mag;
+    let all = parallel_items(items, threads, &|item| {
+        let (mi, ci) = (item / chunks_per_mag, (item % chunks_per_mag) as u32);
+        let start = ci * CHUNK_RUNS;
+        let end = (start + CHUNK_RUNS).min(cfg.runs);
+        let mut out = Vec::with_capacity(((end - start) as usize) * cfg.algorithms.len());
+        run_chunk(cfg, cfg.magnitudes[mi], start..end, &mut out);
+        progress(u64::from(end - start));
+        out
+    })?;
     let k = cfg.algorithms.len();
     let mut cells = Vec::with_capacity(cfg.magnitudes.len() * k);
     for (mi, &mag) in cfg.magnitudes.iter().enumerate() {
         let bound = crlb(&cfg.model, mag, cfg.crlb_grid)?;
-        let outcomes = all[mi * chunks_per_mag..(mi + 1) * chunks_per_mag].iter().flat_map(|(_, o)| o.iter());
+        let outcomes = all[mi * chunks_per_mag..(mi + 1) * chunks_per_mag].iter().flat_map(|o| o.iter());
         let mut per_alg: Vec<(Vec<f64>, Vec<f64>, [u32; 5])> =
             (0..k).map(|_| (Vec::new(), Vec::new(), [0; 5])).collect();
         for (i, o) in outcomes.enumerate() {
@@ -289,12 +298,184 @@ fn summarise(
     }
 }
 
+/// One (algorithm, magnitude) cell of the centroid error-model calibration
+/// ([`crate::measure::error_model`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ErrorCell {
+    /// The algorithm.
+    pub algorithm: AlgorithmId,
+    /// True magnitude of the star.
+    pub magnitude: f64,
+    /// Windows run.
+    pub runs: u32,
+    /// Windows that gave a centroid with a finite bound at the estimate (what the detector keeps).
+    pub valid: u32,
+    /// Geometric mean of the signal-to-noise ratio the algorithm measured
+    /// ([`crate::measure::error_model::snr`] of its flux).
+    pub snr: f64,
+    /// Mean 2-D NEES `eᵀ C⁻¹ e` of the centroid error against the Cramér–Rao bound at the
+    /// estimate (2 for an efficient, unbiased estimator).
+    pub nees: f64,
+    /// Standard error of `nees`.
+    pub nees_se: f64,
+    /// RMS of `|e|`, pixels.
+    pub rms_px: f64,
+}
+
+impl ErrorCell {
+    /// The inflation `nees / 2` the error model scales the bound by.
+    pub fn inflation(&self) -> f64 {
+        self.nees / 2.0
+    }
+}
+
+/// Calibrate the centroid error model: for every (algorithm, magnitude) of `cfg`, the mean
+/// normalised squared error of the algorithm's centroids against the Cramér–Rao bound computed
+/// where the detector computes it (at the estimated position and flux). Same windows, seeds and
+/// determinism as [`run`]; cells ordered by magnitude, then algorithm.
+pub fn calibrate_errors(
+    cfg: &MonteCarloConfig,
+    threads: usize,
+    progress: &(dyn Fn(u64) + Sync),
+) -> Result<Vec<ErrorCell>> {
+    use crate::measure::crlb::fisher_information;
+    use crate::measure::error_model::snr;
+    cfg.validate()?;
+    let chunks_per_mag = cfg.runs.div_ceil(CHUNK_RUNS) as usize;
+    let k = cfg.algorithms.len();
+    // Per item and algorithm: (valid, Σ nees, Σ nees², Σ ln snr, Σ |e|²).
+    type Sums = (u32, f64, f64, f64, f64);
+    let all = parallel_items(cfg.magnitudes.len() * chunks_per_mag, threads, &|item| {
+        let (mi, ci) = (item / chunks_per_mag, (item % chunks_per_mag) as u32);
+        let (start, end) = (ci * CHUNK_RUNS, ((ci + 1) * CHUNK_RUNS).min(cfg.runs));
+        let mut sums: Vec<Sums> = vec![(0, 0.0, 0.0, 0.0, 0.0); k];
+        let mut w = Window::zeros(cfg.model.size_px);
+        for r in start..end {
+            let truth = simulate_window(&cfg.model, cfg.seed, cfg.magnitudes[mi], u64::from(r), &mut w);
+            if check_window(&w).is_err() {
+                continue;
+            }
+            let bg = edge_background(&w);
+            for (ai, &alg) in cfg.algorithms.iter().enumerate() {
+                let Ok(c) = centroid_with_background(alg, &w, &bg, &cfg.centroid) else { continue };
+                let info = fisher_information(&cfg.model, c.x_px, c.y_px, c.flux_dn.max(1e-6));
+                let Some(cov) = info.try_inverse().filter(|m| m.iter().all(|x| x.is_finite())) else { continue };
+                let c2 = nalgebra::Matrix2::new(cov[(0, 0)], cov[(0, 1)], cov[(1, 0)], cov[(1, 1)]);
+                let Some(ci2) = c2.try_inverse().filter(|_| c2[(0, 0)] > 0.0 && c2[(1, 1)] > 0.0) else { continue };
+                let e = nalgebra::Vector2::new(c.x_px - truth.x_px, c.y_px - truth.y_px);
+                let nees = (e.transpose() * ci2 * e)[(0, 0)];
+                let s = snr(c.flux_dn, &cfg.model.sensor, cfg.model.psf.sigma_px);
+                let t = &mut sums[ai];
+                *t = (t.0 + 1, t.1 + nees, t.2 + nees * nees, t.3 + s.max(1e-300).ln(), t.4 + e.norm_squared());
+            }
+        }
+        progress(u64::from(end - start));
+        sums
+    })?;
+    let mut cells = Vec::with_capacity(cfg.magnitudes.len() * k);
+    for (mi, &magnitude) in cfg.magnitudes.iter().enumerate() {
+        for (ai, &algorithm) in cfg.algorithms.iter().enumerate() {
+            let (n, s1, s2, sl, se) = all[mi * chunks_per_mag..(mi + 1) * chunks_per_mag]
+                .iter()
+                .map(|sums| sums[ai])
+                .fold((0, 0.0, 0.0, 0.0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1, a.2 + b.2, a.3 + b.3, a.4 + b.4));
+            let nf = f64::from(n.max(1));
+            let mean = s1 / nf;
+            let var = if n > 1 { ((s2 - nf * mean * mean) / (nf - 1.0)).max(0.0) } else { 0.0 };
+            cells.push(ErrorCell {
+                algorithm,
+                magnitude,
+                runs: cfg.runs,
+                valid: n,
+                snr: if n > 0 { (sl / nf).exp() } else { 0.0 },
+                nees: if n > 0 { mean } else { f64::NAN },
+                nees_se: (var / nf).sqrt(),
+                rms_px: if n > 0 { (se / nf).sqrt() } else { f64::NAN },
+            });
+        }
+    }
+    Ok(cells)
+}
+
+/// The rows of `cells` an error-model table keeps, per algorithm in increasing signal-to-noise
+/// ratio: cells where at least 20 % of the windows gave a centroid, scanned from faint to bright,
+/// each kept only if its ratio exceeds the last kept one (saturation makes the measured ratio
+/// stop growing at the bright end).
+pub fn error_model_rows(cells: &[ErrorCell]) -> Vec<ErrorCell> {
+    let mut algs: Vec<AlgorithmId> = Vec::new();
+    for c in cells {
+        if !algs.contains(&c.algorithm) {
+            algs.push(c.algorithm);
+        }
+    }
+    let mut rows = Vec::new();
+    for a in algs {
+        let mut mine: Vec<&ErrorCell> = cells.iter().filter(|c| c.algorithm == a).collect();
+        mine.sort_by(|x, y| y.magnitude.total_cmp(&x.magnitude));
+        let mut last = 0.0;
+        for c in mine {
+            if 5 * u64::from(c.valid) >= u64::from(c.runs) && c.nees.is_finite() && c.nees > 0.0 && c.snr > last {
+                last = c.snr;
+                rows.push(*c);
+            }
+        }
+    }
+    rows
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
     fn small() -> MonteCarloConfig {
         MonteCarloConfig { runs: 1_200, magnitudes: vec![3.0, 6.5], ..Default::default() }
+    }
+
+    /// The shipped error model (`measure/error_model.csv`) is what its command writes: the cells
+    /// at V 2, 4 and 6 recomputed with the calibration's settings (10,000 windows, seed 1; a
+    /// magnitude's windows do not depend on the other magnitudes of the sweep) match the file to
+    /// its printed precision. Regenerate the file with
+    /// `sextant montecarlo --error-model crates/sextant-core/src/measure/error_model.csv --mags 0:8:0.2 --out out/error_model`
+    /// after a change to an algorithm, the window model or the bound.
+    #[test]
+    fn the_shipped_error_model_is_what_its_command_writes() {
+        let cfg = MonteCarloConfig { runs: 10_000, magnitudes: vec![2.0, 4.0, 6.0], seed: 1, ..Default::default() };
+        let cells = calibrate_errors(&cfg, 2, &|_| {}).unwrap();
+        let csv = crate::measure::error_model::SHIPPED_CSV;
+        assert!(csv.contains("10000 windows per magnitude") && csv.contains("seed 1,"), "the file's settings changed");
+        let mut checked = 0;
+        for c in &cells {
+            let row = csv
+                .lines()
+                .find(|l| l.starts_with(&format!("{},{},", c.algorithm.name(), c.magnitude)))
+                .unwrap_or_else(|| panic!("no row for {} at {}", c.algorithm.name(), c.magnitude));
+            let f: Vec<f64> = row.split(',').skip(2).map(|x| x.parse().unwrap()).collect();
+            assert_eq!(f[0], f64::from(c.valid), "{row}");
+            for (got, want) in [(c.snr, f[1]), (c.inflation(), f[2]), (c.nees_se, f[4])] {
+                assert!((got - want).abs() <= 1e-6 * want.abs().max(1.0), "{row}: {got} vs {want}");
+            }
+            checked += 1;
+        }
+        assert_eq!(checked, 21);
+    }
+
+    #[test]
+    fn error_model_rows_keep_measured_cells_in_increasing_snr() {
+        let cell = |m: f64, valid: u32, snr: f64| ErrorCell {
+            algorithm: AlgorithmId::Cog,
+            magnitude: m,
+            runs: 100,
+            valid,
+            snr,
+            nees: 4.0,
+            nees_se: 0.1,
+            rms_px: 0.1,
+        };
+        // Too few valid at V 8; the ratio stops growing at V 1 (saturation).
+        let rows =
+            error_model_rows(&[cell(1.0, 100, 40.0), cell(2.0, 100, 50.0), cell(5.0, 90, 10.0), cell(8.0, 10, 1.0)]);
+        assert_eq!(rows.iter().map(|r| r.magnitude).collect::<Vec<_>>(), vec![5.0, 2.0]);
+        assert_eq!(rows[0].inflation(), 2.0);
     }
 
     #[test]

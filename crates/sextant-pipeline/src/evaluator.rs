@@ -46,6 +46,8 @@ pub struct Outputs {
     pub centroid: Vec<CentroidError>,
     /// Attitude scores completed by the message.
     pub attitude: Vec<AttitudeError>,
+    /// Of the valid ones, the stamp (s) and the error about the sensor axes ([`error_axes_arcsec`]).
+    pub attitude_axes: Vec<(f64, [f64; 3])>,
 }
 
 /// The evaluator.
@@ -103,6 +105,9 @@ impl Evaluator {
             match attitude_error(truth, stars, att, &self.cfg) {
                 Ok(e) => out.attitude.push(e),
                 Err(e) => log::warn!("frame at {:.3} s: {e:#}", t.as_secs_f64()),
+            }
+            if let Ok(Some(axes)) = error_axes_arcsec(truth, att) {
+                out.attitude_axes.push((t.as_secs_f64(), axes));
             }
             self.pending.remove(&t);
         }
@@ -174,6 +179,9 @@ pub struct Scores {
     pub stars_matched: u64,
     /// Clean detections matching no true star.
     pub spurious: u64,
+    /// `(stamp s, error about sensor x, y, z arcsec)` of the valid attitudes added with
+    /// [`Scores::add_error_axes`], for [`Scores::error_terms`].
+    pub error_series: Vec<(f64, [f64; 3])>,
 }
 
 impl Scores {
@@ -195,6 +203,19 @@ impl Scores {
         if e.nees.is_finite() {
             self.sum_nees += e.nees;
         }
+    }
+
+    /// Add a valid attitude's error about the sensor axes ([`error_axes_arcsec`]) at `stamp_s`.
+    pub fn add_error_axes(&mut self, stamp_s: f64, axes_arcsec: [f64; 3]) {
+        if stamp_s.is_finite() && axes_arcsec.iter().all(|a| a.is_finite()) {
+            self.error_series.push((stamp_s, axes_arcsec));
+        }
+    }
+
+    /// The attitude error split into the terms of a star-sensor specification
+    /// ([`ErrorTerms`]), from the series added with [`Scores::add_error_axes`].
+    pub fn error_terms(&self) -> ErrorTerms {
+        ErrorTerms::of(&self.error_series)
     }
 
     /// Add a star-list score.
@@ -241,6 +262,78 @@ impl Scores {
     pub fn spurious_per_frame(&self) -> f64 {
         self.spurious as f64 / self.frames.max(1) as f64
     }
+}
+
+/// The attitude error of a run split as ECSS-E-ST-60-20C splits a star sensor's error, per
+/// sensor axis (x and y cross-boresight, z the roll about the boresight), arcsec:
+///
+/// | term | here | ECSS-E-ST-60-20C |
+/// |---|---|---|
+/// | `bias` | the mean error | bias (the constant part) |
+/// | `low_frequency` | `sqrt(max(0, var − nea²))`: the error that changes slowly from frame to frame | low-frequency error: FOV and pixel spatial errors (the centroid biases of the stars in view, which change as they move across the field), thermo-elastic (none in a simulation) |
+/// | `nea` | `sqrt(Σ (e[k+1] − e[k])² / 2(n−1))` over consecutive frames | temporal noise, the noise-equivalent angle (white from frame to frame: its variance is half that of a difference) |
+/// | `rms` | `sqrt(bias² + var)` | the total |
+///
+/// Pairs of frames further apart than 1.5 times the median interval (a frame not solved between
+/// them) are left out of the temporal noise. With fewer than 2 frames the terms are NaN.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ErrorTerms {
+    /// Frames in the series.
+    pub frames: usize,
+    /// Mean error per axis.
+    pub bias: [f64; 3],
+    /// Slowly varying error per axis (spatial errors).
+    pub low_frequency: [f64; 3],
+    /// Temporal noise per axis (noise-equivalent angle, 1σ).
+    pub nea: [f64; 3],
+    /// Total RMS per axis.
+    pub rms: [f64; 3],
+}
+
+impl ErrorTerms {
+    /// The terms of a series of `(stamp s, [x, y, z] arcsec)` (sorted by stamp here).
+    pub fn of(series: &[(f64, [f64; 3])]) -> ErrorTerms {
+        let mut s: Vec<(f64, [f64; 3])> = series.to_vec();
+        s.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let n = s.len();
+        let nan = [f64::NAN; 3];
+        let mut out = ErrorTerms { frames: n, bias: nan, low_frequency: nan, nea: nan, rms: nan };
+        if n < 2 {
+            return out;
+        }
+        let mut gaps: Vec<f64> = s.windows(2).map(|w| w[1].0 - w[0].0).collect();
+        gaps.sort_by(f64::total_cmp);
+        let limit = 1.5 * gaps[gaps.len() / 2];
+        for axis in 0..3 {
+            let mean = s.iter().map(|e| e.1[axis]).sum::<f64>() / n as f64;
+            let var = s.iter().map(|e| (e.1[axis] - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
+            let (mut d2, mut pairs) = (0.0, 0usize);
+            for w in s.windows(2).filter(|w| w[1].0 - w[0].0 <= limit) {
+                d2 += (w[1].1[axis] - w[0].1[axis]).powi(2);
+                pairs += 1;
+            }
+            let nea = if pairs > 0 { (d2 / (2.0 * pairs as f64)).sqrt() } else { f64::NAN };
+            out.bias[axis] = mean;
+            out.nea[axis] = nea;
+            out.low_frequency[axis] = (var - nea * nea).max(0.0).sqrt();
+            out.rms[axis] = (mean * mean + var).sqrt();
+        }
+        out
+    }
+}
+
+/// The error of a valid solution about the sensor axes, arcsec: the rotation vector `φ` of
+/// `sensor_from_inertial(truth) · inertial_from_sensor(estimate)`, the estimated sensor frame
+/// seen from the true one (x, y cross-boresight, z the roll about the boresight). `None` for an
+/// invalid solution; an error for a malformed quaternion.
+pub fn error_axes_arcsec(truth: &SkyTruth, att: &AttitudeSolution) -> Result<Option<[f64; 3]>> {
+    if !att.valid {
+        return Ok(None);
+    }
+    let t = attitude_from_msg(&truth.inertial_from_sensor)?;
+    let e = attitude_from_msg(&att.inertial_from_sensor)?;
+    let phi: Vector3<f64> = (t.sensor_from_inertial() * e.inertial_from_sensor()).scaled_axis() * ARCSEC_PER_RAD;
+    Ok(Some([phi.x, phi.y, phi.z]))
 }
 
 /// Score a star list.
@@ -297,9 +390,8 @@ pub fn attitude_error(
     if !att.valid {
         return Ok(out);
     }
-    let t = attitude_from_msg(&truth.inertial_from_sensor)?;
-    let e = attitude_from_msg(&att.inertial_from_sensor)?;
-    let phi: Vector3<f64> = (t.sensor_from_inertial() * e.inertial_from_sensor()).scaled_axis();
+    let Some(axes) = error_axes_arcsec(truth, att)? else { return Ok(out) };
+    let phi = Vector3::from(axes) / ARCSEC_PER_RAD;
     out.cross_boresight_arcsec = phi.x.hypot(phi.y) * ARCSEC_PER_RAD;
     out.roll_arcsec = phi.z * ARCSEC_PER_RAD;
     out.total_arcsec = phi.norm() * ARCSEC_PER_RAD;
@@ -324,6 +416,47 @@ pub fn attitude_error(
 mod tests {
     use super::*;
     use sextant_msgs::sextant::{StarObservation, TrueStar};
+
+    /// A bias, a slow sinusoid (the spatial error) and white noise per axis come out as the
+    /// three terms. n = 4000 frames: the NEA's relative standard error is 1/sqrt(2n) = 1.1 %, the
+    /// bias's σ/sqrt(n) (the sinusoid spans whole periods), tolerances 5 of them.
+    #[test]
+    fn error_terms_split_bias_slow_error_and_temporal_noise() {
+        use rand::Rng;
+        let mut rng = sextant_core::rng::stream(5, &[]);
+        let (bias, slow, white) = ([1.0, -2.0, 5.0], [0.0, 2.0, 4.0], [0.5, 1.0, 3.0]);
+        let n = 4000;
+        let mut series: Vec<(f64, [f64; 3])> = (0..n)
+            .map(|k| {
+                let t = k as f64 * 0.1;
+                let phase = 2.0 * std::f64::consts::PI * k as f64 / 400.0;
+                let mut e = [0.0; 3];
+                for a in 0..3 {
+                    let g: f64 = rng.sample(rand_distr::StandardNormal);
+                    e[a] = bias[a] + slow[a] * phase.sin() + white[a] * g;
+                }
+                (t, e)
+            })
+            .collect();
+        // An unsolved frame: the pair around the gap is left out; and arrival order does not matter.
+        series.remove(1234);
+        series.swap(0, 10);
+        let t = ErrorTerms::of(&series);
+        assert_eq!(t.frames, n - 1);
+        for a in 0..3 {
+            let nea_tol = 5.0 * white[a] / (2.0 * n as f64).sqrt();
+            assert!((t.nea[a] - white[a]).abs() < nea_tol, "axis {a}: nea {} vs {}", t.nea[a], white[a]);
+            assert!((t.bias[a] - bias[a]).abs() < 5.0 * white[a] / (n as f64).sqrt(), "axis {a}: bias {}", t.bias[a]);
+            let lf = slow[a] / 2f64.sqrt();
+            // The slow term's own scatter: var − nea² carries the NEA's error, ~2σ·δσ.
+            let lf_tol =
+                if lf > 0.0 { 5.0 * white[a] * nea_tol / lf + 0.05 * lf } else { (4.0 * white[a] * nea_tol).sqrt() };
+            assert!((t.low_frequency[a] - lf).abs() < lf_tol, "axis {a}: low frequency {} vs {lf}", t.low_frequency[a]);
+            let rms = (bias[a] * bias[a] + lf * lf + white[a] * white[a]).sqrt();
+            assert!((t.rms[a] - rms).abs() < 0.03 * rms, "axis {a}: rms {} vs {rms}", t.rms[a]);
+        }
+        assert!(ErrorTerms::of(&series[..1]).nea[0].is_nan());
+    }
 
     fn truth() -> SkyTruth {
         SkyTruth {

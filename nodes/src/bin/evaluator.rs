@@ -77,6 +77,9 @@ fn run() -> Result<()> {
                 s.add_attitude(&a);
                 publish_or_log(&att_err, a, "attitude error");
             }
+            for (stamp_s, axes) in out.attitude_axes {
+                s.add_error_axes(stamp_s, axes);
+            }
         }
     });
     log::info!(
@@ -89,6 +92,20 @@ fn run() -> Result<()> {
         s.mean_nees(),
         s.centroid_rms_px(),
         ev.evicted
+    );
+    let t = s.error_terms();
+    log::info!(
+        "error terms (ECSS-E-ST-60-20C) over {} frames, x / y / roll: bias {:.2} / {:.2} / {:.2}\", low-frequency {:.2} / {:.2} / {:.2}\", temporal noise (NEA) {:.2} / {:.2} / {:.2}\"",
+        t.frames,
+        t.bias[0],
+        t.bias[1],
+        t.bias[2],
+        t.low_frequency[0],
+        t.low_frequency[1],
+        t.low_frequency[2],
+        t.nea[0],
+        t.nea[1],
+        t.nea[2]
     );
     Ok(())
 }

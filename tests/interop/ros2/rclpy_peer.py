@@ -118,8 +118,14 @@ def _quat_mul(a, b):
 
 
 def _angle_arcsec(a, b):
-    dot = abs(sum(x * y for x, y in zip(a, b)))
-    return 2.0 * math.degrees(math.acos(min(1.0, dot))) * 3600.0
+    """The rotation angle between unit quaternions a and b (either sign), in arcseconds.
+
+    4·atan2(|a − b|, |a + b|) with b's sign taken to make a·b ≥ 0: exact down to rounding, where
+    2·acos(a·b) cannot resolve less than ~0.006″ (a·b one ulp below 1 is already 1.5e-8 rad)."""
+    sign = 1.0 if sum(x * y for x, y in zip(a, b)) >= 0.0 else -1.0
+    diff = math.sqrt(sum((x - sign * y) ** 2 for x, y in zip(a, b)))
+    total = math.sqrt(sum((x + sign * y) ** 2 for x, y in zip(a, b)))
+    return 4.0 * math.degrees(math.atan2(diff, total)) * 3600.0
 
 
 def graph(args):

@@ -15,7 +15,8 @@
 //! 4. **Centroid**: the `roi_px`-square region of interest around the peak (default 7: the
 //!    paper's 5x5 centroid window inside a ring for the background) goes through the configured
 //!    algorithm of [`crate::measure::centroid`]. Position covariance: the Cramér–Rao bound of the window
-//!    model at the measured position and flux ([`crate::measure::crlb::fisher_information`]). Direction:
+//!    model at the measured position and flux ([`crate::measure::crlb::fisher_information`]),
+//!    scaled by the algorithm's calibrated inflation ([`crate::measure::error_model`]). Direction:
 //!    the camera's back-projection. SNR: `F / sqrt(F/g + A·v₀)` with `A = 4π(σ² + 1/12)` the
 //!    noise-equivalent area of the PSF and `v₀` the per-pixel floor variance.
 //!
@@ -33,6 +34,7 @@ use crate::image::Window;
 use crate::instrument::InstrumentModel;
 use crate::measure::centroid::{centroid, AlgorithmId, CentroidConfig};
 use crate::measure::crlb::fisher_information;
+use crate::measure::error_model::{CovarianceModel, ErrorModel};
 use crate::window::WindowModel;
 use serde::{Deserialize, Serialize};
 
@@ -82,6 +84,10 @@ pub struct DetectionConfig {
     pub min_blob_px: usize,
     /// Blobs with more pixels are merged. Default 150.
     pub max_blob_px: usize,
+    /// Position covariance of a clean star: `calibrated` (default: the Cramér–Rao bound scaled by
+    /// the algorithm's Monte Carlo error model, [`crate::measure::error_model`]) or
+    /// `cramer_rao` (the bound alone).
+    pub covariance: CovarianceModel,
 }
 
 impl Default for DetectionConfig {
@@ -94,6 +100,7 @@ impl Default for DetectionConfig {
             algorithm: AlgorithmId::GaussFit,
             min_blob_px: 2,
             max_blob_px: 150,
+            covariance: CovarianceModel::Calibrated,
         }
     }
 }
@@ -187,7 +194,9 @@ pub struct StarMeasurement {
     pub x_px: f64,
     /// Centroid, frame pixels.
     pub y_px: f64,
-    /// Position covariance `[[σxx, σxy], [σxy, σyy]]`, px² (Cramér–Rao bound at the estimate).
+    /// Position covariance `[[σxx, σxy], [σxy, σyy]]`, px²: the Cramér–Rao bound at the estimate,
+    /// scaled by the algorithm's error model ([`DetectionConfig::covariance`]); for saturated and
+    /// merged blobs, the fit's own covariance.
     pub cov_px2: [[f64; 2]; 2],
     /// Unit direction in the sensor frame.
     pub direction_sensor: [f64; 3],
@@ -241,12 +250,170 @@ pub fn detect(frame: &Frame, model: &InstrumentModel, cfg: &DetectionConfig) -> 
 }
 
 /// [`detect`], also returning the background map it estimated (for the frame's background level
-/// and noise).
+/// and noise). Streaks are found without a rate: when the shapes of the frame's blobs reveal a
+/// smear ([`crate::measure::streak::estimate_smear`]), the frame is
+/// detected again with the smear that rotation gives at every position expected.
 pub fn detect_with_background(
     frame: &Frame,
     model: &InstrumentModel,
     cfg: &DetectionConfig,
 ) -> Result<(Vec<Detection>, BackgroundMap)> {
+    let (dets, bg, shapes) = detect_inner(frame, model, cfg, &|_, _| None)?;
+    match crate::measure::streak::estimate_smear(&shapes, &model.camera, model.psf.sigma_px) {
+        Some(field) => {
+            let smear = |x: f64, y: f64| field.at(&model.camera, [x, y]);
+            detect_smeared(frame, model, cfg, &smear)
+        }
+        None => Ok((dets, bg)),
+    }
+}
+
+/// [`detect_with_background`] for a sensor moving as `motion` during the exposure (a gyro's
+/// rate, or the rate of the previous solutions): every blob is expected to be smeared as
+/// [`crate::measure::streak::predicted_smear_px`] says where it lies.
+pub fn detect_with_motion(
+    frame: &Frame,
+    model: &InstrumentModel,
+    cfg: &DetectionConfig,
+    motion: &crate::measure::streak::Motion,
+) -> Result<(Vec<Detection>, BackgroundMap)> {
+    let smear = |x: f64, y: f64| crate::measure::streak::predicted_smear_px(&model.camera, [x, y], motion);
+    detect_smeared(frame, model, cfg, &smear)
+}
+
+/// Streaks of at least this length everywhere on the frame are found on the line-filtered frame
+/// ([`detect_filtered`]), pixels.
+pub const FILTER_MIN_SMEAR_PX: f64 = 4.0;
+
+/// Detection with a smear expected: on the line-filtered frame when the smear is at least
+/// [`FILTER_MIN_SMEAR_PX`] at the centre and the four corners, by blobs and their shapes
+/// otherwise.
+fn detect_smeared(
+    frame: &Frame,
+    model: &InstrumentModel,
+    cfg: &DetectionConfig,
+    smear_at: SmearAt,
+) -> Result<(Vec<Detection>, BackgroundMap)> {
+    let (w, h) = (frame.width as f64 - 1.0, frame.height as f64 - 1.0);
+    let long_everywhere = [(0.5, 0.5), (0.0, 0.0), (1.0, 0.0), (0.0, 1.0), (1.0, 1.0)]
+        .iter()
+        .all(|&(a, b)| smear_at(a * w, b * h).is_some_and(|s| s[0].hypot(s[1]) >= FILTER_MIN_SMEAR_PX));
+    if long_everywhere {
+        detect_filtered(frame, model, cfg, smear_at)
+    } else {
+        detect_inner(frame, model, cfg, smear_at).map(|(d, b, _)| (d, b))
+    }
+}
+
+/// Streak detection on the frame averaged along the expected smear
+/// ([`crate::measure::streak::line_filter`], the smear taken at each tile's centre): seeds above
+/// `detect_k_sigma` of the filtered frame's own noise, blobs grown above `grow_k_sigma`. Each blob
+/// is measured on the raw frame: the centre of gravity over the pixels within 2 px of the streak
+/// segment through the blob's filtered centre, recentred once
+/// ([`crate::measure::streak::streak_region`], [`crate::measure::streak::streak_centroid`]).
+/// Flags: `EDGE` when the segment's region leaves the frame, `SATURATED` for a pixel at the ADC
+/// maximum, `MERGED` for a filtered blob more than 1.5 times as long as a streak's (`√2·L`: the
+/// streak convolved with the filter's line) plus 3 px, or wider than a star plus 1.5 px; `FAINT`
+/// for a blob of fewer than `min_blob_px` pixels.
+pub fn detect_filtered(
+    frame: &Frame,
+    model: &InstrumentModel,
+    cfg: &DetectionConfig,
+    smear_at: SmearAt,
+) -> Result<(Vec<Detection>, BackgroundMap)> {
+    use crate::measure::streak::{line_filter, streak_centroid, streak_region, BlobShape, StreakCentroid};
+    check_inputs(frame, model, cfg)?;
+    let (w, h) = (frame.width, frame.height);
+    let bg = estimate_background(frame, cfg.tile_px);
+    let tile = cfg.tile_px;
+    let tile_smear = |tx: usize, ty: usize| {
+        let (x, y) = (((tx * tile + tile / 2).min(w - 1)) as f64, ((ty * tile + tile / 2).min(h - 1)) as f64);
+        smear_at(x, y).unwrap_or([0.0, 0.0])
+    };
+    let g = line_filter(frame, tile, &tile_smear);
+    let gbg = estimate_background(&g, tile);
+    let tile_of = |u: usize, v: usize| (v / tile) * bg.tiles_x + u / tile;
+    let seed_t: Vec<f64> =
+        gbg.level_dn.iter().zip(&gbg.sigma_dn).map(|(l, s)| l + cfg.detect_k_sigma * s.max(1.0)).collect();
+    let grow_t: Vec<f64> =
+        gbg.level_dn.iter().zip(&gbg.sigma_dn).map(|(l, s)| l + cfg.grow_k_sigma * s.max(1.0)).collect();
+    let sat = model.sensor.adc_max_dn();
+    let variance = |signal: f64| model.sensor.pixel_variance_dn2(signal);
+    let var_floor = model.sensor.pixel_variance_dn2(0.0);
+    let nea = 4.0 * std::f64::consts::PI * (model.psf.sigma_px.powi(2) + 1.0 / 12.0);
+    let psf_var = model.psf.sigma_px.powi(2) + 1.0 / 12.0;
+    let mut visited = vec![false; w * h];
+    let (mut stack, mut blob) = (Vec::new(), Vec::new());
+    let mut out = Vec::new();
+    for start in 0..w * h {
+        if visited[start] || f64::from(g.dn[start]) <= seed_t[tile_of(start % w, start / w)] {
+            continue;
+        }
+        let above = |q: usize| f64::from(g.dn[q]) > grow_t[tile_of(q % w, q / w)];
+        flood_fill(start, w, h, &above, &mut visited, &mut stack, &mut blob);
+        let Some(shape) = BlobShape::of(blob.iter().map(|&p| {
+            let (u, v) = (p % w, p / w);
+            (u, v, f64::from(g.dn[p]) - gbg.level_dn[tile_of(u, v)])
+        })) else {
+            continue;
+        };
+        let mut det = unmeasured(frame, &blob);
+        let Some(smear) = smear_at(shape.x_px, shape.y_px) else { continue };
+        let len = smear[0].hypot(smear[1]);
+        let (blob_len, _) = shape.length_and_angle();
+        let [[a, b], [_, c]] = shape.moments_px2;
+        let minor = 0.5 * (a + c) - (0.25 * (a - c).powi(2) + b * b).sqrt();
+        if blob.len() < cfg.min_blob_px {
+            det.flags |= flags::FAINT;
+        } else if blob_len > 1.5 * std::f64::consts::SQRT_2 * len + 3.0 || minor > (psf_var.sqrt() + 1.5).powi(2) {
+            det.flags |= flags::MERGED;
+        }
+        let measure = |centre: [f64; 2]| -> Option<(StreakCentroid, bool)> {
+            let region = streak_region(centre, smear, 2.0, w, h)?;
+            let saturated = region.iter().any(|&(u, v)| f64::from(frame.dn[v * w + u]) >= sat);
+            let px: Vec<(usize, usize, f64)> = region
+                .iter()
+                .map(|&(u, v)| (u, v, f64::from(frame.dn[v * w + u]) - bg.level_dn[tile_of(u, v)]))
+                .collect();
+            streak_centroid(&px, &variance).map(|c| (c, saturated))
+        };
+        match measure([shape.x_px, shape.y_px]).and_then(|(c, _)| measure([c.0, c.1])) {
+            None => det.flags |= flags::EDGE,
+            Some(((x, y, flux, cov), saturated)) => {
+                if saturated {
+                    det.flags |= flags::SATURATED;
+                }
+                if flux > 0.0 {
+                    det.star = star_measurement(x, y, flux, cov, model, var_floor, nea);
+                }
+                if det.star.is_none() {
+                    det.flags |= flags::CENTROID_FAILED;
+                }
+            }
+        }
+        out.push(det);
+    }
+    out.sort_by(|a, b| b.peak_dn.cmp(&a.peak_dn).then(a.peak_px.cmp(&b.peak_px)));
+    Ok((out, bg))
+}
+
+/// A detection of the non-empty `blob` at its brightest pixel (the first in index order among
+/// equals), without flags or a measurement yet.
+fn unmeasured(frame: &Frame, blob: &[usize]) -> Detection {
+    let w = frame.width;
+    let peak = blob.iter().copied().max_by_key(|&p| (frame.dn[p], std::cmp::Reverse(p))).unwrap_or(blob[0]);
+    Detection {
+        peak_px: [peak % w, peak / w],
+        peak_dn: frame.dn[peak],
+        pixel_count: blob.len(),
+        flags: 0,
+        star: None,
+        failure: None,
+    }
+}
+
+/// Valid settings and a frame of the camera's size.
+fn check_inputs(frame: &Frame, model: &InstrumentModel, cfg: &DetectionConfig) -> Result<()> {
     cfg.validate()?;
     model.validate()?;
     let (w, h) = (frame.width, frame.height);
@@ -257,6 +424,52 @@ pub fn detect_with_background(
             expected: "the camera's width x height, with width·height pixels",
         });
     }
+    Ok(())
+}
+
+/// The 8-connected blob of pixels (indices of a `w x h` frame) around `start` for which `above`
+/// holds, into `blob`; marks them `visited`.
+fn flood_fill(
+    start: usize,
+    w: usize,
+    h: usize,
+    above: &dyn Fn(usize) -> bool,
+    visited: &mut [bool],
+    stack: &mut Vec<usize>,
+    blob: &mut Vec<usize>,
+) {
+    blob.clear();
+    stack.clear();
+    stack.push(start);
+    visited[start] = true;
+    while let Some(p) = stack.pop() {
+        blob.push(p);
+        let (pu, pv) = (p % w, p / w);
+        for nv in pv.saturating_sub(1)..(pv + 2).min(h) {
+            for nu in pu.saturating_sub(1)..(pu + 2).min(w) {
+                let q = nv * w + nu;
+                if !visited[q] && above(q) {
+                    visited[q] = true;
+                    stack.push(q);
+                }
+            }
+        }
+    }
+}
+
+/// The expected smear (start to end, px) of a star at a position, if any.
+type SmearAt<'a> = &'a dyn Fn(f64, f64) -> Option<[f64; 2]>;
+
+/// Detection with the smear `smear_at` expected; also the shape of every blob of at least
+/// `min_blob_px` pixels.
+fn detect_inner(
+    frame: &Frame,
+    model: &InstrumentModel,
+    cfg: &DetectionConfig,
+    smear_at: SmearAt,
+) -> Result<(Vec<Detection>, BackgroundMap, Vec<crate::measure::streak::BlobShape>)> {
+    check_inputs(frame, model, cfg)?;
+    let (w, h) = (frame.width, frame.height);
     let bg = estimate_background(frame, cfg.tile_px);
     let sat = model.sensor.adc_max_dn();
     // Per-tile thresholds, as integers compared with the raw DN (d > t  <=>  d >= floor(t) + 1).
@@ -276,6 +489,7 @@ pub fn detect_with_background(
     let half = cfg.roi_px / 2;
     let neighbour_ratio = min_neighbour_ratio(model);
     let mut out = Vec::new();
+    let mut shapes = Vec::new();
     let mut roi = Window::zeros(cfg.roi_px);
     for v in 0..h {
         let row = &frame.dn[v * w..(v + 1) * w];
@@ -291,22 +505,25 @@ pub fn detect_with_background(
                     continue;
                 }
                 // Flood fill over 8-connected pixels above the growth threshold.
-                blob.clear();
-                stack.clear();
-                stack.push(v * w + u);
-                visited[v * w + u] = true;
-                while let Some(p) = stack.pop() {
-                    blob.push(p);
-                    let (pu, pv) = (p % w, p / w);
-                    for nv in pv.saturating_sub(1)..(pv + 2).min(h) {
-                        for nu in pu.saturating_sub(1)..(pu + 2).min(w) {
-                            let q = nv * w + nu;
-                            if !visited[q] && f64::from(frame.dn[q]) > grow_t[tile_of(nu, nv)] {
-                                visited[q] = true;
-                                stack.push(q);
-                            }
-                        }
-                    }
+                let above = |q: usize| f64::from(frame.dn[q]) > grow_t[tile_of(q % w, q / w)];
+                flood_fill(v * w + u, w, h, &above, &mut visited, &mut stack, &mut blob);
+                let shape = (blob.len() >= cfg.min_blob_px)
+                    .then(|| {
+                        crate::measure::streak::BlobShape::of(blob.iter().map(|&p| {
+                            let (u, v) = (p % w, p / w);
+                            (u, v, f64::from(frame.dn[p]) - bg.level_dn[tile_of(u, v)])
+                        }))
+                    })
+                    .flatten();
+                let smear = shape
+                    .and_then(|s| smear_at(s.x_px, s.y_px))
+                    .filter(|m| m[0].hypot(m[1]) >= crate::measure::streak::STREAK_MIN_PX);
+                if let Some(sh) = shape {
+                    shapes.push(sh);
+                }
+                if let (Some(sh), Some(smear)) = (shape, smear) {
+                    measure_streak(&mut out, frame, &blob, &sh, smear, &bg, &tile_of, sat, model);
+                    continue;
                 }
                 measure_blob(
                     &mut out,
@@ -330,7 +547,75 @@ pub fn detect_with_background(
         }
     }
     out.sort_by(|a, b| b.peak_dn.cmp(&a.peak_dn).then(a.peak_px.cmp(&b.peak_px)));
-    Ok((out, bg))
+    Ok((out, bg, shapes))
+}
+
+/// A blob where a streak of `smear` px is expected: measured by its centre of gravity over the
+/// blob dilated by one pixel ([`crate::measure::streak::streak_centroid`]) when its shape matches
+/// the smear; flagged [`flags::FAINT`] when shorter (a faint streak's fragment) and
+/// [`flags::MERGED`] otherwise; [`flags::EDGE`] when the dilated blob touches the border.
+#[allow(clippy::too_many_arguments)]
+fn measure_streak(
+    out: &mut Vec<Detection>,
+    frame: &Frame,
+    blob: &[usize],
+    shape: &crate::measure::streak::BlobShape,
+    smear: [f64; 2],
+    bg: &BackgroundMap,
+    tile_of: &dyn Fn(usize, usize) -> usize,
+    sat: f64,
+    model: &InstrumentModel,
+) {
+    let (w, h) = (frame.width, frame.height);
+    let mut det = unmeasured(frame, blob);
+    if blob.iter().any(|&p| f64::from(frame.dn[p]) >= sat) {
+        det.flags |= flags::SATURATED;
+    }
+    if !shape.matches(smear) {
+        let (len, _) = shape.length_and_angle();
+        det.flags |= if len < smear[0].hypot(smear[1]) { flags::FAINT } else { flags::MERGED };
+        out.push(det);
+        return;
+    }
+    let (mut u0, mut u1, mut v0, mut v1) = (w, 0, h, 0);
+    for &p in blob {
+        let (u, v) = (p % w, p / w);
+        (u0, u1, v0, v1) = (u0.min(u), u1.max(u), v0.min(v), v1.max(v));
+    }
+    if u0 == 0 || v0 == 0 || u1 + 1 >= w || v1 + 1 >= h {
+        det.flags |= flags::EDGE;
+        out.push(det);
+        return;
+    }
+    // The blob dilated by one pixel, inside its bounding box grown by one.
+    let (bw, bh) = (u1 - u0 + 3, v1 - v0 + 3);
+    let mut region = vec![false; bw * bh];
+    for &p in blob {
+        let (u, v) = (p % w - u0 + 1, p / w - v0 + 1);
+        for dv in 0..3 {
+            for du in 0..3 {
+                region[(v + dv - 1) * bw + u + du - 1] = true;
+            }
+        }
+    }
+    let pixels: Vec<(usize, usize, f64)> = (0..bh)
+        .flat_map(|j| (0..bw).map(move |i| (i, j)))
+        .filter(|&(i, j)| region[j * bw + i])
+        .map(|(i, j)| {
+            let (u, v) = (u0 + i - 1, v0 + j - 1);
+            (u, v, f64::from(frame.dn[v * w + u]) - bg.level_dn[tile_of(u, v)])
+        })
+        .collect();
+    let variance = |signal: f64| model.sensor.pixel_variance_dn2(signal);
+    let var_floor = model.sensor.pixel_variance_dn2(0.0);
+    let nea = 4.0 * std::f64::consts::PI * (model.psf.sigma_px.powi(2) + 1.0 / 12.0);
+    if let Some((x, y, flux, cov)) = crate::measure::streak::streak_centroid(&pixels, &variance) {
+        det.star = star_measurement(x, y, flux, cov, model, var_floor, nea);
+    }
+    if det.star.is_none() {
+        det.flags |= flags::CENTROID_FAILED;
+    }
+    out.push(det);
 }
 
 /// The smallest ratio of the brightest 8-neighbour's signal to the peak pixel's the PSF can
@@ -483,16 +768,21 @@ fn measure_blob(
             let cov =
                 info.try_inverse().filter(|m| m.iter().all(|x| x.is_finite()) && m[(0, 0)] > 0.0 && m[(1, 1)] > 0.0);
             let (x, y) = (u0 as f64 + c.x_px, v0 as f64 + c.y_px);
+            let snr = crate::measure::error_model::snr(c.flux_dn, &model.sensor, model.psf.sigma_px);
+            let k = match cfg.covariance {
+                CovarianceModel::Calibrated => ErrorModel::shipped().inflation(cfg.algorithm, snr),
+                CovarianceModel::CramerRao => 1.0,
+            };
             match (cov, model.camera.unproject([x, y]), model.sensor.magnitude(c.flux_dn)) {
                 (Some(cov), Ok(dir), Some(mag)) => {
                     det.star = Some(StarMeasurement {
                         x_px: x,
                         y_px: y,
-                        cov_px2: [[cov[(0, 0)], cov[(0, 1)]], [cov[(1, 0)], cov[(1, 1)]]],
+                        cov_px2: [[k * cov[(0, 0)], k * cov[(0, 1)]], [k * cov[(1, 0)], k * cov[(1, 1)]]],
                         direction_sensor: [dir.x, dir.y, dir.z],
                         flux_dn: c.flux_dn,
                         magnitude: mag,
-                        snr: c.flux_dn / (c.flux_dn / model.sensor.gain_e_per_dn + nea * var_floor).sqrt(),
+                        snr,
                     });
                 }
                 _ => det.flags |= flags::CENTROID_FAILED,

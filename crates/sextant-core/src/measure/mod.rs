@@ -9,8 +9,10 @@
 //! | detection on a frame: background map, thresholds, blobs, flags, regions of interest | [`detect`] |
 //! | an instrument model estimated from a frame of an unknown camera | [`characterise`] |
 //! | centroiding algorithms (one file per family) | [`centroid`] |
-//! | Cramér–Rao bound of a window (covariance of every measurement) | [`crlb`] |
+//! | Cramér–Rao bound of a window (the base of every measurement's covariance) | [`crlb`] |
+//! | each algorithm's centroid error against the bound, calibrated by Monte Carlo (the detector's covariance) | [`error_model`] |
 //! | fits of merged pairs and saturated stars | [`deblend`] |
+//! | stars smeared by the body rate: expected smear, streak shapes, the frame's common smear, streak centroids | [`streak`] |
 //! | star identification: pattern database, lost in space (known or unknown focal length), tracking, verification | [`identify`] |
 //! | camera calibration from identified stars | [`calibrate`] |
 //! | attitude from vector pairs (Wahba: SVD, QUEST) with covariance | [`wahba`] |
@@ -24,7 +26,9 @@ pub mod characterise;
 pub mod crlb;
 pub mod deblend;
 pub mod detect;
+pub mod error_model;
 pub mod identify;
+pub mod streak;
 pub mod wahba;
 
 use crate::image::Frame;
@@ -35,12 +39,24 @@ use identify::Observed;
 /// Detect and centroid `frame` and return its clean measurements as observations for the
 /// identifier (flagged detections are left out).
 pub fn observe(frame: &Frame, model: &InstrumentModel, cfg: &DetectionConfig) -> crate::Result<Vec<Observed>> {
+    observe_moving(frame, model, cfg, None)
+}
+
+/// [`observe`] with the sensor's motion during the exposure when it is known (a gyro, the rate
+/// of the previous solutions: [`detect::detect_with_motion`]); without it the detector estimates
+/// the smear from the frame's streaks.
+pub fn observe_moving(
+    frame: &Frame,
+    model: &InstrumentModel,
+    cfg: &DetectionConfig,
+    motion: Option<&streak::Motion>,
+) -> crate::Result<Vec<Observed>> {
     let f = model.camera.focal_length_px();
-    Ok(detect::detect(frame, model, cfg)?
-        .iter()
-        .filter_map(|d| d.usable())
-        .map(|m| Observed::from_measurement(m, f))
-        .collect())
+    let (dets, _) = match motion {
+        Some(m) => detect::detect_with_motion(frame, model, cfg, m)?,
+        None => detect::detect_with_background(frame, model, cfg)?,
+    };
+    Ok(dets.iter().filter_map(|d| d.usable()).map(|m| Observed::from_measurement(m, f)).collect())
 }
 
 #[cfg(test)]
