@@ -219,7 +219,8 @@ pub const ESTIMATED_MIN_SMEAR_PX: f64 = 4.0;
 /// shape matches the streak the candidate predicts there ([`BlobShape::matches`], smears of 2 px
 /// or more: shorter ones cannot be told from a round star by their moments). `None` unless at
 /// least 3 blobs match, at least half of the blobs predicted to be streaks do, and the smear
-/// reaches [`ESTIMATED_MIN_SMEAR_PX`] at a corner or the centre of the image.
+/// reaches [`ESTIMATED_MIN_SMEAR_PX`] at one of those blobs (not merely at an extrapolated
+/// corner: a rotation fitted to a real lens's coma can predict long streaks there).
 pub fn estimate_smear(shapes: &[BlobShape], camera: &Camera, psf_sigma_px: f64) -> Option<SmearField> {
     let candidates = [
         common_smear(shapes).map(SmearField::Uniform),
@@ -227,15 +228,11 @@ pub fn estimate_smear(shapes: &[BlobShape], camera: &Camera, psf_sigma_px: f64) 
     ];
     let mut best: Option<(usize, SmearField)> = None;
     for field in candidates.into_iter().flatten() {
-        let (w, h) = (f64::from(camera.width_px) - 1.0, f64::from(camera.height_px) - 1.0);
-        let longest = [[0.0, 0.0], [w, 0.0], [0.0, h], [w, h], [0.5 * w, 0.5 * h]]
-            .iter()
-            .filter_map(|&uv| field.at(camera, uv))
-            .fold(0.0f64, |m, p| m.max(p[0].hypot(p[1])));
-        let (mut long, mut matched) = (0usize, 0usize);
+        let (mut long, mut matched, mut longest) = (0usize, 0usize, 0.0f64);
         for sh in shapes.iter().filter(|s| s.pixels >= 8) {
             let Some(p) = field.at(camera, [sh.x_px, sh.y_px]) else { continue };
             let len = p[0].hypot(p[1]);
+            longest = longest.max(len);
             if len >= 2.0 {
                 long += 1;
                 matched += usize::from(sh.matches(p));
