@@ -180,7 +180,7 @@ fn benchmark(
     }
     bar.finish_and_clear();
     let nf = f64::from(n);
-    let rms = |v: &[f64]| if v.is_empty() { f64::NAN } else { (v.iter().sum::<f64>() / v.len() as f64).sqrt() };
+    let rms = Outcomes::rms;
     println!(
         "{n} seeded attitudes (seed {}), {} catalog, default detection with {algorithm}",
         a.seed,
@@ -236,8 +236,9 @@ impl Outcomes {
         let Some(id) = id else { return };
         let right = id.matches.iter().all(|&(oi, hip)| {
             stars.iter().any(|t| {
-                let o = &obs[oi].direction_sensor;
-                let d = angle_rad(&[o.x, o.y, o.z], &t.direction_sensor);
+                let mut truth_dir = obs[oi].direction_sensor;
+                truth_dir.copy_from_slice(&t.direction_sensor);
+                let d = obs[oi].direction_sensor.angle(&truth_dir);
                 t.hip == hip && d * f_px <= 3.0
             })
         });
@@ -273,13 +274,6 @@ impl Outcomes {
             v.iter().sum::<f64>() / v.len() as f64
         }
     }
-}
-
-/// The angle between two unit vectors, radians (atan2 of the cross and dot products).
-fn angle_rad(a: &[f64; 3], b: &[f64; 3]) -> f64 {
-    let c = [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]];
-    let dot = a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
-    (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt().atan2(dot)
 }
 
 /// Tracking's prior is the truth off by this much about a random axis: what the previous

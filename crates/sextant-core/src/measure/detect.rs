@@ -17,7 +17,7 @@
 //!    algorithm of [`crate::measure::centroid`]. Position covariance: the Cramér–Rao bound of the window
 //!    model at the measured position and flux ([`crate::measure::crlb::fisher_information`]),
 //!    scaled by the algorithm's calibrated inflation ([`crate::measure::error_model`]). Direction:
-//!    the camera's back-projection. SNR: `F / sqrt(F/g + A·v₀)` with `A = 4π(σ² + 1/12)` the
+//!    the camera's back-projection. SNR ([`crate::measure::error_model::snr`]): `F / sqrt(F/g + A·v₀)` with `A = 4π(σ² + 1/12)` the
 //!    noise-equivalent area of the PSF and `v₀` the per-pixel floor variance.
 //!
 //! 5. **Saturated and merged blobs** keep their flag and are measured all the same (real trackers
@@ -339,8 +339,6 @@ pub fn detect_filtered(
         gbg.level_dn.iter().zip(&gbg.sigma_dn).map(|(l, s)| l + cfg.grow_k_sigma * s.max(1.0)).collect();
     let sat = model.sensor.adc_max_dn();
     let variance = |signal: f64| model.sensor.pixel_variance_dn2(signal);
-    let var_floor = model.sensor.pixel_variance_dn2(0.0);
-    let nea = 4.0 * std::f64::consts::PI * (model.psf.sigma_px.powi(2) + 1.0 / 12.0);
     let psf_var = model.psf.sigma_px.powi(2) + 1.0 / 12.0;
     let mut visited = vec![false; w * h];
     let (mut stack, mut blob) = (Vec::new(), Vec::new());
@@ -361,8 +359,7 @@ pub fn detect_filtered(
         let Some(smear) = smear_at(shape.x_px, shape.y_px) else { continue };
         let len = smear[0].hypot(smear[1]);
         let (blob_len, _) = shape.length_and_angle();
-        let [[a, b], [_, c]] = shape.moments_px2;
-        let minor = 0.5 * (a + c) - (0.25 * (a - c).powi(2) + b * b).sqrt();
+        let (_, minor) = shape.principal_moments_px2();
         if blob.len() < cfg.min_blob_px {
             det.flags |= flags::FAINT;
         } else if blob_len > 1.5 * std::f64::consts::SQRT_2 * len + 3.0 || minor > (psf_var.sqrt() + 1.5).powi(2) {
@@ -384,7 +381,7 @@ pub fn detect_filtered(
                     det.flags |= flags::SATURATED;
                 }
                 if flux > 0.0 {
-                    det.star = star_measurement(x, y, flux, cov, model, var_floor, nea);
+                    det.star = star_measurement(x, y, flux, cov, model);
                 }
                 if det.star.is_none() {
                     det.flags |= flags::CENTROID_FAILED;
@@ -484,8 +481,6 @@ fn detect_inner(
     let mut blob: Vec<usize> = Vec::new();
     let wm = model.window_model(cfg.roi_px);
     let ccfg = CentroidConfig::for_model(&wm);
-    let var_floor = model.sensor.pixel_variance_dn2(0.0);
-    let nea = 4.0 * std::f64::consts::PI * (model.psf.sigma_px.powi(2) + 1.0 / 12.0);
     let half = cfg.roi_px / 2;
     let neighbour_ratio = min_neighbour_ratio(model);
     let mut out = Vec::new();
@@ -538,8 +533,6 @@ fn detect_inner(
                     model,
                     &wm,
                     &ccfg,
-                    var_floor,
-                    nea,
                     half,
                     &mut roi,
                 );
@@ -607,10 +600,8 @@ fn measure_streak(
         })
         .collect();
     let variance = |signal: f64| model.sensor.pixel_variance_dn2(signal);
-    let var_floor = model.sensor.pixel_variance_dn2(0.0);
-    let nea = 4.0 * std::f64::consts::PI * (model.psf.sigma_px.powi(2) + 1.0 / 12.0);
     if let Some((x, y, flux, cov)) = crate::measure::streak::streak_centroid(&pixels, &variance) {
-        det.star = star_measurement(x, y, flux, cov, model, var_floor, nea);
+        det.star = star_measurement(x, y, flux, cov, model);
     }
     if det.star.is_none() {
         det.flags |= flags::CENTROID_FAILED;
@@ -640,8 +631,6 @@ fn measure_blob(
     model: &InstrumentModel,
     wm: &WindowModel,
     ccfg: &CentroidConfig,
-    var_floor: f64,
-    nea: f64,
     half: usize,
     roi: &mut Window,
 ) {
@@ -735,13 +724,13 @@ fn measure_blob(
                     out.push(Detection {
                         peak_px: [fu, fv],
                         peak_dn: frame.dn[fv * w + fu],
-                        star: star_measurement(f.x_px, f.y_px, f.flux_dn, f.cov_px2, model, var_floor, nea),
+                        star: star_measurement(f.x_px, f.y_px, f.flux_dn, f.cov_px2, model),
                         ..det
                     });
                 }
             }
             None => {
-                det.star = blob_measurement(&moments, model, wm, var_floor, nea, flags_set);
+                det.star = blob_measurement(&moments, model, wm, flags_set);
                 out.push(det);
             }
         }
@@ -838,15 +827,7 @@ fn fit_blob(
 }
 
 /// A measurement at `(x, y)` with `flux` and `cov`: direction, magnitude and SNR from the model.
-fn star_measurement(
-    x: f64,
-    y: f64,
-    flux: f64,
-    cov: [[f64; 2]; 2],
-    model: &InstrumentModel,
-    var_floor: f64,
-    nea: f64,
-) -> Option<StarMeasurement> {
+fn star_measurement(x: f64, y: f64, flux: f64, cov: [[f64; 2]; 2], model: &InstrumentModel) -> Option<StarMeasurement> {
     let dir = model.camera.unproject([x, y]).ok()?;
     Some(StarMeasurement {
         x_px: x,
@@ -855,7 +836,7 @@ fn star_measurement(
         direction_sensor: [dir.x, dir.y, dir.z],
         flux_dn: flux,
         magnitude: model.sensor.magnitude(flux)?,
-        snr: flux / (flux / model.sensor.gain_e_per_dn + nea * var_floor).sqrt(),
+        snr: crate::measure::error_model::snr(flux, &model.sensor, model.psf.sigma_px),
     })
 }
 
@@ -904,8 +885,6 @@ fn blob_measurement(
     moments: &BlobMoments,
     model: &InstrumentModel,
     wm: &WindowModel,
-    var_floor: f64,
-    nea: f64,
     flags_set: u32,
 ) -> Option<StarMeasurement> {
     let (x, y, s) = (moments.x_px, moments.y_px, moments.signal_dn);
@@ -916,7 +895,7 @@ fn blob_measurement(
         Some(c) => (c[(0, 0)] + allowance, c[(0, 1)], c[(1, 1)] + allowance),
         None => (allowance, 0.0, allowance),
     };
-    star_measurement(x, y, s, [[cxx, cxy], [cxy, cyy]], model, var_floor, nea)
+    star_measurement(x, y, s, [[cxx, cxy], [cxy, cyy]], model)
 }
 
 #[cfg(test)]

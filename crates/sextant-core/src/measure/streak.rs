@@ -92,6 +92,13 @@ impl BlobShape {
         Some(BlobShape { x_px: x, y_px: y, signal_dn: s, moments_px2: m, pixels: n })
     }
 
+    /// The eigenvalues `λ₁ ≥ λ₂` of the second moments, px².
+    pub fn principal_moments_px2(&self) -> (f64, f64) {
+        let [[a, b], [_, c]] = self.moments_px2;
+        let half_diff = (0.25 * (a - c).powi(2) + b * b).sqrt();
+        (0.5 * (a + c) + half_diff, 0.5 * (a + c) - half_diff)
+    }
+
     /// Length (`sqrt(12 (λ₁ − λ₂))`, px) and direction (radians in `(−π/2, π/2]`) of the blob.
     pub fn length_and_angle(&self) -> (f64, f64) {
         let [[a, b], [_, c]] = self.moments_px2;
