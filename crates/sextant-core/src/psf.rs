@@ -283,7 +283,9 @@ mod tests {
     proptest! {
         /// Flux conservation: over a window wide enough to hold the whole PSF, the fractions sum
         /// to 1. The sub-grid rule is a midpoint rule with spacing 1/n; by Poisson summation its
-        /// error is at most 2 exp(-2 pi^2 (sigma n)^2), which sets the tolerance.
+        /// error is at most 2 sum_k exp(-2 pi^2 k^2 (sigma n)^2), which sets the tolerance (the
+        /// k >= 2 terms matter at small sigma n: SubGrid(1) at sigma 0.3 errs by 0.34009, the
+        /// k = 1 term alone allows 0.33848).
         #[test]
         fn flux_is_conserved(c in 15.0f64..16.0, sigma in 0.3f64..2.0, n in 1u32..12) {
             let psf = GaussianPsf { sigma_px: sigma };
@@ -294,7 +296,7 @@ mod tests {
                 let total: f64 = p.value[..31].iter().sum();
                 let sn = sigma * f64::from(n);
                 let tol = if sampling == PixelSampling::Exact { 1e-9 } else {
-                    2.0 * (-2.0 * std::f64::consts::PI.powi(2) * sn * sn).exp() + 1e-9
+                    (1..=10).map(|k| 2.0 * (-2.0 * std::f64::consts::PI.powi(2) * f64::from(k * k) * sn * sn).exp()).sum::<f64>() + 1e-9
                 };
                 prop_assert!((total - 1.0).abs() < tol, "{:?} sigma {} total {}", sampling, sigma, total);
             }
