@@ -116,6 +116,7 @@ pub fn all_definitions() -> Vec<(String, &'static str)> {
         entry::<geometry_msgs::PoseStamped>(),
         entry::<rosgraph_msgs::Clock>(),
         entry::<sensor_msgs::CompressedImage>(),
+        entry::<sensor_msgs::Imu>(),
         entry::<geometry_msgs::Transform>(),
         entry::<geometry_msgs::TransformStamped>(),
         entry::<geometry_msgs::PoseWithCovariance>(),

@@ -1,5 +1,6 @@
 //! `sensor_msgs`.
 
+use crate::geometry_msgs::{Quaternion, Vector3};
 use crate::std_msgs::Header;
 use serde::{Deserialize, Serialize};
 
@@ -104,3 +105,27 @@ crate::ros_message!(
     "../defs/sensor_msgs/CompressedImage.msg",
     [Header]
 );
+
+/// `sensor_msgs/msg/Imu`. Sextant's nodes read `angular_velocity`, rad/s, expressed in
+/// `header.frame_id` (the spacecraft body frame or the sensor frame) at `header.stamp`: the gyro
+/// rate for smear prediction and tracking (docs/streaks.md). A covariance whose element 0 is -1
+/// marks that estimate absent (an `angular_velocity` so marked is not used).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Imu {
+    /// Sample time and the frame of the vectors.
+    pub header: Header,
+    /// Orientation (Sextant ignores it).
+    pub orientation: Quaternion,
+    /// Row-major, rad²; element 0 -1 when absent.
+    pub orientation_covariance: [f64; 9],
+    /// Body rate, rad/s.
+    pub angular_velocity: Vector3,
+    /// Row-major, (rad/s)²; element 0 -1 when absent.
+    pub angular_velocity_covariance: [f64; 9],
+    /// Acceleration, m/s² (Sextant ignores it).
+    pub linear_acceleration: Vector3,
+    /// Row-major, (m/s²)²; element 0 -1 when absent.
+    pub linear_acceleration_covariance: [f64; 9],
+}
+
+crate::ros_message!(Imu, "sensor_msgs", "Imu", "../defs/sensor_msgs/Imu.msg", [Header, Quaternion, Vector3]);

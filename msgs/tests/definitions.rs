@@ -125,6 +125,7 @@ fn every_struct_matches_its_msg_field_by_field() {
     errors.extend(check::<geometry_msgs::PoseStamped>());
     errors.extend(check::<rosgraph_msgs::Clock>());
     errors.extend(check::<sensor_msgs::CompressedImage>());
+    errors.extend(check::<sensor_msgs::Imu>());
     errors.extend(check::<geometry_msgs::Transform>());
     errors.extend(check::<geometry_msgs::TransformStamped>());
     errors.extend(check::<geometry_msgs::PoseWithCovariance>());
@@ -140,7 +141,7 @@ fn every_struct_matches_its_msg_field_by_field() {
     errors.extend(check::<sextant::AttitudeSolution>());
     errors.extend(check::<sextant::AttitudeError>());
     errors.extend(check::<sextant::CentroidError>());
-    assert_eq!(all_definitions().len(), 28, "a type was added: check it here too");
+    assert_eq!(all_definitions().len(), 29, "a type was added: check it here too");
     assert!(errors.is_empty(), "\n{}", errors.join("\n"));
 }
 
@@ -266,6 +267,7 @@ fn schema_texts_carry_every_dependency() {
     closure::<geometry_msgs::PoseStamped>();
     closure::<rosgraph_msgs::Clock>();
     closure::<sensor_msgs::CompressedImage>();
+    closure::<sensor_msgs::Imu>();
     closure::<geometry_msgs::PoseWithCovarianceStamped>();
     closure::<tf2_msgs::TFMessage>();
     closure::<diagnostic_msgs::DiagnosticArray>();

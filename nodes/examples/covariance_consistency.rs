@@ -1,6 +1,7 @@
 //! Is the attitude covariance honest? Runs simulator → centroider → estimator → evaluator (the
-//! node libraries, no DDS) over a few scenarios and prints the mean NEES (3 for honest
-//! covariances), the RMS cross-boresight error and the stars used.
+//! node libraries, no DDS; each solution handed back to the centroider, as the graph does) over
+//! a few scenarios and prints the mean NEES (3 for honest covariances), the RMS cross-boresight
+//! error and the stars used.
 //!
 //! ```text
 //! cargo run --release -p sextant-nodes --example covariance_consistency -- [FLOOR_PX] [FRAMES]
@@ -28,9 +29,10 @@ fn main() -> Result<()> {
         ("slew 0.1°/s x, 0.05°/s z (default)", Scenario::default()),
         ("slew 0.5°/s x, 0.1°/s z", slew([0.5, 0.0, 0.1])),
         ("slew 1°/s x", slew([1.0, 0.0, 0.0])),
+        ("slew 2°/s x", slew([2.0, 0.0, 0.0])),
     ] {
         let mut sim = SkySimulator::new(SkySimulatorConfig::default(), catalog.clone())?;
-        let cen = Centroider::new(&CentroiderConfig::default())?;
+        let mut cen = Centroider::new(&CentroiderConfig::default())?;
         let mut est =
             Estimator::new(EstimatorConfig { centroid_floor_px: floor, ..Default::default() }, catalog.clone())?;
         let tr = Trajectory::new(&scenario)?;
@@ -40,7 +42,9 @@ fn main() -> Result<()> {
             let (att, rate) = tr.at(t);
             let f = sim.render(Time::from_secs_f64(t).context("time")?, &att, rate)?;
             let list = cen.process(&f.image)?;
-            let e = attitude_error(&f.truth, &list, &est.process(&list), &EvaluatorConfig::default())?;
+            let sol = est.process(&list);
+            cen.set_solution(&sol)?;
+            let e = attitude_error(&f.truth, &list, &sol, &EvaluatorConfig::default())?;
             if e.valid {
                 solved += 1;
                 nees += e.nees;

@@ -4,18 +4,26 @@
 //!  1. sends the true attitude at `t` to the sky simulator on `/attitude/command` (the simulator
 //!     runs in lockstep mode: one frame per command, stamped `t`);
 //!  2. waits for Sextant's `star_tracker/attitude` with stamp `t` (centroider → estimator);
-//!  3. runs a PD controller on the estimated attitude error to the target, with the true rate
-//!     plus gyro noise as rate feedback;
+//!  3. runs a rate-limited PD controller on the estimated attitude error to the target: the
+//!     commanded rate is the error times 1/s, capped at 2°/s, and the torque drives the body
+//!     rate (true rate plus gyro noise) to it. The target is 20° away, so the spacecraft slews at
+//!     2°/s for about 8 s — 10 px of smear per 0.1 s frame, which the centroider measures as
+//!     streaks — then settles and holds;
 //!  4. integrates the rigid-body dynamics to `t + 0.1 s` (RK4).
 //!
 //! Because every frame is rendered from the command's stamp and the nodes use stamps only, the
 //! loop is deterministic: the same seed gives the same CSV, run after run.
 //!
+//! With `--gyro` the loop also publishes its gyro (the true rate plus noise, `sensor_msgs/Imu` in
+//! `base_link`, stamped `t`) on `imu` before each command: the centroider then predicts the
+//! streaks from it and the estimator tracks by it. Without, both estimate the rate themselves
+//! (from the frame's streaks, from consecutive solutions).
+//!
 //! ```text
-//! launch-scripts/gnc-loop [--isolated] [--steps N] [--out DIR]
+//! launch-scripts/gnc-loop [--isolated] [--steps N] [--gyro] [--out DIR]
 //! ```
-//! (starts the nodes, then this program: `gnc_loop --steps N --out DIR`). Writes `DIR/gnc_loop.csv`
-//! and `DIR/gnc_loop.png` (angle to target, true and estimated; estimation error).
+//! (starts the nodes, then this program: `gnc_loop --steps N [--gyro] --out DIR`). Writes `DIR/gnc_loop.csv`
+//! and `DIR/gnc_loop.png` (angle to target, true and estimated; body rate; estimation error).
 
 use anyhow::{bail, Context, Result};
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
@@ -26,6 +34,7 @@ use ros2_client::NodeOptions;
 use sextant_core::attitude::Attitude;
 use sextant_msgs::builtin_interfaces::Time;
 use sextant_msgs::geometry_msgs::QuaternionStamped;
+use sextant_msgs::sensor_msgs::Imu;
 use sextant_msgs::sextant::AttitudeSolution;
 use sextant_msgs::std_msgs::Header;
 use sextant_nodes::graph;
@@ -77,6 +86,7 @@ struct Row {
     true_to_target_deg: f64,
     est_to_target_deg: f64,
     error_arcsec: f64,
+    rate_deg_s: f64,
     valid: bool,
 }
 
@@ -84,9 +94,10 @@ fn plot(rows: &[Row], path: &std::path::Path) -> Result<()> {
     // The CLI's embedded font (plotters draws no text without one).
     let font = include_bytes!("../../crates/sextant-cli/assets/DejaVuSans.ttf");
     plotters::style::register_font("sans-serif", FontStyle::Normal, font).map_err(|_| anyhow::anyhow!("font"))?;
-    let root = BitMapBackend::new(path, (1000, 700)).into_drawing_area();
+    let root = BitMapBackend::new(path, (1000, 900)).into_drawing_area();
     root.fill(&WHITE)?;
-    let (top, bottom) = root.split_vertically(400);
+    let (top, rest) = root.split_vertically(380);
+    let (middle, bottom) = rest.split_vertically(240);
     let t_max = rows.last().map(|r| r.t).unwrap_or(1.0);
     let a_max = rows.iter().map(|r| r.true_to_target_deg).fold(0.1, f64::max) * 1.1;
     let mut c = ChartBuilder::on(&top)
@@ -104,6 +115,15 @@ fn plot(rows: &[Row], path: &std::path::Path) -> Result<()> {
         .label("Sextant's estimate")
         .legend(|(x, y)| Circle::new((x + 10, y), 2, RED.filled()));
     c.configure_series_labels().border_style(BLACK).background_style(WHITE).draw()?;
+    let w_max = rows.iter().map(|r| r.rate_deg_s).fold(0.1, f64::max) * 1.15;
+    let mut c = ChartBuilder::on(&middle)
+        .caption("Body rate (true)", ("sans-serif", 20))
+        .margin(10)
+        .x_label_area_size(35)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.0..t_max, 0.0..w_max)?;
+    c.configure_mesh().x_desc("time, s").y_desc("deg/s").draw()?;
+    c.draw_series(LineSeries::new(rows.iter().map(|r| (r.t, r.rate_deg_s)), light_blue.stroke_width(3)))?;
     let e_max = rows.iter().filter(|r| r.valid).map(|r| r.error_arcsec).fold(1.0, f64::max) * 1.1;
     let mut c = ChartBuilder::on(&bottom)
         .caption("Estimation error (truth vs Sextant)", ("sans-serif", 20))
@@ -120,17 +140,19 @@ fn plot(rows: &[Row], path: &std::path::Path) -> Result<()> {
 fn main() -> Result<()> {
     init_logging(Some("warn"));
     let mut args = std::env::args().skip(1);
-    let (mut steps, mut out) = (300u32, PathBuf::from("runs/gnc_loop"));
+    let (mut steps, mut out, mut publish_gyro) = (300u32, PathBuf::from("runs/gnc_loop"), false);
     while let Some(a) = args.next() {
         match a.as_str() {
             "--steps" => steps = args.next().context("--steps N")?.parse().context("--steps")?,
             "--out" => out = PathBuf::from(args.next().context("--out DIR")?),
-            other => bail!("unknown argument {other} (--steps N, --out DIR)"),
+            "--gyro" => publish_gyro = true,
+            other => bail!("unknown argument {other} (--steps N, --gyro, --out DIR)"),
         }
     }
     std::fs::create_dir_all(&out)?;
     let mut ros = RosNode::start(Names::new("/", "gnc_loop", vec![])?, NodeOptions::new())?;
     let command = ros.publisher_on::<QuaternionStamped>(&graph::ATTITUDE_COMMAND)?;
+    let imu = ros.publisher_on::<Imu>(&graph::IMU)?;
     let attitude = ros.subscribe_to::<AttitudeSolution>(&graph::ATTITUDE)?;
     // Wait for the simulator's command reader, then a moment for the rest of the graph.
     let t0 = Instant::now();
@@ -145,9 +167,12 @@ fn main() -> Result<()> {
     let dt = 0.1;
     let j = Matrix3::from_diagonal(&Vector3::new(10.0, 12.0, 8.0)); // kg m²
     let start = Attitude::from_ra_dec_roll_deg(83.8, -1.2, 0.0)?.inertial_from_sensor();
-    // Target: 2° about sensor x and 1° about y from the start.
-    let target = start * UnitQuaternion::from_scaled_axis(Vector3::new(2f64.to_radians(), 1f64.to_radians(), 0.0));
-    let (kp, kd) = (1.0, 5.0); // N m / rad, N m s / rad: ω_n 0.3 rad/s, ζ 0.8 about x
+    // Target: 16° about sensor x and 12° about y from the start, 20° away: a cross-boresight slew.
+    let target = start * UnitQuaternion::from_scaled_axis(Vector3::new(16f64.to_radians(), 12f64.to_radians(), 0.0));
+    // Commanded rate: the error times 1/s (kp / kd), at most 2°/s; the torque kd (ω_cmd − ω)
+    // closes the rate loop in J / kd ≈ 0.5 s. Outer and inner loop: ζ ≈ 0.7.
+    let (kp, kd) = (20.0, 20.0); // N m / rad, N m s / rad
+    let max_rate_rad_s = 2f64.to_radians();
     let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(7);
     let gyro = Normal::new(0.0, 1e-5).context("gyro noise")?; // rad/s
     let mut s = State { q: start, w: Vector3::zeros() };
@@ -156,6 +181,19 @@ fn main() -> Result<()> {
     for k in 0..steps {
         let t = f64::from(k) * dt;
         let stamp = Time::from_secs_f64(t).context("time")?;
+        // The gyro: the true body rate plus noise (body frame = sensor frame here).
+        let w_meas = s.w + Vector3::from_fn(|_, _| gyro.sample(&mut rng));
+        if publish_gyro {
+            let sample = Imu {
+                header: Header { stamp, frame_id: "base_link".into() },
+                angular_velocity: sextant_msgs::geometry_msgs::Vector3 { x: w_meas.x, y: w_meas.y, z: w_meas.z },
+                angular_velocity_covariance: [1e-10, 0.0, 0.0, 0.0, 1e-10, 0.0, 0.0, 0.0, 1e-10],
+                orientation_covariance: [-1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+                linear_acceleration_covariance: [-1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+                ..Default::default()
+            };
+            imu.publish(sample).map_err(|e| anyhow::anyhow!("publishing the gyro: {e}"))?;
+        }
         let msg = QuaternionStamped {
             header: Header { stamp, frame_id: "icrf".into() },
             quaternion: msg_from_attitude(&Attitude::from_unit_quaternion(s.q)),
@@ -180,36 +218,47 @@ fn main() -> Result<()> {
             // No solution: propagate the last estimate with the gyro.
             estimate *= UnitQuaternion::from_scaled_axis(s.w * dt);
         }
-        // PD on the estimated error; the gyro gives the rate.
+        // Rate-limited PD on the estimated error; the gyro gives the rate.
         let err = (target.inverse() * estimate).scaled_axis();
-        let w_meas = s.w + Vector3::from_fn(|_, _| gyro.sample(&mut rng));
-        let torque = -kp * err - kd * w_meas;
+        let w_cmd = (-kp / kd * err).cap_magnitude(max_rate_rad_s);
+        let torque = kd * (w_cmd - w_meas);
         rows.push(Row {
             t,
             true_to_target_deg: (target.inverse() * s.q).angle().to_degrees(),
             est_to_target_deg: (target.inverse() * estimate).angle().to_degrees(),
             error_arcsec: (s.q.inverse() * estimate).angle() * ARCSEC,
+            rate_deg_s: s.w.norm().to_degrees(),
             valid,
         });
         for _ in 0..10 {
             s = rk4(&s, &j, &torque, dt / 10.0);
         }
     }
-    let mut csv = String::from("t_s,true_to_target_deg,estimated_to_target_deg,estimation_error_arcsec,valid\n");
+    let mut csv =
+        String::from("t_s,true_to_target_deg,estimated_to_target_deg,estimation_error_arcsec,rate_deg_s,valid\n");
     for r in &rows {
         csv.push_str(&format!(
-            "{:.1},{:.9},{:.9},{:.6},{}\n",
-            r.t, r.true_to_target_deg, r.est_to_target_deg, r.error_arcsec, r.valid
+            "{:.1},{:.9},{:.9},{:.6},{:.6},{}\n",
+            r.t, r.true_to_target_deg, r.est_to_target_deg, r.error_arcsec, r.rate_deg_s, r.valid
         ));
     }
     std::fs::write(out.join("gnc_loop.csv"), csv)?;
     plot(&rows, &out.join("gnc_loop.png"))?;
     let last = rows.last().context("no steps")?;
     let solved = rows.iter().filter(|r| r.valid).count();
-    let rms =
-        (rows.iter().filter(|r| r.valid).map(|r| r.error_arcsec.powi(2)).sum::<f64>() / solved.max(1) as f64).sqrt();
+    let rms = |slewing: bool| {
+        let e: Vec<f64> = rows
+            .iter()
+            .filter(|r| r.valid && (r.rate_deg_s > 1.0) == slewing)
+            .map(|r| r.error_arcsec.powi(2))
+            .collect();
+        (e.iter().sum::<f64>() / e.len().max(1) as f64).sqrt()
+    };
+    let peak = rows.iter().map(|r| r.rate_deg_s).fold(0.0, f64::max);
     println!(
-        "{steps} steps: {solved} solved, estimation error RMS {rms:.2}\"; angle to target {:.3}° -> {:.4}°; {}/gnc_loop.{{csv,png}}",
+        "{steps} steps: {solved} solved, peak rate {peak:.2}°/s, estimation error RMS {:.2}\" above 1°/s and {:.2}\" below; angle to target {:.3}° -> {:.4}°; {}/gnc_loop.{{csv,png}}",
+        rms(true),
+        rms(false),
         rows[0].true_to_target_deg,
         last.true_to_target_deg,
         out.display()

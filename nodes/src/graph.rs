@@ -49,6 +49,8 @@ pub enum MsgType {
     TfMessage,
     /// diagnostic_msgs/msg/DiagnosticArray
     DiagnosticArray,
+    /// sensor_msgs/msg/Imu
+    Imu,
 }
 
 /// Expand `$body` with `$t` bound to the Rust type of `$ty`.
@@ -115,13 +117,17 @@ macro_rules! with_msg_type {
                 type $t = d::DiagnosticArray;
                 $body
             }
+            $crate::graph::MsgType::Imu => {
+                type $t = s::Imu;
+                $body
+            }
         }
     }};
 }
 
 impl MsgType {
     /// Every known type.
-    pub const ALL: [MsgType; 14] = [
+    pub const ALL: [MsgType; 15] = [
         MsgType::Image,
         MsgType::CameraInfo,
         MsgType::SkyTruth,
@@ -136,6 +142,7 @@ impl MsgType {
         MsgType::PoseWithCovarianceStamped,
         MsgType::TfMessage,
         MsgType::DiagnosticArray,
+        MsgType::Imu,
     ];
 
     /// `package/msg/Name`.
@@ -308,6 +315,14 @@ pub const CAMERA_INFO: Topic = Topic {
     publishers: &["sky_simulator"],
     subscribers: &["centroider", "attitude_estimator", "recorder"],
 };
+/// A gyro's body rate (`angular_velocity`, rad/s, in the body or the sensor frame), for smear
+/// prediction and tracking; optional (without it the rate is estimated: docs/streaks.md).
+pub const IMU: Topic = Topic {
+    name: "imu",
+    ty: MsgType::Imu,
+    publishers: &["gnc_loop"],
+    subscribers: &["centroider", "attitude_estimator", "recorder"],
+};
 /// The simulator's truth per frame.
 pub const TRUTH: Topic = Topic {
     name: "star_tracker/truth",
@@ -330,7 +345,7 @@ pub const ATTITUDE: Topic = Topic {
     name: "star_tracker/attitude",
     ty: MsgType::AttitudeSolution,
     publishers: &["attitude_estimator"],
-    subscribers: &["gnc_loop", "evaluator", "recorder", "rerun_bridge"],
+    subscribers: &["centroider", "gnc_loop", "evaluator", "recorder", "rerun_bridge"],
 };
 /// The solution as a pose (orientation only) for viewers.
 pub const POSE: Topic = Topic {
@@ -386,8 +401,9 @@ pub const CENTROID_ERROR: Topic = Topic {
 };
 
 /// Every topic of the graph.
-pub const GRAPH: [Topic; 15] = [
+pub const GRAPH: [Topic; 16] = [
     ATTITUDE_COMMAND,
+    IMU,
     IMAGE,
     IMAGE_COMPRESSED,
     CAMERA_INFO,

@@ -345,6 +345,22 @@ fn side_by_side_chains_give_one_error_stream_per_algorithm() {
     for a in algorithms {
         nodes.extend(chain(domain, dir.path(), Some(&format!("/alg/{a}")), a));
     }
+    // Twenty frames take 2 s; under load a chain's endpoints can take longer than that to be
+    // discovered, and a volatile topic loses what was sent before. So the simulator starts
+    // once every chain's readers and writers are seen (estimator and evaluator reading the star
+    // list, evaluator and centroider the attitude, the evaluator's two outputs, three truth
+    // readers), then one more second for the matching that follows discovery.
+    let ready = wait_until(Duration::from_secs(60), || {
+        algorithms.iter().all(|a| {
+            let n = &me.node;
+            n.subscription_count(&format!("/alg/{a}/star_tracker/stars")) >= 2
+                && n.subscription_count(&format!("/alg/{a}/star_tracker/attitude")) >= 2
+                && n.publisher_count(&format!("/alg/{a}/star_tracker/attitude_error")) >= 1
+                && n.publisher_count(&format!("/alg/{a}/star_tracker/centroid_error")) >= 1
+        }) && me.node.subscription_count("/star_tracker/truth") >= algorithms.len()
+    });
+    assert!(ready, "the chains' endpoints were not all discovered in 60 s\n{}", logs(&nodes));
+    std::thread::sleep(Duration::from_secs(1));
     nodes.push(simulator(domain, dir.path(), 20, algorithms.len(), &[]));
     let done = wait_until(Duration::from_secs(60), || {
         for (_, att, cen, atts, cens) in subs.iter_mut() {
@@ -458,8 +474,9 @@ fn bad_messages_are_logged_and_skipped_and_lockstep_follows_commands() {
 }
 
 /// Runs examples/gnc_loop.rs (built by `cargo build --all-targets`, as launch-scripts/test does)
-/// against a lockstep graph on `domain`; returns its CSV.
-fn gnc_loop(domain: u16, steps: u32) -> String {
+/// with `extra` arguments against a lockstep graph on `domain`; returns its CSV and the nodes'
+/// logs (after they stopped, so their closing lines are in).
+fn gnc_loop(domain: u16, steps: u32, extra: &[&str]) -> (String, String) {
     let dir = tempfile::tempdir().unwrap();
     let bin_dir = std::path::Path::new(env!("CARGO_BIN_EXE_centroider")).parent().unwrap().to_path_buf();
     let example = bin_dir.join("examples/gnc_loop");
@@ -467,7 +484,7 @@ fn gnc_loop(domain: u16, steps: u32) -> String {
     let ros_args = strings(&["--ros-args"]);
     // Lockstep: a lost frame would leave a command unanswered, so every frame, read reliably.
     let cen_args = strings(&["--ros-args", "-p", "when_behind:=process_all"]);
-    let nodes = vec![
+    let mut nodes = vec![
         NodeProcess::start("centroider", "centroider", &cen_args, domain, dir.path()),
         NodeProcess::start("attitude_estimator", "attitude_estimator", &ros_args, domain, dir.path()),
         NodeProcess::start(
@@ -479,14 +496,19 @@ fn gnc_loop(domain: u16, steps: u32) -> String {
         ),
     ];
     let out = std::process::Command::new(&example)
-        .args(["--steps", &steps.to_string(), "--out"])
+        .args(["--steps", &steps.to_string()])
+        .args(extra)
+        .arg("--out")
         .arg(dir.path())
         .env("ROS_DOMAIN_ID", domain.to_string())
         .output()
         .unwrap();
     assert!(out.status.success(), "{}\n{}", String::from_utf8_lossy(&out.stderr), logs(&nodes));
     assert!(dir.path().join("gnc_loop.png").exists());
-    std::fs::read_to_string(dir.path().join("gnc_loop.csv")).unwrap()
+    for n in &mut nodes {
+        assert!(n.stop(), "{} did not stop\n{}", n.name, n.log_text());
+    }
+    (std::fs::read_to_string(dir.path().join("gnc_loop.csv")).unwrap(), logs(&nodes))
 }
 
 #[test]
@@ -495,18 +517,49 @@ fn the_closed_gnc_loop_converges_and_is_deterministic() {
     if !isolated("the_closed_gnc_loop_converges_and_is_deterministic") {
         return;
     }
-    let a = gnc_loop(15, 150);
-    let b = gnc_loop(16, 150);
+    let (a, logs_a) = gnc_loop(15, 150, &[]);
+    let (b, _) = gnc_loop(16, 150, &[]);
     assert_eq!(a, b, "same seed, same loop, same bytes");
-    let rows: Vec<Vec<f64>> =
-        a.lines().skip(1).map(|l| l.split(',').take(4).map(|c| c.parse().unwrap()).collect()).collect();
-    assert_eq!(rows.len(), 150);
+    // Without a gyro the centroider took the rate of the last two solutions while slewing.
+    assert!(logs_a.contains("from the last two solutions"), "{logs_a}");
+    assert_eq!(a.lines().count(), 151);
     assert!(a.lines().skip(1).all(|l| l.ends_with(",true")), "every step solved");
-    // The PD loop closes on Sextant's estimates: 2.24° to the target at the start, near it after 15 s.
-    assert!((rows[0][1] - 2.236).abs() < 0.01, "{:?}", rows[0]);
+    let rows: Vec<Vec<f64>> =
+        a.lines().skip(1).map(|l| l.split(',').take(5).map(|c| c.parse().unwrap()).collect()).collect();
+    // The loop closes on Sextant's estimates: 20° to the target at the start, slewing at the
+    // 2°/s cap (10 px of smear per frame) for several seconds, near the target after 15 s.
+    assert!((rows[0][1] - 20.0).abs() < 0.01, "{:?}", rows[0]);
+    let slewing: Vec<&Vec<f64>> = rows.iter().filter(|r| r[4] > 1.9).collect();
+    assert!(slewing.len() >= 50, "{} steps above 1.9°/s", slewing.len());
+    assert!(rows.iter().all(|r| r[4] < 2.1), "the rate cap holds");
     assert!(rows[149][1] < 0.05, "{:?}", rows[149]);
-    let rms = (rows.iter().map(|r| r[3] * r[3]).sum::<f64>() / rows.len() as f64).sqrt();
-    assert!(rms < 3.0, "estimation error RMS {rms}\"");
+    let rms = |r: &[&Vec<f64>]| (r.iter().map(|r| r[3] * r[3]).sum::<f64>() / r.len() as f64).sqrt();
+    // Estimation error while slewing: the streak centroids' errors, bounded by what the rate
+    // sweep measures at 2°/s (docs/streaks.md); at rest the point-star figure.
+    assert!(rms(&slewing) < 10.0, "estimation error RMS while slewing {}\"", rms(&slewing));
+    let resting: Vec<&Vec<f64>> = rows.iter().filter(|r| r[4] < 0.05).collect();
+    assert!(rms(&resting) < 3.0, "estimation error RMS at rest {}\"", rms(&resting));
+}
+
+/// With `--gyro` the loop publishes `sensor_msgs/Imu` on `imu`: the centroider detects every
+/// frame with the gyro's rate and the estimator tracks by it.
+#[test]
+fn the_gnc_loop_with_a_gyro_detects_and_tracks_by_it() {
+    let _one_graph_at_a_time = serial();
+    if !isolated("the_gnc_loop_with_a_gyro_detects_and_tracks_by_it") {
+        return;
+    }
+    let steps = 120;
+    let (csv, logs) = gnc_loop(17, steps, &["--gyro"]);
+    assert!(csv.lines().skip(1).all(|l| l.ends_with(",true")), "every step solved\n{csv}");
+    let count = |what: &str| -> u64 {
+        let line = logs.lines().find(|l| l.contains(what)).unwrap_or_else(|| panic!("no '{what}' in\n{logs}"));
+        let head = line.split(what).next().unwrap_or("");
+        head.split([' ', ',', ':']).filter_map(|w| w.parse().ok()).next_back().unwrap_or(0)
+    };
+    // The first frame may come before the first sample; every later one is the gyro's.
+    assert!(count(" from gyro (imu)") >= u64::from(steps) - 1, "{logs}");
+    assert!(count(" tracked by the gyro") >= u64::from(steps) - 2, "{logs}");
 }
 
 /// The documented scenario change (`-- -p scenario.kind:=inertial_hold`, docs/nodes.md), with a

@@ -267,6 +267,21 @@ fn rclpy_sees_the_launched_graph_its_parameters_tf_pose_and_diagnostics() {
     let node_logs = logs(&nodes);
     let context = || format!("{json:#}\n{stderr}\n{node_logs}");
 
+    // rclpy's gyro (sensor_msgs/Imu on /imu, the sensor frame): the first sample, in a frame
+    // Sextant does not know, is refused with the reason; the estimator tracks by the others.
+    assert!(json["imus_sent"].as_u64().unwrap() >= 3, "{}", context());
+    assert!(
+        node_logs.contains("imu sample refused (1 so far): the Imu's frame_id 'imu_link' is neither the body frame"),
+        "{}",
+        context()
+    );
+    let tracked_by_gyro = node_logs
+        .lines()
+        .find_map(|l| l.split(" tracked by the gyro").next().filter(|_| l.contains(" tracked by the gyro")))
+        .and_then(|head| head.rsplit(' ').next())
+        .and_then(|n| n.parse::<u64>().ok());
+    assert!(tracked_by_gyro.is_some_and(|n| n >= 1), "{tracked_by_gyro:?}\n{}", context());
+
     // Graph introspection: the four nodes, and the topics with their standard types.
     let names: Vec<&str> = json["nodes"].as_array().unwrap().iter().map(|n| n.as_str().unwrap()).collect();
     for n in ["/sky_simulator", "/centroider", "/attitude_estimator", "/evaluator"] {

@@ -10,7 +10,7 @@ use sextant_core::image::Frame;
 use sextant_core::measure::centroid::AlgorithmId;
 use sextant_core::measure::detect::DetectionConfig;
 use sextant_core::measure::identify::{
-    lost_in_space, propagate, track, Database, Identification, IdentifyConfig, Observed,
+    identify, lost_in_space, propagate, rate_between, Database, Identification, IdentifyConfig, Observed,
 };
 use sextant_core::measure::wahba::attitude_error_arcsec;
 use sextant_core::measure::{observe, observe_moving};
@@ -210,6 +210,9 @@ struct SweepRow {
     stars: f64,
     lis: Outcomes,
     tracking: Outcomes,
+    /// Tracking frames with a lock (a previous solution and a rate), and of those solved.
+    locked: u32,
+    locked_solved: u32,
 }
 
 /// Per rate and mode: frames solved with every star identified right, frames with a wrong
@@ -231,9 +234,16 @@ const NEES_999: f64 = 16.27;
 
 impl Outcomes {
     /// Score `id` against the truth: every match `(observation, HIP)` must be the true star of
-    /// that HIP within 3 px of the observation.
-    fn add(&mut self, id: Option<Identification>, truth: &Attitude, obs: &[Observed], stars: &[TrueStar], f_px: f64) {
-        let Some(id) = id else { return };
+    /// that HIP within 3 px of the observation. Returns whether it was solved right.
+    fn add(
+        &mut self,
+        id: Option<Identification>,
+        truth: &Attitude,
+        obs: &[Observed],
+        stars: &[TrueStar],
+        f_px: f64,
+    ) -> bool {
+        let Some(id) = id else { return false };
         let right = id.matches.iter().all(|&(oi, hip)| {
             stars.iter().any(|t| {
                 let mut truth_dir = obs[oi].direction_sensor;
@@ -244,7 +254,7 @@ impl Outcomes {
         });
         if !right {
             self.wrong_id += 1;
-            return;
+            return false;
         }
         let (cb, roll) = attitude_error_arcsec(&id.solution.attitude, truth);
         self.solved += 1;
@@ -257,6 +267,7 @@ impl Outcomes {
             self.inconsistent += u32::from(nees > NEES_999);
             self.nees.push(nees);
         }
+        true
     }
 
     fn rms(v: &[f64]) -> f64 {
@@ -276,13 +287,20 @@ impl Outcomes {
     }
 }
 
-/// Tracking's prior is the truth off by this much about a random axis: what the previous
-/// solution (a few arcseconds) propagated over a frame by an estimated rate is off by.
-const TRACKING_PRIOR_ERROR_ARCSEC: f64 = 20.0;
+/// The frame interval of the sweep's tracking sequences, s (10 Hz frames, each exposed 0.1 s).
+const FRAME_INTERVAL_S: f64 = 0.1;
+
+/// Frames per tracking sequence: the scored frame and the ones before it that establish the
+/// track (two for the first rate, one more so a failed frame early on is recovered from).
+const TRACKING_SEQUENCE_FRAMES: u64 = 4;
 
 /// `--benchmark N --rate-deg-s ...`: per rate, N seeded attitudes rendered with the body rate
-/// (0.1 s default exposure smears the stars), detected (the smear estimated from the frame, or
-/// given by a perfect gyro with --gyro), then lost in space and tracking on the same frame.
+/// (0.1 s default exposure smears the stars). Lost in space: the frame detected with the smear
+/// estimated from the frame (or given by a perfect gyro with --gyro). Tracking: what the node
+/// chain does over `TRACKING_SEQUENCE_FRAMES` consecutive frames of the same motion
+/// (`FRAME_INTERVAL_S` apart), the last one scored: each frame is tracked from the last
+/// solution propagated by the rate between the last two ([`rate_between`]; the gyro's with
+/// --gyro), and the detector is given that rate once there is one.
 fn rate_sweep(
     a: &SolveArgs,
     n: u32,
@@ -293,7 +311,7 @@ fn rate_sweep(
     rates_deg_s: &[f64],
 ) -> Result<()> {
     use rand::Rng;
-    use sextant_core::measure::streak::Motion;
+    use sextant_core::measure::streak::{predicted_smear_max_px, Motion, ESTIMATED_MIN_SMEAR_PX};
     let pattern = FixedPattern::new(model);
     let instrument = model.instrument();
     let cfg = DetectionConfig { algorithm, ..DetectionConfig::default() };
@@ -311,6 +329,8 @@ fn rate_sweep(
             stars: 0.0,
             lis: Outcomes::default(),
             tracking: Outcomes::default(),
+            locked: 0,
+            locked_solved: 0,
         };
         for k in 0..n {
             // The same attitudes and axes at every rate: rows differ by the rate alone.
@@ -322,15 +342,57 @@ fn rate_sweep(
             let stars: Vec<_> = truth_stars.iter().map(|t| t.pixel_star()).collect();
             let frame = model.render(&stars, &pattern, a.seed, ((ri as u64) << 32) | u64::from(k))?;
             let motion = Motion { rate_sensor_rad_s: omega, exposure_s: model.exposure_s };
-            let obs = observe_moving(&frame, &instrument, &cfg, a.gyro.then_some(&motion))?;
+            let gyro = a.gyro.then_some(&motion);
+            let obs = observe_moving(&frame, &instrument, &cfg, gyro)?;
             row.stars += obs.len() as f64 / f64::from(n);
-            row.lis.add(lost_in_space(db, catalog, &obs), &truth, &obs, &truth_stars, f);
-            // The prior: the truth turned by TRACKING_PRIOR_ERROR_ARCSEC about a random axis.
-            let axis: [f64; 3] = std::array::from_fn(|_| rng.random::<f64>() - 0.5);
-            let norm = axis.iter().map(|x| x * x).sum::<f64>().sqrt().max(1e-12);
-            let off = axis.map(|x| x / norm * TRACKING_PRIOR_ERROR_ARCSEC / ARCSEC_PER_RAD);
-            let prior = propagate(&truth, off, 1.0);
-            row.tracking.add(track(db, catalog, &obs, &prior), &truth, &obs, &truth_stars, f);
+            let _ = row.lis.add(lost_in_space(db, catalog, &obs), &truth, &obs, &truth_stars, f);
+            // Tracking: the frames before this one, identified as the node chain would: the
+            // prior is the last solution propagated by the rate between the last two (zero
+            // after a single one), and the detector gets that rate once there is one.
+            let mut last: Option<(f64, Attitude, Option<[f64; 3]>)> = None;
+            // The rate the detector gets: the gyro's, or the solutions' from the centroider's
+            // gate on (`ESTIMATED_MIN_SMEAR_PX` somewhere on the frame), as the node does.
+            let known_rate = |last: &Option<(f64, Attitude, Option<[f64; 3]>)>| {
+                if a.gyro {
+                    Some(omega)
+                } else {
+                    last.and_then(|l| l.2)
+                }
+            };
+            let detector_rate = |w: Option<[f64; 3]>| {
+                w.filter(|&w| {
+                    let m = Motion { rate_sensor_rad_s: w, exposure_s: model.exposure_s };
+                    a.gyro || predicted_smear_max_px(&model.camera, &m) >= ESTIMATED_MIN_SMEAR_PX
+                })
+            };
+            let step = |frame: &Frame, t: f64, last: &mut Option<(f64, Attitude, Option<[f64; 3]>)>| -> Result<_> {
+                let rate = known_rate(last);
+                let prior = last.map(|(tl, att, _)| propagate(&att, rate.unwrap_or([0.0; 3]), t - tl));
+                let m = detector_rate(rate).map(|w| Motion { rate_sensor_rad_s: w, exposure_s: model.exposure_s });
+                let obs = observe_moving(frame, &instrument, &cfg, m.as_ref())?;
+                let id = identify(db, catalog, &obs, prior.as_ref());
+                if let Some(id) = &id {
+                    let att = id.solution.attitude;
+                    let w = last.and_then(|(tl, prev, _)| rate_between(&prev, &att, t - tl));
+                    *last = Some((t, att, w));
+                }
+                Ok((id, obs))
+            };
+            for back in (1..TRACKING_SEQUENCE_FRAMES).rev() {
+                let t = -(back as f64) * FRAME_INTERVAL_S;
+                let att = propagate(&truth, omega, t);
+                let stars: Vec<_> =
+                    stars_in_view(catalog, model, &att, omega, 7.5, 6.0)?.iter().map(|t| t.pixel_star()).collect();
+                let earlier =
+                    model.render(&stars, &pattern, a.seed, (back << 60) | ((ri as u64) << 32) | u64::from(k))?;
+                step(&earlier, t, &mut last)?;
+            }
+            // Locked: a previous solution and a rate (from two solutions, or the gyro).
+            let locked = last.is_some() && known_rate(&last).is_some();
+            let (id, obs) = step(&frame, 0.0, &mut last)?;
+            let right = row.tracking.add(id, &truth, &obs, &truth_stars, f);
+            row.locked += u32::from(locked);
+            row.locked_solved += u32::from(locked && right);
             bar.inc(1);
         }
         rows.push(row);
@@ -340,25 +402,35 @@ fn rate_sweep(
         "{n} seeded attitudes per rate (seed {}), rate about {}, {} exposure {} s, smear {}, default detection with {algorithm}",
         a.seed,
         if roll_axis { "the boresight" } else { "a random cross-boresight axis" },
-        if a.gyro { "true rate given to the detector (gyro)," } else { "smear estimated from the frame," },
+        if a.gyro {
+            "true rate given to the detector (gyro),"
+        } else {
+            "smear estimated from the frame (tracking: the rate of the last two solutions once it smears 4 px),"
+        },
         model.exposure_s,
         if roll_axis { "at the image corner" } else { "at the centre" }
     );
-    println!("| rate °/s | smear px | stars used | mode | solved | wrong id | NEES > 16.3 | beyond 60″ | cross-boresight RMS | roll RMS | mean NEES |");
-    println!("|---|---|---|---|---|---|---|---|---|---|---|");
-    let mut csv = String::from("rate_deg_s,smear_px,frames,stars_used,mode,solved,wrong_id,inconsistent,beyond_60_arcsec,cross_boresight_rms_arcsec,roll_rms_arcsec,mean_nees\n");
+    println!("| rate °/s | smear px | stars used | mode | solved | wrong id | NEES > 16.3 | beyond 60″ | cross-boresight RMS | roll RMS | mean NEES | solved with a lock |");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
+    let mut csv = String::from("rate_deg_s,smear_px,frames,stars_used,mode,solved,wrong_id,inconsistent,beyond_60_arcsec,cross_boresight_rms_arcsec,roll_rms_arcsec,mean_nees,frames_locked,solved_locked\n");
     for r in &rows {
         for (mode, o) in [("lost in space", &r.lis), ("tracking", &r.tracking)] {
             let pct = 100.0 * f64::from(o.solved) / f64::from(r.frames.max(1));
             let (xb, roll, nees) =
                 (Outcomes::rms(&o.cross_boresight2), Outcomes::rms(&o.roll2), Outcomes::mean(&o.nees));
             let counts = (o.wrong_id, o.inconsistent, o.beyond_60);
+            // Lost in space has no lock: its cells stay empty.
+            let (lock_md, lock_csv) = if mode == "tracking" {
+                (format!("{} of {}", r.locked_solved, r.locked), format!("{},{}", r.locked, r.locked_solved))
+            } else {
+                ("–".to_string(), ",".to_string())
+            };
             println!(
-                "| {} | {:.1} | {:.1} | {mode} | {pct:.1} % | {} | {} | {} | {xb:.2}″ | {roll:.2}″ | {nees:.2} |",
+                "| {} | {:.1} | {:.1} | {mode} | {pct:.1} % | {} | {} | {} | {xb:.2}″ | {roll:.2}″ | {nees:.2} | {lock_md} |",
                 r.rate_deg_s, r.smear_px, r.stars, counts.0, counts.1, counts.2
             );
             csv.push_str(&format!(
-                "{},{:.3},{},{:.3},{},{},{},{},{},{xb:.4},{roll:.4},{nees:.4}\n",
+                "{},{:.3},{},{:.3},{},{},{},{},{},{xb:.4},{roll:.4},{nees:.4},{lock_csv}\n",
                 r.rate_deg_s,
                 r.smear_px,
                 r.frames,
@@ -381,7 +453,7 @@ fn rate_sweep(
         &format!(
             "Rate sweep: {n} attitudes per rate, {}, {algorithm}, {}",
             if roll_axis { "about the boresight" } else { "cross-boresight" },
-            if a.gyro { "gyro" } else { "smear from the frame" }
+            if a.gyro { "gyro" } else { "no gyro: tracking by the rate of the last two solutions" }
         ),
         &[("lost in space", pts(&|r| frac(r.lis.solved, r))), ("tracking", pts(&|r| frac(r.tracking.solved, r)))],
         &[

@@ -1,14 +1,17 @@
 //! The centroider: detects the stars of an image and centroids them with the selected algorithm.
 
 use crate::convert::{camera_from_info, frame_from_image};
+use crate::gyro::{Gyro, GyroConfig, SolutionRate};
 use anyhow::{ensure, Context, Result};
 use serde::{Deserialize, Serialize};
 use sextant_core::instrument::InstrumentModel;
 use sextant_core::measure::centroid::AlgorithmId;
-use sextant_core::measure::detect::{detect_with_background, DetectionConfig};
+use sextant_core::measure::detect::{detect_with_background, detect_with_motion, DetectionConfig};
+use sextant_core::measure::streak::{predicted_smear_max_px, Motion, ESTIMATED_MIN_SMEAR_PX};
+use sextant_msgs::builtin_interfaces::Time;
 use sextant_msgs::geometry_msgs::Vector3;
-use sextant_msgs::sensor_msgs::{CameraInfo, Image};
-use sextant_msgs::sextant::{StarObservation, StarObservations};
+use sextant_msgs::sensor_msgs::{CameraInfo, Image, Imu};
+use sextant_msgs::sextant::{AttitudeSolution, StarObservation, StarObservations};
 use std::time::Instant;
 
 /// Configuration of the `centroider` node.
@@ -32,6 +35,41 @@ pub struct CentroiderConfig {
     pub use_camera_info: bool,
     /// What to do with frames that queued up while a frame was processed.
     pub when_behind: WhenBehind,
+    /// A gyro's rate on `imu`: with a sample near a frame's stamp the detector predicts every
+    /// star's streak from it (`detect_with_motion`) instead of estimating the smear from the
+    /// frame (docs/streaks.md).
+    pub gyro: GyroConfig,
+    /// The exposure the detector assumes when a rate is known (smear = rate × exposure), s.
+    /// Default 0.1, the simulator's.
+    pub exposure_s: f64,
+    /// Without a gyro sample, take the rate between the estimator's last two solutions
+    /// (`star_tracker/attitude`) for the detector (default true). Used only when it smears a
+    /// star by at least 4 px at the centre or a corner (`ESTIMATED_MIN_SMEAR_PX`, the gate of
+    /// the frame's own estimate: an estimated rate is trusted from the same smear on); slower
+    /// motion is left to the frame, as without it.
+    pub motion_from_solutions: bool,
+    /// Solutions further apart than this, or older than this before a frame, give no rate, s.
+    /// Default 1.0 (the estimator's `max_track_gap_s`).
+    pub max_solution_gap_s: f64,
+}
+
+/// Where the rate a frame was detected with came from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RateSource {
+    /// A gyro sample on `imu`.
+    Gyro,
+    /// The estimator's last two solutions.
+    Solutions,
+}
+
+impl RateSource {
+    /// Its name in logs and diagnostics.
+    pub fn name(self) -> &'static str {
+        match self {
+            RateSource::Gyro => "gyro (imu)",
+            RateSource::Solutions => "the last two solutions",
+        }
+    }
 }
 
 /// What the centroider does when frames arrive faster than it processes them. It also picks
@@ -63,6 +101,10 @@ impl Default for CentroiderConfig {
             camera_file: None,
             use_camera_info: true,
             when_behind: WhenBehind::SkipToNewest,
+            gyro: GyroConfig::default(),
+            exposure_s: 0.1,
+            motion_from_solutions: true,
+            max_solution_gap_s: 1.0,
         }
     }
 }
@@ -74,6 +116,9 @@ pub struct Centroider {
     detection: DetectionConfig,
     follow_camera_info: bool,
     frames_dropped: u64,
+    gyro: Gyro,
+    exposure_s: f64,
+    solutions: Option<SolutionRate>,
 }
 
 impl Centroider {
@@ -87,7 +132,54 @@ impl Centroider {
             _ => cfg.model,
         };
         model.validate()?;
-        Ok(Centroider { model, detection, follow_camera_info: cfg.use_camera_info, frames_dropped: 0 })
+        ensure!(cfg.exposure_s.is_finite() && cfg.exposure_s > 0.0, "exposure_s must be finite and > 0");
+        Ok(Centroider {
+            model,
+            detection,
+            follow_camera_info: cfg.use_camera_info,
+            frames_dropped: 0,
+            gyro: Gyro::new(&cfg.gyro)?,
+            exposure_s: cfg.exposure_s,
+            solutions: if cfg.motion_from_solutions {
+                Some(SolutionRate::new(cfg.max_solution_gap_s)?)
+            } else {
+                ensure!(cfg.max_solution_gap_s.is_finite(), "max_solution_gap_s must be finite");
+                None
+            },
+        })
+    }
+
+    /// Take one of the estimator's solutions (`star_tracker/attitude`), for the rate between
+    /// the last two. A malformed attitude is an error and changes nothing.
+    pub fn set_solution(&mut self, sol: &AttitudeSolution) -> Result<()> {
+        match &mut self.solutions {
+            Some(r) => r.accept(sol),
+            None => Ok(()),
+        }
+    }
+
+    /// The newest frame stamp the estimator has answered, when the centroider follows its
+    /// solutions (`motion_from_solutions`) and one has arrived.
+    pub fn answered(&self) -> Option<Time> {
+        self.solutions.as_ref().and_then(|r| r.answered())
+    }
+
+    /// Take a gyro sample (`imu`); errors say why it was refused (docs: [`crate::gyro`]).
+    pub fn set_gyro(&mut self, imu: &Imu) -> Result<bool> {
+        self.gyro.accept(imu)
+    }
+
+    /// The motion the detector is given for a frame stamped `stamp`, and where it came from:
+    /// the gyro's rate when a sample is near enough; else the rate of the last two solutions
+    /// when it smears a star by at least `ESTIMATED_MIN_SMEAR_PX` at the centre or a corner;
+    /// else `None` (the smear is estimated from the frame).
+    pub fn motion_at(&self, stamp: Time) -> Option<(Motion, RateSource)> {
+        let motion = |w| Motion { rate_sensor_rad_s: w, exposure_s: self.exposure_s };
+        if let Some(w) = self.gyro.rate_sensor_rad_s(stamp) {
+            return Some((motion(w), RateSource::Gyro));
+        }
+        let m = motion(self.solutions.as_ref()?.rate_at(stamp)?);
+        (predicted_smear_max_px(&self.model.camera, &m) >= ESTIMATED_MIN_SMEAR_PX).then_some((m, RateSource::Solutions))
     }
 
     /// The current algorithm.
@@ -136,7 +228,11 @@ impl Centroider {
             cam.width_px,
             cam.height_px
         );
-        let (dets, bg) = detect_with_background(&frame, &self.model, &self.detection).context("detection")?;
+        let (dets, bg) = match self.motion_at(img.header.stamp) {
+            Some((m, _)) => detect_with_motion(&frame, &self.model, &self.detection, &m),
+            None => detect_with_background(&frame, &self.model, &self.detection),
+        }
+        .context("detection")?;
         let median = |v: &[f64]| {
             let mut s = v.to_vec();
             s.sort_by(f64::total_cmp);

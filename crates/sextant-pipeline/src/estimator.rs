@@ -2,6 +2,7 @@
 //! solution when there is one, lost in space otherwise) and solves the attitude.
 
 use crate::convert::{camera_from_info, msg_from_attitude};
+use crate::gyro::{Gyro, GyroConfig};
 use crate::CatalogConfig;
 use anyhow::{ensure, Context, Result};
 use nalgebra::Vector3;
@@ -9,9 +10,9 @@ use serde::{Deserialize, Serialize};
 use sextant_core::attitude::Attitude;
 use sextant_core::camera::Camera;
 use sextant_core::catalog::Catalog;
-use sextant_core::measure::identify::{identify, propagate, Database, IdentifyConfig, Mode, Observed};
+use sextant_core::measure::identify::{identify, propagate, rate_between, Database, IdentifyConfig, Mode, Observed};
 use sextant_msgs::builtin_interfaces::Time;
-use sextant_msgs::sensor_msgs::CameraInfo;
+use sextant_msgs::sensor_msgs::{CameraInfo, Imu};
 use sextant_msgs::sextant::{AttitudeSolution, StarObservations};
 use sextant_msgs::std_msgs::Header;
 use std::path::PathBuf;
@@ -46,6 +47,9 @@ pub struct EstimatorConfig {
     pub centroid_floor_px: f64,
     /// TF output (`/tf`, `/tf_static`) and the body frame the sensor is mounted in.
     pub tf: crate::tf::TfConfig,
+    /// A gyro's rate on `imu`: with a sample near a frame's stamp, tracking propagates the
+    /// previous solution by it instead of by the rate of the last two solutions.
+    pub gyro: GyroConfig,
 }
 
 impl Default for EstimatorConfig {
@@ -60,6 +64,7 @@ impl Default for EstimatorConfig {
             frame_id: "icrf".into(),
             centroid_floor_px: 0.0,
             tf: crate::tf::TfConfig::default(),
+            gyro: GyroConfig::default(),
         }
     }
 }
@@ -79,6 +84,9 @@ pub struct Estimator {
     db: Database,
     /// `(stamp, attitude, rate estimate)` of the last solution.
     last: Option<(Time, Attitude, [f64; 3])>,
+    gyro: Gyro,
+    /// Frames whose tracking prior was propagated by the gyro.
+    gyro_propagations: u64,
 }
 
 fn database_for(camera: &Camera, catalog: &Catalog) -> Database {
@@ -100,7 +108,18 @@ impl Estimator {
             cfg.max_track_gap_s.is_finite() && cfg.max_track_gap_s >= 0.0,
             "max_track_gap_s must be finite and >= 0"
         );
-        cfg.tf.base_from_sensor()?;
+        let mount = cfg.tf.base_from_sensor()?;
+        if cfg.tf.has_mount() && cfg.tf.base_frame_id == cfg.gyro.body_frame_id {
+            let gyro_mount = cfg.gyro.base_from_sensor()?;
+            ensure!(
+                mount.angle_to(&gyro_mount) < 1e-9,
+                "gyro.base_from_sensor_xyzw {:?} differs from tf.base_from_sensor_xyzw {:?}, both for '{}'",
+                cfg.gyro.base_from_sensor_xyzw,
+                cfg.tf.base_from_sensor_xyzw,
+                cfg.tf.base_frame_id
+            );
+        }
+        let gyro = Gyro::new(&cfg.gyro)?;
         let db = match &cfg.database {
             Some(path) if !path.as_os_str().is_empty() => {
                 let bytes = std::fs::read(path).with_context(|| format!("reading the database {}", path.display()))?;
@@ -108,7 +127,17 @@ impl Estimator {
             }
             _ => database_for(&cfg.camera, &catalog),
         };
-        Ok(Estimator { camera: cfg.camera, cfg, catalog, db, last: None })
+        Ok(Estimator { camera: cfg.camera, cfg, catalog, db, last: None, gyro, gyro_propagations: 0 })
+    }
+
+    /// Take a gyro sample (`imu`); errors say why it was refused (docs: [`crate::gyro`]).
+    pub fn set_gyro(&mut self, imu: &Imu) -> Result<bool> {
+        self.gyro.accept(imu)
+    }
+
+    /// Frames whose tracking prior came from the gyro's rate.
+    pub fn gyro_propagations(&self) -> u64 {
+        self.gyro_propagations
     }
 
     /// Adopt the camera of `info`; rebuilds the database when it changed. Returns whether it did.
@@ -150,10 +179,14 @@ impl Estimator {
             obs.push(Observed { direction_sensor: d.normalize(), sigma_rad: var.sqrt() / f, flux: s.flux_dn });
         }
         let stamp = stars.header.stamp;
+        // The rate to propagate by: the gyro's at this stamp, else the last two solutions'.
+        let gyro_rate = self.gyro.rate_sensor_rad_s(stamp);
         let prior = self.last.and_then(|(t, a, rate)| {
             let dt = (stamp.as_nanos() - t.as_nanos()) as f64 * 1e-9;
-            (dt.abs() <= self.cfg.max_track_gap_s && self.cfg.max_track_gap_s > 0.0).then(|| propagate(&a, rate, dt))
+            (dt.abs() <= self.cfg.max_track_gap_s && self.cfg.max_track_gap_s > 0.0)
+                .then(|| propagate(&a, gyro_rate.unwrap_or(rate), dt))
         });
+        self.gyro_propagations += u64::from(prior.is_some() && gyro_rate.is_some());
         let found = identify(&self.db, &self.catalog, &obs, prior.as_ref());
         let mut out = AttitudeSolution {
             header: Header { stamp, frame_id: self.cfg.frame_id.clone() },
@@ -164,26 +197,17 @@ impl Estimator {
         match found {
             Some(id) => {
                 let att = id.solution.attitude;
-                let rate = match self.last {
-                    Some((t, a, _)) => {
+                let rate = self
+                    .last
+                    .and_then(|(t, a, _)| {
                         let dt = (stamp.as_nanos() - t.as_nanos()) as f64 * 1e-9;
-                        if dt > 0.0 && dt <= self.cfg.max_track_gap_s {
-                            let v =
-                                (a.inertial_from_sensor().inverse() * att.inertial_from_sensor()).scaled_axis() / dt;
-                            v.into()
-                        } else {
-                            [0.0; 3]
-                        }
-                    }
-                    None => [0.0; 3],
-                };
+                        (dt <= self.cfg.max_track_gap_s).then(|| rate_between(&a, &att, dt)).flatten()
+                    })
+                    .unwrap_or([0.0; 3]);
                 self.last = Some((stamp, att, rate));
-                // A posteriori variance factor: when the residuals are larger than the centroid
-                // covariances say (smear under rate, unresolved doubles), the loss shows it
-                // (χ² with 2n − 3 degrees of freedom); scale the covariance by it, never down.
-                let dof = (2 * id.solution.matched).saturating_sub(3).max(1) as f64;
-                let factor = (id.solution.loss / dof).max(1.0);
-                let c = id.solution.covariance_rad2 * factor;
+                // A posteriori variance factor: when the residuals reject the centroid
+                // covariances (smear under rate, unresolved doubles), scale by what they show.
+                let c = id.solution.covariance_rad2 * id.solution.variance_factor();
                 out.valid = true;
                 out.mode = match id.mode {
                     Mode::LostInSpace => AttitudeSolution::MODE_LOST_IN_SPACE,
@@ -242,5 +266,87 @@ mod tests {
         // An empty star list is an answer, not a failure.
         let none = est.process(&StarObservations::default());
         assert!(!none.valid && none.mode == AttitudeSolution::MODE_NONE);
+    }
+
+    /// A 3°/s cross-boresight slew (15 px of smear per 0.1 s frame) with a gyro on `imu`: the
+    /// centroider predicts the streaks from its rate, the estimator tracks by it.
+    #[test]
+    fn a_gyro_drives_streak_detection_and_tracking() {
+        use nalgebra::UnitQuaternion;
+        use sextant_msgs::geometry_msgs::Vector3 as V3;
+        let cat = default_synthetic_catalog().unwrap();
+        let mut sim = SkySimulator::new(SkySimulatorConfig::default(), cat.clone()).unwrap();
+        let mut cen = Centroider::new(&CentroiderConfig::default()).unwrap();
+        let mut est = Estimator::new(EstimatorConfig::default(), cat).unwrap();
+        let start = Attitude::from_ra_dec_roll_deg(40.0, 20.0, 0.0).unwrap();
+        let w = Vector3::new(0.0, 3f64.to_radians(), 0.0);
+        for k in 0..5 {
+            let t = 1.0 + k as f64 * 0.1;
+            let stamp = Time::from_secs_f64(t).unwrap();
+            let att = Attitude::from_unit_quaternion(
+                start.inertial_from_sensor() * UnitQuaternion::from_scaled_axis(w * (t - 1.0)),
+            );
+            let imu = Imu {
+                header: Header { stamp, frame_id: "star_tracker".into() },
+                angular_velocity: V3 { x: w.x, y: w.y, z: w.z },
+                ..Default::default()
+            };
+            assert!(cen.set_gyro(&imu).unwrap() && est.set_gyro(&imu).unwrap());
+            assert_eq!(cen.motion_at(stamp).map(|m| m.1), Some(crate::centroider::RateSource::Gyro));
+            let f = sim.render(stamp, &att, w.into()).unwrap();
+            let sol = est.process(&cen.process(&f.image).unwrap());
+            assert!(sol.valid, "frame {k}");
+            let (xb, _) = attitude_error_arcsec(&attitude_from_msg(&sol.inertial_from_sensor).unwrap(), &att);
+            assert!(xb < 15.0, "frame {k}: {xb}\"");
+        }
+        assert_eq!(est.gyro_propagations(), 4, "every frame after the first tracked by the gyro");
+        // Long after the last sample the gyro no longer speaks.
+        assert!(cen.motion_at(Time::from_secs_f64(5.0).unwrap()).is_none());
+    }
+
+    /// Without a gyro, the centroider takes the rate of the estimator's last two solutions for
+    /// the detector from the third frame of a 3°/s slew on, and leaves a slow one to the frame.
+    #[test]
+    fn the_rate_of_the_last_two_solutions_reaches_the_detector() {
+        use crate::centroider::RateSource;
+        use nalgebra::UnitQuaternion;
+        let cat = default_synthetic_catalog().unwrap();
+        let mut sim = SkySimulator::new(SkySimulatorConfig::default(), cat.clone()).unwrap();
+        let start = Attitude::from_ra_dec_roll_deg(40.0, 20.0, 0.0).unwrap();
+        for (rate_deg_s, expected) in [(3.0f64, Some(RateSource::Solutions)), (0.1, None)] {
+            let mut cen = Centroider::new(&CentroiderConfig::default()).unwrap();
+            let mut est = Estimator::new(EstimatorConfig::default(), cat.clone()).unwrap();
+            let w = Vector3::new(rate_deg_s.to_radians(), 0.0, 0.0);
+            let mut sources = Vec::new();
+            for k in 0..5 {
+                let t = 1.0 + k as f64 * 0.1;
+                let stamp = Time::from_secs_f64(t).unwrap();
+                let att = Attitude::from_unit_quaternion(
+                    start.inertial_from_sensor() * UnitQuaternion::from_scaled_axis(w * (t - 1.0)),
+                );
+                let f = sim.render(stamp, &att, w.into()).unwrap();
+                sources.push(cen.motion_at(stamp).map(|m| m.1));
+                let sol = est.process(&cen.process(&f.image).unwrap());
+                assert!(sol.valid, "{rate_deg_s}°/s, frame {k}");
+                let (xb, _) = attitude_error_arcsec(&attitude_from_msg(&sol.inertial_from_sensor).unwrap(), &att);
+                assert!(xb < 15.0, "{rate_deg_s}°/s, frame {k}: {xb}\"");
+                cen.set_solution(&sol).unwrap();
+                assert_eq!(cen.answered(), Some(stamp));
+            }
+            assert_eq!(sources[..2], [None, None], "{rate_deg_s}°/s: no rate before two solutions");
+            assert!(sources[2..].iter().all(|s| *s == expected), "{rate_deg_s}°/s: {sources:?}");
+        }
+    }
+
+    #[test]
+    fn a_gyro_mount_that_contradicts_the_tf_mount_is_refused() {
+        let cat = default_synthetic_catalog().unwrap();
+        let s = std::f64::consts::FRAC_1_SQRT_2;
+        let cfg = EstimatorConfig {
+            gyro: GyroConfig { base_from_sensor_xyzw: [0.0, s, 0.0, s], ..Default::default() },
+            ..Default::default()
+        };
+        let e = Estimator::new(cfg, cat).err().unwrap().to_string();
+        assert!(e.contains("differs from tf.base_from_sensor_xyzw"), "{e}");
     }
 }

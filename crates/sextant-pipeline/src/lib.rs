@@ -11,7 +11,8 @@
 //! | attitude estimator | [`estimator::Estimator`] | [`estimator::EstimatorConfig`] |
 //! | evaluator | [`evaluator::Evaluator`], with [`evaluator::Scores`] as the one aggregate of its scores | [`evaluator::EvaluatorConfig`] |
 //!
-//! [`convert`] maps core types to messages and back; [`tf`] gives the estimate as TF edges and a
+//! [`convert`] maps core types to messages and back; [`gyro`] takes a gyro's rate (`imu`) for
+//! the centroider and the estimator; [`tf`] gives the estimate as TF edges and a
 //! pose with covariance; [`replay`] reads a recorded bag back for the
 //! offline chain (`sextant eval`). Dependency arrows point one way: `nodes/` and `sextant-cli` →
 //! this crate → `sextant-core`; nothing here opens a DDS participant, and the measurement nodes
@@ -21,6 +22,7 @@ pub mod centroider;
 pub mod convert;
 pub mod estimator;
 pub mod evaluator;
+pub mod gyro;
 pub mod replay;
 pub mod scenario;
 pub mod sky_simulator;

@@ -5,12 +5,14 @@
 
 use anyhow::Result;
 use sextant_msgs::geometry_msgs::{Pose, PoseStamped, PoseWithCovarianceStamped};
-use sextant_msgs::sensor_msgs::CameraInfo;
+use sextant_msgs::sensor_msgs::{CameraInfo, Imu};
 use sextant_msgs::sextant::{AttitudeSolution, StarObservations};
 use sextant_msgs::tf2_msgs::TFMessage;
 use sextant_nodes::diagnostics::{self, Health};
 use sextant_nodes::graph;
-use sextant_nodes::runtime::{self, init_logging, names_from_args, next, parse_args, publish_or_log, RosNode};
+use sextant_nodes::runtime::{
+    self, drain_gyro, init_logging, names_from_args, next, parse_args, publish_or_log, RosNode,
+};
 use sextant_nodes::{config, params};
 use sextant_pipeline::estimator::{Estimator, EstimatorConfig};
 use sextant_pipeline::tf;
@@ -35,6 +37,8 @@ fn run() -> Result<()> {
     let mut ros = RosNode::start_with(names, options, &loaded.dds)?;
     let stars = ros.subscribe_to::<StarObservations>(&graph::STARS)?;
     let infos = ros.subscribe_to::<CameraInfo>(&graph::CAMERA_INFO)?;
+    let imus = ros.subscribe_to::<Imu>(&graph::IMU)?;
+    let mut imu_refused = 0u64;
     let attitude = ros.publisher_on::<AttitudeSolution>(&graph::ATTITUDE)?;
     let pose = ros.publisher_on::<PoseStamped>(&graph::POSE)?;
     let pose_cov = ros.publisher_on::<PoseWithCovarianceStamped>(&graph::POSE_WITH_COVARIANCE)?;
@@ -90,6 +94,7 @@ fn run() -> Result<()> {
                     tf_cfg.sensor_frame_id
                 );
             }
+            drain_gyro(&imus, &mut imu_refused, |imu| est.set_gyro(imu));
             let sol = est.process(&list);
             if let Ok(mut h) = health.lock() {
                 h.frame(sol.solve_time_ms, std::time::Instant::now());
@@ -111,6 +116,8 @@ fn run() -> Result<()> {
                     },
                 );
                 h.set("stars identified", sol.matched_catalog_id.len());
+                h.set("tracking propagated by the gyro", est.gyro_propagations());
+                h.set("imu samples refused", imu_refused);
             }
             if sol.valid {
                 solved += 1;
@@ -133,7 +140,10 @@ fn run() -> Result<()> {
         }
     });
     drop(tf_static_pub);
-    log::info!("{solved} frames solved, {unsolved} without a solution, {unreadable} unreadable");
+    log::info!(
+        "{solved} frames solved, {unsolved} without a solution, {unreadable} unreadable; {} tracked by the gyro",
+        est.gyro_propagations()
+    );
     Ok(())
 }
 

@@ -4,11 +4,13 @@
 use anyhow::Result;
 use ros2_client::ParameterValue;
 use sextant_core::measure::centroid::AlgorithmId;
-use sextant_msgs::sensor_msgs::{CameraInfo, Image};
-use sextant_msgs::sextant::StarObservations;
+use sextant_msgs::sensor_msgs::{CameraInfo, Image, Imu};
+use sextant_msgs::sextant::{AttitudeSolution, StarObservations};
 use sextant_nodes::diagnostics::{self, Health};
 use sextant_nodes::graph::{self, QosClass};
-use sextant_nodes::runtime::{init_logging, names_from_args, next, parse_args, publish_or_log, RosNode, SequenceGaps};
+use sextant_nodes::runtime::{
+    drain_gyro, init_logging, names_from_args, next, parse_args, publish_or_log, RosNode, SequenceGaps,
+};
 use sextant_nodes::{config, params};
 use sextant_pipeline::centroider::{Centroider, CentroiderConfig, WhenBehind};
 use std::process::ExitCode;
@@ -24,6 +26,67 @@ fn note_lost(gaps: &mut SequenceGaps<ros2_client::Gid>, cen: &mut Centroider, in
             cen.count_dropped(lost);
             log::warn!("behind: {lost} frame(s) lost before they were received");
             true
+        }
+    }
+}
+
+/// The centroider's side of the estimator's answers: before a frame, the solution of the frame
+/// published before it is awaited (at most `WAIT`), so the rate of the last two solutions is the
+/// same whatever the scheduling (a lockstep loop stays byte-identical run to run). Waiting only
+/// starts once the estimator has answered at all, and stops after `GIVE_UP` misses in a row
+/// until it answers again (a graph without an estimator, or a dead one, costs nothing).
+#[derive(Default)]
+struct Answers {
+    /// Stamp of the last star list published.
+    published: Option<sextant_msgs::builtin_interfaces::Time>,
+    misses_in_a_row: u32,
+}
+
+impl Answers {
+    const WAIT: std::time::Duration = std::time::Duration::from_millis(50);
+    const GIVE_UP: u32 = 3;
+
+    fn take_all(solutions: &ros2_client::Subscription<AttitudeSolution>, cen: &mut Centroider) {
+        loop {
+            match solutions.take() {
+                Ok(Some((sol, _))) => {
+                    if let Err(e) = cen.set_solution(&sol) {
+                        log::warn!("ignoring a solution: {e:#}");
+                    }
+                }
+                Ok(None) => break,
+                Err(e) => log::warn!("skipping an unreadable solution: {e:?}"),
+            }
+        }
+    }
+
+    fn wait_for_previous(&mut self, solutions: &ros2_client::Subscription<AttitudeSolution>, cen: &mut Centroider) {
+        Self::take_all(solutions, cen);
+        let (Some(published), Some(_)) = (self.published, cen.answered()) else { return };
+        let answered = |cen: &Centroider| cen.answered().is_some_and(|t| t.as_nanos() >= published.as_nanos());
+        if answered(cen) {
+            self.misses_in_a_row = 0;
+            return;
+        }
+        if self.misses_in_a_row >= Self::GIVE_UP {
+            return;
+        }
+        let t0 = std::time::Instant::now();
+        while t0.elapsed() < Self::WAIT {
+            std::thread::sleep(std::time::Duration::from_micros(250));
+            Self::take_all(solutions, cen);
+            if answered(cen) {
+                self.misses_in_a_row = 0;
+                return;
+            }
+        }
+        self.misses_in_a_row += 1;
+        if self.misses_in_a_row == Self::GIVE_UP {
+            log::warn!(
+                "no solution for the previous frame within {} ms, {} times in a row: not waiting for the estimator until it answers again",
+                Self::WAIT.as_millis(),
+                Self::GIVE_UP
+            );
         }
     }
 }
@@ -68,6 +131,11 @@ fn run() -> Result<()> {
     };
     let images = ros.subscribe_with::<Image>(&graph::IMAGE, image_qos)?;
     let infos = ros.subscribe_to::<CameraInfo>(&graph::CAMERA_INFO)?;
+    let imus = ros.subscribe_to::<Imu>(&graph::IMU)?;
+    let mut imu_refused = 0u64;
+    // The estimator's answers, for the rate of the last two solutions (motion_from_solutions).
+    let solutions = ros.subscribe_to::<AttitudeSolution>(&graph::ATTITUDE)?;
+    let mut answers = Answers::default();
     let stars = ros.publisher_on::<StarObservations>(&graph::STARS)?;
     log::info!("algorithm {}", cen.algorithm().name());
     let health = Arc::new(Mutex::new(Health::new("images centroided", std::time::Instant::now())));
@@ -75,6 +143,7 @@ fn run() -> Result<()> {
     let mut dropped_reported = 0u64;
     let (mut frames, mut failed) = (0u64, 0u64);
     let mut gaps = SequenceGaps::default();
+    let mut sources = std::collections::BTreeMap::new();
     smol::block_on(async {
         loop {
             let Some(first) = next(&images, &ros.shutdown).await else { break };
@@ -124,11 +193,22 @@ fn run() -> Result<()> {
                     }
                 }
             }
+            drain_gyro(&imus, &mut imu_refused, |imu| cen.set_gyro(imu));
+            if cfg.motion_from_solutions {
+                answers.wait_for_previous(&solutions, &mut cen);
+            }
+            let motion = cen.motion_at(img.header.stamp).map(|m| m.1);
+            *sources.entry(motion.map_or("the frame", |s| s.name())).or_insert(0u64) += 1;
             let result = cen.process(&img);
+            if result.is_ok() {
+                answers.published = Some(img.header.stamp);
+            }
             if let Ok(mut h) = health.lock() {
                 h.dropped(cen.frames_dropped() - dropped_reported);
                 dropped_reported = cen.frames_dropped();
                 h.set("algorithm", cen.algorithm().name());
+                h.set("smear from", motion.map_or("the frame", |s| s.name()));
+                h.set("imu samples refused", imu_refused);
                 match &result {
                     Ok(obs) => {
                         h.frame(obs.processing_time_ms, std::time::Instant::now());
@@ -156,9 +236,11 @@ fn run() -> Result<()> {
             }
         }
     });
+    let sources: Vec<String> = sources.iter().map(|(k, v)| format!("{v} from {k}")).collect();
     log::info!(
-        "{frames} frames centroided, {failed} refused, {} missed (skipped or lost in DDS)",
-        cen.frames_dropped()
+        "{frames} frames centroided, {failed} refused, {} missed (skipped or lost in DDS); smear: {}",
+        cen.frames_dropped(),
+        sources.join(", ")
     );
     Ok(())
 }

@@ -161,6 +161,27 @@ def graph(args):
     node.create_subscription(TFMessage, "/tf_static", statics.append, static_qos)
     node.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 10)
 
+    # --- a gyro: a stock sensor_msgs/Imu on /imu at every simulated clock tick, in the sensor
+    # frame, the default slew's rate (0.1 deg/s about x, 0.05 about z); the first one in a frame
+    # Sextant does not know, which it must refuse and say so.
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import Imu
+    imu_pub = node.create_publisher(Imu, "/imu", 10)
+    imus_sent = []
+
+    def on_clock(msg):
+        imu = Imu()
+        imu.header.stamp = msg.clock
+        imu.header.frame_id = "imu_link" if not imus_sent else "star_tracker"
+        imu.angular_velocity.x = math.radians(0.1)
+        imu.angular_velocity.z = math.radians(0.05)
+        imu.orientation_covariance[0] = -1.0
+        imu.linear_acceleration_covariance[0] = -1.0
+        imu_pub.publish(imu)
+        imus_sent.append(imu.header.frame_id)
+
+    node.create_subscription(Clock, "/clock", on_clock, 10)
+
     # --- parameters through the standard services
     target = args.params_node
     lister = node.create_client(ListParameters, f"{target}/list_parameters")
@@ -202,6 +223,7 @@ def graph(args):
     # first one of each starts with the node, before its first frame)
     _wait(node, lambda: len(poses) >= 3 and len(statics) >= 1 and len(tfs) >= 3 and len(diags) >= 9
           and len(solutions) >= 3, args.timeout)
+    out["imus_sent"] = len(imus_sent)
     out["poses"] = len(poses)
     out["solutions"] = len(solutions)
     if poses:

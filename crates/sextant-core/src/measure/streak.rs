@@ -52,6 +52,18 @@ pub fn predicted_smear_px(camera: &Camera, uv: [f64; 2], motion: &Motion) -> Opt
     Some([b[0] - a[0], b[1] - a[1]])
 }
 
+/// The longest [`predicted_smear_px`] at the image centre and its four corners, pixels (0 when
+/// none back-projects): the one number gates compare, as the centre is the shortest point of a
+/// cross-boresight smear and the corners the longest of a roll.
+pub fn predicted_smear_max_px(camera: &Camera, motion: &Motion) -> f64 {
+    let (w, h) = (f64::from(camera.width_px) - 1.0, f64::from(camera.height_px) - 1.0);
+    [(0.5, 0.5), (0.0, 0.0), (1.0, 0.0), (0.0, 1.0), (1.0, 1.0)]
+        .iter()
+        .filter_map(|&(a, b)| predicted_smear_px(camera, [a * w, b * h], motion))
+        .map(|s| s[0].hypot(s[1]))
+        .fold(0.0, f64::max)
+}
+
 /// Signal-weighted centre and second central moments of a blob's background-subtracted pixels.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct BlobShape {

@@ -68,6 +68,35 @@ pub struct AttitudeSolution {
     pub matched: usize,
 }
 
+/// The 99 % point of the standard normal distribution.
+const Z_99: f64 = 2.326_347_874;
+
+/// The `p` quantile of χ² with `dof` degrees of freedom, `z` being the standard normal quantile
+/// of `p` (Wilson–Hilferty: `dof · (1 − 2/(9 dof) + z·sqrt(2/(9 dof)))³`, within 1 % of the exact
+/// 99 % point from 3 degrees of freedom on).
+pub fn chi_square_quantile(dof: f64, z: f64) -> f64 {
+    let a = 2.0 / (9.0 * dof);
+    dof * (1.0 - a + z * a.sqrt()).powi(3)
+}
+
+impl AttitudeSolution {
+    /// The a posteriori variance factor to scale [`covariance_rad2`](Self::covariance_rad2) by:
+    /// `loss / (2n − 3)` when the loss rejects the sigmas (above χ²'s 99 % point with `2n − 3`
+    /// degrees of freedom), else 1. Residuals larger than the centroid covariances say (smear
+    /// the model does not know, an unresolved double) then widen the covariance; a loss that is
+    /// merely on the high side of its own distribution does not. (Scaling by
+    /// `max(1, loss / dof)` on every frame would inflate honest covariances by 10–20 % on
+    /// average at 5–10 stars, since the maximum of a ratio whose mean is 1 has a mean above 1.)
+    pub fn variance_factor(&self) -> f64 {
+        let dof = (2 * self.matched).saturating_sub(3).max(1) as f64;
+        if self.loss > chi_square_quantile(dof, Z_99) {
+            self.loss / dof
+        } else {
+            1.0
+        }
+    }
+}
+
 fn check(pairs: &[VectorPair]) -> Result<(), WahbaError> {
     if pairs.len() < 2 {
         return Err(WahbaError::TooFewVectors(pairs.len()));
@@ -250,6 +279,42 @@ mod tests {
                 VectorPair { body, reference: r, sigma_rad: sigma }
             })
             .collect()
+    }
+
+    #[test]
+    fn chi_square_quantile_matches_tabulated_points() {
+        // χ²(0.99) from tables: dof 3 → 11.345, 7 → 18.475, 13 → 27.688, 30 → 50.892.
+        for (dof, q) in [(3.0, 11.345), (7.0, 18.475), (13.0, 27.688), (30.0, 50.892)] {
+            let got = chi_square_quantile(dof, Z_99);
+            assert!((got / q - 1.0).abs() < 0.01, "dof {dof}: {got} vs {q}");
+        }
+    }
+
+    #[test]
+    fn the_variance_factor_leaves_honest_sigmas_alone_and_catches_optimistic_ones() {
+        let mut rng = crate::rng::stream(11, &[]);
+        let truth = Attitude::from_ra_dec_roll_deg(40.0, 10.0, 5.0).unwrap();
+        let sigma = 1e-5;
+        let (mut honest, mut optimistic, mut scaled) = (0.0, 0.0, 0);
+        let trials = 2000;
+        for _ in 0..trials {
+            // 6 stars: 9 degrees of freedom.
+            let pairs = scene(&truth, 6, sigma, &mut rng);
+            let s = solve_svd(&pairs).unwrap();
+            honest += s.variance_factor() / trials as f64;
+            scaled += usize::from(s.variance_factor() > 1.0);
+            // The same scene claimed at half its real noise: the loss is 4× too large.
+            let claimed: Vec<_> = pairs.iter().map(|p| VectorPair { sigma_rad: sigma / 2.0, ..*p }).collect();
+            let s = solve_svd(&claimed).unwrap();
+            optimistic += s.variance_factor() / trials as f64;
+        }
+        // 1 % of honest frames are scaled (binomial sd 0.22 % at 2000 trials; 5 sd bound), and
+        // then by a factor of ~2.4, so the mean stays within 5 % of 1.
+        assert!((scaled as f64 / trials as f64) < 0.01 + 5.0 * (0.01f64 * 0.99 / trials as f64).sqrt(), "{scaled}");
+        assert!(honest < 1.05, "mean factor on honest sigmas {honest}");
+        // Half the sigma: the loss is ~4 dof, so the factor restores ~4 on average; most frames
+        // exceed the 99 % point (21.7 at 9 dof, 2.4 dof), the rest keep 1.
+        assert!(optimistic > 3.3 && optimistic < 4.5, "mean factor on halved sigmas {optimistic}");
     }
 
     #[test]

@@ -690,6 +690,15 @@ pub fn propagate(prior: &Attitude, rate_sensor_rad_s: [f64; 3], dt_s: f64) -> At
     Attitude::from_unit_quaternion(prior.inertial_from_sensor() * step)
 }
 
+/// The mean body rate between two solutions `dt_s` apart (`later` after `earlier`), sensor
+/// frame, rad/s: `log(earlier⁻¹ · later) / dt` (the inverse of [`propagate`]). `None` when
+/// `dt_s` is not positive and finite.
+pub fn rate_between(earlier: &Attitude, later: &Attitude, dt_s: f64) -> Option<[f64; 3]> {
+    (dt_s.is_finite() && dt_s > 0.0).then(|| {
+        ((earlier.inertial_from_sensor().inverse() * later.inertial_from_sensor()).scaled_axis() / dt_s).into()
+    })
+}
+
 /// Tracking when a prior is given and it succeeds, lost in space otherwise.
 pub fn identify(
     db: &Database,
@@ -718,6 +727,12 @@ mod tests {
         // 0.2 rad about the boresight: the boresight stays, the roll grows by 11.46°.
         assert!((ra - 10.0).abs() < 1e-9 && (dec - 20.0).abs() < 1e-9, "{ra} {dec}");
         assert!((roll - 30.0 - 0.2f64.to_degrees()).abs() < 1e-9, "{roll}");
+        // rate_between undoes it, about any axis.
+        let w = [0.03, -0.02, 0.05];
+        let later = propagate(&prior, w, 0.1);
+        let back = rate_between(&prior, &later, 0.1).unwrap();
+        assert!(back.iter().zip(w).all(|(a, b)| (a - b).abs() < 1e-12), "{back:?}");
+        assert!(rate_between(&prior, &later, 0.0).is_none() && rate_between(&prior, &later, f64::NAN).is_none());
     }
 
     #[test]
