@@ -381,7 +381,7 @@ pub fn detect_filtered(
                     det.flags |= flags::SATURATED;
                 }
                 if flux > 0.0 {
-                    det.star = star_measurement(x, y, flux, cov, model);
+                    det.star = star_measurement(x, y, flux, crate::measure::streak::with_streak_floor(cov), model);
                 }
                 if det.star.is_none() {
                     det.flags |= flags::CENTROID_FAILED;
@@ -601,7 +601,7 @@ fn measure_streak(
         .collect();
     let variance = |signal: f64| model.sensor.pixel_variance_dn2(signal);
     if let Some((x, y, flux, cov)) = crate::measure::streak::streak_centroid(&pixels, &variance) {
-        det.star = star_measurement(x, y, flux, cov, model);
+        det.star = star_measurement(x, y, flux, crate::measure::streak::with_streak_floor(cov), model);
     }
     if det.star.is_none() {
         det.flags |= flags::CENTROID_FAILED;

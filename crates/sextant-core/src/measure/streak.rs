@@ -292,6 +292,19 @@ pub fn common_smear(shapes: &[BlobShape]) -> Option<[f64; 2]> {
     Some([len * angle.cos(), len * angle.sin()])
 }
 
+/// Added in quadrature to both axes of a streak centroid's covariance, px: the centre of gravity
+/// over the 2-px streak region has a pixel-phase bias its noise propagation does not know. The
+/// brightest streaks show it: Rigel and Betelgeuse (SNR ~800) at 1°/s were off by 0.013–0.020 px
+/// across the streak, frame after frame, with a noise sigma of 0.002 px (`cargo run --release -p
+/// sextant-pipeline --example centroid_consistency -- 1`, docs/streaks.md).
+pub const STREAK_FLOOR_PX: f64 = 0.01;
+
+/// `cov` with [`STREAK_FLOOR_PX`]² added to its diagonal.
+pub fn with_streak_floor(cov: [[f64; 2]; 2]) -> [[f64; 2]; 2] {
+    let f2 = STREAK_FLOOR_PX * STREAK_FLOOR_PX;
+    [[cov[0][0] + f2, cov[0][1]], [cov[1][0], cov[1][1] + f2]]
+}
+
 /// A streak's centre of gravity: `(x px, y px, flux DN, covariance px²)`.
 pub type StreakCentroid = (f64, f64, f64, [[f64; 2]; 2]);
 
@@ -399,6 +412,15 @@ pub fn streak_region(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_streak_floor_adds_to_the_variances_only() {
+        let f2 = STREAK_FLOOR_PX * STREAK_FLOOR_PX;
+        let c = with_streak_floor([[1e-6, 2e-7], [2e-7, 4e-6]]);
+        assert_eq!(c[0][1], 2e-7);
+        assert_eq!(c[1][0], 2e-7);
+        assert!((c[0][0] - 1e-6 - f2).abs() < 1e-18 && (c[1][1] - 4e-6 - f2).abs() < 1e-18, "{c:?}");
+    }
 
     fn segment(x0: f64, y0: f64, smear: [f64; 2], sigma: f64) -> Vec<(usize, usize, f64)> {
         // A smeared Gaussian rendered on a 64x64 grid, noise free.
