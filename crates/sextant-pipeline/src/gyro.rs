@@ -69,21 +69,12 @@ pub struct Gyro {
     cfg: GyroConfig,
     base_from_sensor: UnitQuaternion<f64>,
     samples: VecDeque<(Time, [f64; 3])>,
-    accepted: u64,
 }
 
 impl GyroConfig {
     /// The mount, checked: a finite quaternion of norm 1 ± 1e-6 (normalised).
     pub fn base_from_sensor(&self) -> Result<UnitQuaternion<f64>> {
-        let [x, y, z, w] = self.base_from_sensor_xyzw;
-        let q = nalgebra::Quaternion::new(w, x, y, z);
-        let n = q.norm();
-        ensure!(
-            n.is_finite() && (n - 1.0).abs() < 1e-6,
-            "gyro.base_from_sensor_xyzw = {:?} is not a unit quaternion (norm {n})",
-            self.base_from_sensor_xyzw
-        );
-        Ok(UnitQuaternion::from_quaternion(q))
+        crate::tf::checked_mount("gyro.base_from_sensor_xyzw", self.base_from_sensor_xyzw)
     }
 }
 
@@ -91,7 +82,7 @@ impl Gyro {
     /// A gyro input for `cfg`; errors on a bad mount or age.
     pub fn new(cfg: &GyroConfig) -> Result<Gyro> {
         ensure!(cfg.max_age_s.is_finite() && cfg.max_age_s >= 0.0, "gyro.max_age_s must be finite and >= 0");
-        Ok(Gyro { base_from_sensor: cfg.base_from_sensor()?, cfg: cfg.clone(), samples: VecDeque::new(), accepted: 0 })
+        Ok(Gyro { base_from_sensor: cfg.base_from_sensor()?, cfg: cfg.clone(), samples: VecDeque::new() })
     }
 
     /// Take one `Imu`. `Ok(false)`: not used (`use_imu` off); errors say why a sample is refused
@@ -127,7 +118,6 @@ impl Gyro {
             self.samples.pop_front();
         }
         self.samples.push_back((imu.header.stamp, sensor.into()));
-        self.accepted += 1;
         Ok(true)
     }
 
@@ -140,11 +130,6 @@ impl Gyro {
             .filter(|(t, _)| age(t) <= self.cfg.max_age_s)
             .min_by(|a, b| age(&a.0).total_cmp(&age(&b.0)))
             .map(|(_, w)| *w)
-    }
-
-    /// Samples taken so far.
-    pub fn accepted(&self) -> u64 {
-        self.accepted
     }
 }
 
@@ -230,7 +215,7 @@ mod tests {
         // In the sensor frame: as given.
         assert!(g.accept(&imu(2.0, "star_tracker", [0.0, 0.01, 0.0])).unwrap());
         assert_eq!(g.rate_sensor_rad_s(Time::from_secs_f64(2.0).unwrap()), Some([0.0, 0.01, 0.0]));
-        assert_eq!(g.accepted(), 2);
+        assert_eq!(g.samples.len(), 2);
     }
 
     #[test]

@@ -69,22 +69,25 @@ impl Default for TfConfig {
 impl TfConfig {
     /// The mount rotation, checked: a finite quaternion of norm 1 ± 1e-6 (normalised).
     pub fn base_from_sensor(&self) -> anyhow::Result<UnitQuaternion<f64>> {
-        let [x, y, z, w] = self.base_from_sensor_xyzw;
-        let q = nalgebra::Quaternion::new(w, x, y, z);
-        let n = q.norm();
-        anyhow::ensure!(
-            n.is_finite() && (n - 1.0).abs() < 1e-6,
-            "tf.base_from_sensor_xyzw = {:?} is not a unit quaternion (norm {n})",
-            self.base_from_sensor_xyzw
-        );
+        let q = checked_mount("tf.base_from_sensor_xyzw", self.base_from_sensor_xyzw)?;
         anyhow::ensure!(self.sensor_in_base_m.iter().all(|v| v.is_finite()), "tf.sensor_in_base_m is not finite");
-        Ok(UnitQuaternion::from_quaternion(q))
+        Ok(q)
     }
 
     /// Whether there is a mount (`base_frame_id` not empty).
     pub fn has_mount(&self) -> bool {
         !self.base_frame_id.is_empty()
     }
+}
+
+/// A mount given as `(x, y, z, w)` in the parameter `name`, checked: a finite quaternion of norm
+/// 1 ± 1e-6 (normalised). The TF mount and the gyro's use it.
+pub(crate) fn checked_mount(name: &str, xyzw: [f64; 4]) -> anyhow::Result<UnitQuaternion<f64>> {
+    let [x, y, z, w] = xyzw;
+    let q = nalgebra::Quaternion::new(w, x, y, z);
+    let n = q.norm();
+    anyhow::ensure!(n.is_finite() && (n - 1.0).abs() < 1e-6, "{name} = {xyzw:?} is not a unit quaternion (norm {n})");
+    Ok(UnitQuaternion::from_quaternion(q))
 }
 
 fn quat_msg(q: &UnitQuaternion<f64>) -> Quaternion {
