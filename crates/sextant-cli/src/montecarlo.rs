@@ -254,13 +254,7 @@ pub fn run(a: &MonteCarloArgs) -> Result<()> {
         return error_model(&cfg, threads(a), table, (!a.no_plots).then_some(a.out.as_path()));
     }
     let total = u64::from(cfg.runs) * cfg.magnitudes.len() as u64;
-    let bar = ProgressBar::new(total);
-    bar.set_style(
-        ProgressStyle::with_template(
-            "{spinner} montecarlo [{elapsed_precise}] {wide_bar} {pos}/{len} windows ({eta} left)",
-        )
-        .unwrap_or_else(|_| ProgressStyle::default_bar()),
-    );
+    let bar = windows_bar("montecarlo", total);
     let threads = threads(a);
     let started = Instant::now();
     let results = montecarlo::run(&cfg, threads, &|n| bar.inc(n))?;
@@ -291,18 +285,24 @@ pub fn run(a: &MonteCarloArgs) -> Result<()> {
     Ok(())
 }
 
+/// The progress bar of a Monte Carlo over `total` windows, labelled `what`.
+fn windows_bar(what: &str, total: u64) -> ProgressBar {
+    let bar = ProgressBar::new(total);
+    bar.set_style(
+        ProgressStyle::with_template(&format!(
+            "{{spinner}} {what} [{{elapsed_precise}}] {{wide_bar}} {{pos}}/{{len}} windows ({{eta}} left)"
+        ))
+        .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    bar
+}
+
 /// `--error-model FILE`: calibrate every algorithm's inflation over the bound, write the table
 /// (the rows [`montecarlo::error_model_rows`] keeps; every cell in `error_model_cells.csv` beside
 /// the plot) and print it.
 fn error_model(cfg: &MonteCarloConfig, threads: usize, table: &Path, plots: Option<&Path>) -> Result<()> {
     let total = u64::from(cfg.runs) * cfg.magnitudes.len() as u64;
-    let bar = ProgressBar::new(total);
-    bar.set_style(
-        ProgressStyle::with_template(
-            "{spinner} error model [{elapsed_precise}] {wide_bar} {pos}/{len} windows ({eta} left)",
-        )
-        .unwrap_or_else(|_| ProgressStyle::default_bar()),
-    );
+    let bar = windows_bar("error model", total);
     let started = Instant::now();
     let cells = montecarlo::calibrate_errors(cfg, threads, &|n| bar.inc(n))?;
     bar.finish_and_clear();

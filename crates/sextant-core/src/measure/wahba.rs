@@ -85,8 +85,9 @@ impl AttitudeSolution {
     /// degrees of freedom), else 1. Residuals larger than the centroid covariances say (smear
     /// the model does not know, an unresolved double) then widen the covariance; a loss that is
     /// merely on the high side of its own distribution does not. (Scaling by
-    /// `max(1, loss / dof)` on every frame would inflate honest covariances by 10–20 % on
-    /// average at 5–10 stars, since the maximum of a ratio whose mean is 1 has a mean above 1.)
+    /// `max(1, loss / dof)` on every frame would inflate honest covariances by 14–21 % on
+    /// average at 5–10 stars, 4 % at 100, since the maximum of a ratio whose mean is 1 has a
+    /// mean above 1.)
     pub fn variance_factor(&self) -> f64 {
         let dof = (2 * self.matched).saturating_sub(3).max(1) as f64;
         if self.loss > chi_square_quantile(dof, Z_99) {
