@@ -1,5 +1,6 @@
 //! Hot paths of frame simulation: the catalog load and cone search, the frame
-//! renderer and the detector (synthetic sky and the dense Orion field of Hipparcos).
+//! renderer and the detector (synthetic sky, streaks at 4°/s and the dense Orion field of
+//! Hipparcos).
 //!
 //! `cargo bench -p sextant-core --bench frames`. The catalog is synthetic (uniform on the
 //! sphere, 23,268 stars: the Hipparcos count to Hp 7.5); the cone is the default camera's
@@ -80,6 +81,40 @@ fn detection(c: &mut Criterion) {
     }
 }
 
+/// The sixty stars smeared by 4°/s about sensor y over the 0.1 s exposure (20 px along x):
+/// detection with the rate known (a gyro; line filter, streak fits) and with the smear
+/// estimated from the frame (a first pass, the estimate, then the same).
+fn detection_streaks(c: &mut Criterion) {
+    use sextant_core::measure::detect::{detect_with_background, detect_with_motion};
+    use sextant_core::measure::streak::{predicted_smear_px, Motion};
+    let model = FrameModel::default();
+    let pattern = FixedPattern::new(&model);
+    let motion = Motion { rate_sensor_rad_s: [0.0, 4f64.to_radians(), 0.0], exposure_s: model.exposure_s };
+    let stars: Vec<PixelStar> = sixty_stars(&model, 13)
+        .into_iter()
+        .map(|s| PixelStar {
+            smear_px: predicted_smear_px(&model.camera, [s.x_px, s.y_px], &motion).expect("in view"),
+            x_px: s.x_px.clamp(20.0, 1003.0),
+            ..s
+        })
+        .collect();
+    let frame = model.render(&stars, &pattern, 2, 0).expect("render");
+    let instrument = model.instrument();
+    let cfg = DetectionConfig::default();
+    let n = detect_with_motion(&frame, &instrument, &cfg, &motion)
+        .expect("detect")
+        .0
+        .iter()
+        .filter(|d| d.usable().is_some())
+        .count();
+    c.bench_function(&format!("detect_1024x1024_60_streaks_4deg_s_rate_known_{n}_measured"), |b| {
+        b.iter(|| black_box(detect_with_motion(black_box(&frame), &instrument, &cfg, &motion).expect("detect")))
+    });
+    c.bench_function("detect_1024x1024_60_streaks_4deg_s_smear_estimated", |b| {
+        b.iter(|| black_box(detect_with_background(black_box(&frame), &instrument, &cfg).expect("detect")))
+    });
+}
+
 fn catalog_load(c: &mut Criterion) {
     let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../data/hipparcos.csv"))
         .expect("data/hipparcos.csv");
@@ -115,5 +150,5 @@ fn detection_orion(c: &mut Criterion) {
     }
 }
 
-criterion_group!(benches, cone, render, detection, catalog_load, detection_orion);
+criterion_group!(benches, cone, render, detection, detection_streaks, catalog_load, detection_orion);
 criterion_main!(benches);

@@ -201,7 +201,7 @@ impl GaussianPsf {
 }
 
 /// 0.5 (erf(b) - erf(a)) computed without cancellation in the tails.
-fn gauss_interval(a: f64, b: f64) -> f64 {
+pub(crate) fn gauss_interval(a: f64, b: f64) -> f64 {
     if a > 0.0 {
         0.5 * (libm::erfc(a) - libm::erfc(b))
     } else if b < 0.0 {

@@ -305,12 +305,23 @@ fn detect_smeared(
     }
 }
 
+/// A streak's region runs this many times the expected smear along it, plus 2 px at each end
+/// ([`detect_filtered`]): a smear estimated from the frame can be 25 % short (at 5°/s, 19.1 px
+/// against 25.4 px), and a region that cuts a streak's ends off has no position along it.
+const STREAK_REGION_STRETCH: f64 = 1.3;
+
+/// At most this many recentrings of a streak's region on its centre of gravity
+/// ([`detect_filtered`]), stopping when it moves less than 0.01 px.
+const STREAK_RECENTRINGS: usize = 8;
+
 /// Streak detection on the frame averaged along the expected smear
 /// ([`crate::measure::streak::line_filter`], the smear taken at each tile's centre): seeds above
 /// `detect_k_sigma` of the filtered frame's own noise, blobs grown above `grow_k_sigma`. Each blob
 /// is measured on the raw frame: the centre of gravity over the pixels within 2 px of the streak
-/// segment through the blob's filtered centre, recentred once
-/// ([`crate::measure::streak::streak_region`], [`crate::measure::streak::streak_centroid`]).
+/// segment ([`STREAK_REGION_STRETCH`] times the smear) through the blob's filtered centre, recentred until it stays (at most
+/// [`STREAK_RECENTRINGS`] times), then fitted by the smeared PSF
+/// ([`crate::measure::streak::streak_region`], [`crate::measure::streak::streak_centroid`],
+/// [`crate::measure::streak::streak_fit`]).
 /// Flags: `EDGE` when the segment's region leaves the frame, `SATURATED` for a pixel at the ADC
 /// maximum, `MERGED` for a filtered blob more than 1.5 times as long as a streak's (`√2·L`: the
 /// streak convolved with the filter's line) plus 3 px, or wider than a star plus 1.5 px; `FAINT`
@@ -365,23 +376,40 @@ pub fn detect_filtered(
         } else if blob_len > 1.5 * std::f64::consts::SQRT_2 * len + 3.0 || minor > (psf_var.sqrt() + 1.5).powi(2) {
             det.flags |= flags::MERGED;
         }
-        let measure = |centre: [f64; 2]| -> Option<(StreakCentroid, bool)> {
-            let region = streak_region(centre, smear, 2.0, w, h)?;
+        // The centre of gravity over the region about `centre`, whether it holds a saturated
+        // pixel, and its pixels.
+        type Measured = (StreakCentroid, bool, Vec<(usize, usize, f64)>);
+        let measure = |centre: [f64; 2]| -> Option<Measured> {
+            let long = [smear[0] * STREAK_REGION_STRETCH, smear[1] * STREAK_REGION_STRETCH];
+            let region = streak_region(centre, long, 2.0, w, h)?;
             let saturated = region.iter().any(|&(u, v)| f64::from(frame.dn[v * w + u]) >= sat);
             let px: Vec<(usize, usize, f64)> = region
                 .iter()
                 .map(|&(u, v)| (u, v, f64::from(frame.dn[v * w + u]) - bg.level_dn[tile_of(u, v)]))
                 .collect();
-            streak_centroid(&px, &variance).map(|c| (c, saturated))
+            streak_centroid(&px, &variance).map(|c| (c, saturated, px))
         };
-        match measure([shape.x_px, shape.y_px]).and_then(|(c, _)| measure([c.0, c.1])) {
+        // Recentred until it stays: a region that covers only part of a streak has its centre
+        // of gravity halfway to the streak's, so one recentring leaves a quarter of the offset
+        // (3 px for a faint 25-px streak found by one end).
+        let mut found = measure([shape.x_px, shape.y_px]);
+        for _ in 0..STREAK_RECENTRINGS {
+            let Some((c, _, _)) = &found else { break };
+            let (x, y) = (c.0, c.1);
+            found = measure([x, y]);
+            if found.as_ref().is_none_or(|(n, _, _)| (n.0 - x).hypot(n.1 - y) < 0.01) {
+                break;
+            }
+        }
+        let fitted = found.map(|(c, saturated, px)| (fit_streak_or(c, &px, frame, sat, smear, model), saturated));
+        match fitted {
             None => det.flags |= flags::EDGE,
             Some(((x, y, flux, cov), saturated)) => {
                 if saturated {
                     det.flags |= flags::SATURATED;
                 }
                 if flux > 0.0 {
-                    det.star = star_measurement(x, y, flux, crate::measure::streak::with_streak_floor(cov), model);
+                    det.star = star_measurement(x, y, flux, cov, model);
                 }
                 if det.star.is_none() {
                     det.flags |= flags::CENTROID_FAILED;
@@ -600,13 +628,37 @@ fn measure_streak(
         })
         .collect();
     let variance = |signal: f64| model.sensor.pixel_variance_dn2(signal);
-    if let Some((x, y, flux, cov)) = crate::measure::streak::streak_centroid(&pixels, &variance) {
-        det.star = star_measurement(x, y, flux, crate::measure::streak::with_streak_floor(cov), model);
+    if let Some(cog) = crate::measure::streak::streak_centroid(&pixels, &variance) {
+        let (x, y, flux, cov) = fit_streak_or(cog, &pixels, frame, sat, smear, model);
+        det.star = star_measurement(x, y, flux, cov, model);
     }
     if det.star.is_none() {
         det.flags |= flags::CENTROID_FAILED;
     }
     out.push(det);
+}
+
+/// The streak over `pixels` (`(u, v, signal DN)`) fitted by the smeared PSF
+/// ([`crate::measure::streak::streak_fit`]) from its centre of gravity `cog`, on the pixels
+/// below the ADC maximum (a saturated streak's ends still place it); `cog` itself, its
+/// covariance with [`crate::measure::streak::STREAK_FLOOR_PX`], when the fit is refused.
+fn fit_streak_or(
+    cog: crate::measure::streak::StreakCentroid,
+    pixels: &[(usize, usize, f64)],
+    frame: &Frame,
+    sat: f64,
+    smear: [f64; 2],
+    model: &InstrumentModel,
+) -> crate::measure::streak::StreakCentroid {
+    let unsaturated: Vec<(usize, usize, f64)> =
+        pixels.iter().copied().filter(|&(u, v, _)| f64::from(frame.dn[v * frame.width + u]) < sat).collect();
+    let variance = |signal: f64| model.sensor.pixel_variance_dn2(signal);
+    crate::measure::streak::streak_fit(&unsaturated, smear, model.psf.sigma_px, &variance, [cog.0, cog.1]).unwrap_or((
+        cog.0,
+        cog.1,
+        cog.2,
+        crate::measure::streak::with_streak_floor(cog.3),
+    ))
 }
 
 /// The smallest ratio of the brightest 8-neighbour's signal to the peak pixel's the PSF can

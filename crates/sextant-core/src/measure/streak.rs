@@ -233,11 +233,19 @@ impl SmearField {
 /// better measured as round stars by the window algorithms.
 pub const ESTIMATED_MIN_SMEAR_PX: f64 = 4.0;
 
+/// Two streaks are enough to estimate a frame's smear when both are at least this long, pixels
+/// (twice [`ESTIMATED_MIN_SMEAR_PX`]): at 4°/s a sparse field shows only two or three blobs
+/// above the detection threshold before the line filter, and three matching ones were needed.
+/// No real lens's coma or trailing in `tests/data/real-sky` comes near 8 px.
+pub const TWO_STREAKS_MIN_PX: f64 = 8.0;
+
 /// The smear of a frame estimated from its blobs' shapes, when it has streaks: the better of
 /// [`common_smear`] and [`estimate_rotation`], by the number of blobs (of at least 8 pixels) whose
 /// shape matches the streak the candidate predicts there ([`BlobShape::matches`], smears of 2 px
 /// or more: shorter ones cannot be told from a round star by their moments). `None` unless at
-/// least 3 blobs match, at least half of the blobs predicted to be streaks do, and the smear
+/// least 3 blobs match (or 2 for the common smear, where both are predicted at least
+/// [`TWO_STREAKS_MIN_PX`] long),
+/// at least half of the blobs predicted to be streaks do, and the smear
 /// reaches [`ESTIMATED_MIN_SMEAR_PX`] at one of those blobs (not merely at an extrapolated
 /// corner: a rotation fitted to a real lens's coma can predict long streaks there).
 pub fn estimate_smear(shapes: &[BlobShape], camera: &Camera, psf_sigma_px: f64) -> Option<SmearField> {
@@ -247,17 +255,25 @@ pub fn estimate_smear(shapes: &[BlobShape], camera: &Camera, psf_sigma_px: f64) 
     ];
     let mut best: Option<(usize, SmearField)> = None;
     for field in candidates.into_iter().flatten() {
-        let (mut long, mut matched, mut longest) = (0usize, 0usize, 0.0f64);
+        let (mut long, mut matched, mut longest, mut shortest_matched) = (0usize, 0usize, 0.0f64, f64::INFINITY);
         for sh in shapes.iter().filter(|s| s.pixels >= 8) {
             let Some(p) = field.at(camera, [sh.x_px, sh.y_px]) else { continue };
             let len = p[0].hypot(p[1]);
             longest = longest.max(len);
             if len >= 2.0 {
                 long += 1;
-                matched += usize::from(sh.matches(p));
+                if sh.matches(p) {
+                    matched += 1;
+                    shortest_matched = shortest_matched.min(len);
+                }
             }
         }
-        let enough = matched >= 3 && 2 * matched >= long && longest >= ESTIMATED_MIN_SMEAR_PX;
+        // Two streaks only for the common smear, which checks that they agree; a rotation has
+        // three unknowns, and one fitted to a sparse frame's few blobs can match two of them
+        // with the wrong direction elsewhere (seen at 5°/s: 19 px at 34° off the true 25 px).
+        let two_long =
+            matches!(field, SmearField::Uniform(_)) && matched == 2 && shortest_matched >= TWO_STREAKS_MIN_PX;
+        let enough = (matched >= 3 || two_long) && 2 * matched >= long && longest >= ESTIMATED_MIN_SMEAR_PX;
         if enough && best.is_none_or(|(m, _)| matched > m) {
             best = Some((matched, field));
         }
@@ -270,33 +286,48 @@ pub fn estimate_smear(shapes: &[BlobShape], camera: &Camera, psf_sigma_px: f64) 
 /// angles, so a line and its reverse agree) and length. `None` unless at least 3 such blobs
 /// exist and their directions agree (mean resultant of the doubled angles ≥ 0.8); then the
 /// median length along their mean direction (the sign of a streak is unknown: `[x, y]` and
-/// `[−x, −y]` are the same).
+/// `[−x, −y]` are the same). Two blobs are enough when both are at least
+/// [`TWO_STREAKS_MIN_PX`] long, their lengths within 35 % and their directions within about
+/// 18° (resultant ≥ 0.95); the length is then the brighter's.
 pub fn common_smear(shapes: &[BlobShape]) -> Option<[f64; 2]> {
     let mut long: Vec<&BlobShape> =
         shapes.iter().filter(|s| s.pixels >= 8 && s.length_and_angle().0 >= STREAK_MIN_PX).collect();
-    if long.len() < 3 {
-        return None;
-    }
-    // The ten brightest: a faint streak's blob is only its brightest part, short of the smear.
+    // The brightest first: a faint streak's blob is only its brightest part, short of the smear.
     long.sort_by(|a, b| b.signal_dn.total_cmp(&a.signal_dn));
     let votes: Vec<(f64, f64)> = long.iter().take(10).map(|s| s.length_and_angle()).collect();
+    let two = votes.len() == 2;
+    if votes.len() < 2 || two && votes.iter().any(|v| v.0 < TWO_STREAKS_MIN_PX) {
+        return None;
+    }
     let (c, s) = votes.iter().fold((0.0, 0.0), |(c, s), (_, a)| (c + (2.0 * a).cos(), s + (2.0 * a).sin()));
     let n = votes.len() as f64;
-    if c.hypot(s) / n < 0.8 {
+    // Two streaks must agree closer than three or more: within about 18° (a resultant of 0.95).
+    if c.hypot(s) / n < if two { 0.95 } else { 0.8 } {
         return None;
     }
     let angle = 0.5 * s.atan2(c);
-    let mut lengths: Vec<f64> = votes.iter().map(|v| v.0).collect();
-    lengths.sort_by(f64::total_cmp);
-    let len = lengths[lengths.len() / 2];
+    let len = if two {
+        // Lengths within 35 % of each other; the brighter's is the nearer the smear.
+        if (votes[0].0 - votes[1].0).abs() > 0.35 * votes[0].0.max(votes[1].0) {
+            return None;
+        }
+        votes[0].0
+    } else {
+        let mut lengths: Vec<f64> = votes.iter().map(|v| v.0).collect();
+        lengths.sort_by(f64::total_cmp);
+        lengths[lengths.len() / 2]
+    };
     Some([len * angle.cos(), len * angle.sin()])
 }
 
-/// Added in quadrature to both axes of a streak centroid's covariance, px: the centre of gravity
-/// over the 2-px streak region has a pixel-phase bias its noise propagation does not know. The
-/// brightest streaks show it: Rigel and Betelgeuse (SNR ~800) at 1°/s were off by 0.013–0.020 px
-/// across the streak, frame after frame, with a noise sigma of 0.002 px (`cargo run --release -p
-/// sextant-pipeline --example centroid_consistency -- 1`, docs/streaks.md).
+/// Added in quadrature to both axes of a streak's centre of gravity's covariance, px, where the
+/// fit ([`streak_fit`]) is refused: the centre of gravity over the 2-px streak region has a
+/// pixel-phase bias its noise propagation does not know. The brightest streaks showed it before
+/// the fit existed: Rigel and Betelgeuse (SNR ~800) at 1°/s were off by 0.013–0.020 px across
+/// the track, frame after frame, with a noise sigma of 0.002 px (`cargo run --release -p
+/// sextant-pipeline --example centroid_consistency -- 1`, docs/streaks.md). The fit has no such
+/// bias and carries no floor: in the same run its SNR 316–1000 bin reads a mean `e²/σ²` of
+/// 1.02 at 1°/s and 0.96 at 2°/s.
 pub const STREAK_FLOOR_PX: f64 = 0.01;
 
 /// `cov` with [`STREAK_FLOOR_PX`]² added to its diagonal.
@@ -331,6 +362,107 @@ pub fn streak_centroid(pixels: &[(usize, usize, f64)], variance: &dyn Fn(f64) ->
     let s2 = s * s;
     Some((x, y, s, [[cxx / s2, cxy / s2], [cxy / s2, cyy / s2]]))
 }
+
+/// The least flux SNR (flux over its Fisher sigma) at which [`streak_fit`] is kept. Below it the
+/// fit is unstable and claims too little error: over 400 seeded 25-px streaks of 100 to 1600 DN
+/// its mean 2-D NEES was 9.5, 3.6, 2.3, 1.75 and 1.68 (2 is honest) while the centre of
+/// gravity's stayed at or under 1.9 (`the_streak_fit_is_refused_on_faint_streaks`). A faint
+/// streak keeps its centre of gravity.
+pub const STREAK_FIT_MIN_SNR: f64 = 10.0;
+
+/// A streak's mid-exposure position fitted by weighted least squares to the smeared PSF over
+/// `pixels` (`(u, v, signal DN)`, background removed): a Gaussian of `psf_sigma_px` (plus the
+/// pixel's 1/12 px² in quadrature) run uniformly along the direction of `smear_px`, with the
+/// midpoint, the flux and the length free (Gauss–Newton from `start` and `smear_px`'s length,
+/// weights `1 / variance(model)`). The length is free because an estimated smear can be 25 %
+/// short (its blobs' moments are cut by the growth threshold), and a model shorter than the
+/// streak slides along its plateau. The centre of gravity weighs every pixel by its distance from the
+/// centre, so along a long streak its noise grows with the length while the position is only in
+/// the streak's two ends; the fit reads it there. The covariance is the inverse of the Fisher
+/// information `JᵀWJ` (its position block, the length marginalised). `None` when the fit does
+/// not converge within 30 steps, leaves the region (moves more than the streak's length plus
+/// 2 px from `start`), takes a length outside half to twice `smear_px`'s, finds
+/// no flux, or its flux SNR is under [`STREAK_FIT_MIN_SNR`]: the caller keeps the centre of
+/// gravity.
+pub fn streak_fit(
+    pixels: &[(usize, usize, f64)],
+    smear_px: [f64; 2],
+    psf_sigma_px: f64,
+    variance: &dyn Fn(f64) -> f64,
+    start: [f64; 2],
+) -> Option<StreakCentroid> {
+    let len0 = smear_px[0].hypot(smear_px[1]);
+    let sigma = (psf_sigma_px * psf_sigma_px + 1.0 / 12.0).sqrt();
+    if pixels.len() < 5 || !(len0 >= 1.0) || !(sigma > 0.0) || !start.iter().all(|c| c.is_finite()) {
+        return None;
+    }
+    let (ex, ey) = (smear_px[0] / len0, smear_px[1] / len0);
+    let phi = |z: f64| (-0.5 * z * z).exp() / (2.0 * std::f64::consts::PI).sqrt();
+    // The profile per unit flux at along/across offsets (a, b) for a streak of length `len`, and
+    // its partial derivatives in a, b and len.
+    let profile = |a: f64, b: f64, len: f64| -> [f64; 4] {
+        let across = phi(b / sigma) / sigma;
+        let (z1, z0) = ((a + 0.5 * len) / sigma, (a - 0.5 * len) / sigma);
+        let along = crate::psf::gauss_interval(z0 / std::f64::consts::SQRT_2, z1 / std::f64::consts::SQRT_2) / len;
+        let d_along = (phi(z1) - phi(z0)) / (len * sigma);
+        let d_len = ((phi(z1) + phi(z0)) / (2.0 * sigma) - along) / len;
+        [along * across, d_along * across, -along * across * b / (sigma * sigma), d_len * across]
+    };
+    let (mut x, mut y, mut len) = (start[0], start[1], len0);
+    let mut flux: f64 = pixels.iter().map(|p| p.2).sum::<f64>().max(1.0);
+    let mut info = nalgebra::Matrix4::<f64>::zeros();
+    for step in 0..STREAK_FIT_MAX_STEPS {
+        info = nalgebra::Matrix4::zeros();
+        let mut grad = nalgebra::Vector4::<f64>::zeros();
+        for &(u, v, data) in pixels {
+            let (du, dv) = (u as f64 - x, v as f64 - y);
+            let (a, b) = (du * ex + dv * ey, -du * ey + dv * ex);
+            let [m, dm_da, dm_db, dm_dlen] = profile(a, b, len);
+            let model = flux * m;
+            let wgt = 1.0 / variance(model);
+            // ∂a/∂x = −ex, ∂a/∂y = −ey; ∂b/∂x = ey, ∂b/∂y = −ex.
+            let j = nalgebra::Vector4::new(
+                flux * (-dm_da * ex + dm_db * ey),
+                flux * (-dm_da * ey - dm_db * ex),
+                m,
+                flux * dm_dlen,
+            );
+            info += j * j.transpose() * wgt;
+            grad += j * ((data - model) * wgt);
+        }
+        let delta = info.lu().solve(&grad)?;
+        if !delta.iter().all(|d| d.is_finite()) {
+            return None;
+        }
+        // Half a pixel at most per step (the profile is flat along the middle of a long streak),
+        // and a pixel of length.
+        let shift = delta[0].hypot(delta[1]);
+        let scale = (0.5 / shift.max(0.5)).min(1.0 / delta[3].abs().max(1.0));
+        x += delta[0] * scale;
+        y += delta[1] * scale;
+        flux += delta[2] * scale;
+        len += delta[3] * scale;
+        let inside = flux > 0.0 && len >= 0.5 * len0 && len <= 2.0 * len0;
+        if !inside || (x - start[0]).hypot(y - start[1]) > len0 + 2.0 {
+            return None;
+        }
+        if shift < 1e-5 && delta[3].abs() < 1e-4 {
+            break;
+        }
+        if step + 1 == STREAK_FIT_MAX_STEPS {
+            return None;
+        }
+    }
+    let cov = info.try_inverse()?;
+    let c = [[cov[(0, 0)], cov[(0, 1)]], [cov[(1, 0)], cov[(1, 1)]]];
+    if !(c[0][0] > 0.0 && c[1][1] > 0.0 && flux >= STREAK_FIT_MIN_SNR * cov[(2, 2)].max(0.0).sqrt()) {
+        return None;
+    }
+    Some((x, y, flux, c))
+}
+
+/// Gauss–Newton steps [`streak_fit`] takes at most before it gives up.
+const STREAK_FIT_MAX_STEPS: usize = 30;
 
 /// Scale of [`line_filter`]'s output: DN × 16, so a u16 frame keeps the filtered mean to 1/16 DN.
 pub const LINE_FILTER_SCALE: f64 = 16.0;
@@ -507,6 +639,9 @@ mod tests {
         );
         let cross = shapes_for([0.0, 0.004, 0.0]);
         assert!(estimate_smear(&cross, &cam, sigma).is_some());
+        // Two streaks of 11 px are enough; two of 6 px are not (a coma's elongation can be that).
+        assert!(matches!(estimate_smear(&cross[..2], &cam, sigma), Some(SmearField::Uniform(_))));
+        assert_eq!(estimate_smear(&shapes_for([0.0, 0.002, 0.0])[..2], &cam, sigma), None);
         assert_eq!(
             estimate_rotation(&shapes_for([0.0, 0.02, 0.0])[..3], &cam, sigma),
             None,
@@ -541,13 +676,144 @@ mod tests {
         assert_eq!(streak_region([3.0, 20.0], [10.0, 0.0], 2.0, 64, 64), None, "cut by the border");
     }
 
+    /// A 20-px streak of 3000 e⁻ in read and shot noise, 400 seeded draws: the fit's errors match
+    /// the sigma it claims (mean 2-D NEES 2; 400 draws of χ²₂ have a mean within ±0.3 of 2 at
+    /// 3 sigma, widened to [1.6, 2.6] for the PSF's pixel integration, which the fit
+    /// approximates by σ² + 1/12), and along the streak it is several times closer than the
+    /// centre of gravity over the same pixels; the same from a smear 25 % short.
+    #[test]
+    fn the_streak_fit_is_honest_and_beats_the_centre_of_gravity_along_the_streak() {
+        use rand::Rng;
+        use rand_distr::{Distribution, StandardNormal};
+        let (smear, sigma, flux) = ([19.7, 3.5], 0.663, 3000.0);
+        let (read2, x0, y0) = (25.0, 31.6, 32.3);
+        let template = segment(x0, y0, smear, sigma);
+        let total: f64 = template.iter().map(|p| p.2).sum();
+        let variance = |signal: f64| read2 + signal.max(0.0);
+        let (mut nees, mut nees_short, mut along_fit, mut along_cog) = (0.0, 0.0, 0.0, 0.0);
+        let e = [smear[0] / 20.0, smear[1] / 20.0];
+        let trials = 400;
+        for k in 0..trials {
+            let mut rng = crate::rng::stream(7, &[k]);
+            let start = [x0 + rng.random::<f64>() - 0.5, y0 + rng.random::<f64>() - 0.5];
+            let px: Vec<(usize, usize, f64)> = template
+                .iter()
+                .map(|&(u, v, t)| {
+                    let mean = flux * t / total;
+                    let z: f64 = StandardNormal.sample(&mut rng);
+                    (u, v, mean + z * variance(mean).sqrt())
+                })
+                .filter(|&(u, v, _)| {
+                    // The capsule of 2 px around the true segment, as the detector cuts it.
+                    let (du, dv) = (u as f64 - x0, v as f64 - y0);
+                    let a = (du * e[0] + dv * e[1]) / smear[0].hypot(smear[1]);
+                    let b = (-du * e[1] + dv * e[0]).abs() / smear[0].hypot(smear[1]);
+                    let over = (a.abs() - 10.0).max(0.0);
+                    over.hypot(b) <= 2.0
+                })
+                .collect();
+            let (x, y, f, c) = streak_fit(&px, smear, sigma, &variance, start).expect("converges");
+            assert!((f - flux).abs() < 0.2 * flux, "flux {f}");
+            let d = [x - x0, y - y0];
+            let det = c[0][0] * c[1][1] - c[0][1] * c[1][0];
+            nees += (d[0] * d[0] * c[1][1] - 2.0 * d[0] * d[1] * c[0][1] + d[1] * d[1] * c[0][0]) / det;
+            along_fit += (d[0] * e[0] + d[1] * e[1]).powi(2);
+            let (xc, yc, _, _) = streak_centroid(&px, &variance).unwrap();
+            along_cog += ((xc - x0) * e[0] + (yc - y0) * e[1]).powi(2);
+            // Started from a smear 25 % short, as a frame's own estimate can be: the length is free.
+            let short = [0.75 * smear[0], 0.75 * smear[1]];
+            let (x, y, _, c) = streak_fit(&px, short, sigma, &variance, start).expect("converges from short");
+            let d = [x - x0, y - y0];
+            let det = c[0][0] * c[1][1] - c[0][1] * c[1][0];
+            nees_short += (d[0] * d[0] * c[1][1] - 2.0 * d[0] * d[1] * c[0][1] + d[1] * d[1] * c[0][0]) / det;
+        }
+        let mean_nees = nees / f64::from(trials as u32);
+        assert!((1.6..=2.6).contains(&mean_nees), "mean NEES {mean_nees}");
+        let mean_short = nees_short / f64::from(trials as u32);
+        assert!((1.6..=2.6).contains(&mean_short), "mean NEES from a short smear {mean_short}");
+        let (fit, cog) = ((along_fit / trials as f64).sqrt(), (along_cog / trials as f64).sqrt());
+        assert!(fit < 0.5 * cog, "along the streak: fit {fit} px, centre of gravity {cog} px");
+    }
+
+    /// Faint streaks keep their centre of gravity: the fit is refused under
+    /// [`STREAK_FIT_MIN_SNR`]. 25-px streaks in read noise (30 DN²) and shot noise (gain 4),
+    /// 400 seeded draws per flux. Without the SNR limit the fit's mean 2-D NEES was 9.5, 3.6,
+    /// 2.3, 1.75 and 1.68 at 100, 200, 400, 800 and 1600 DN, the centre of gravity's 0.86–1.89.
+    #[test]
+    fn the_streak_fit_is_refused_on_faint_streaks() {
+        use rand::Rng;
+        use rand_distr::{Distribution, StandardNormal};
+        let (len, sigma, read2, x0, y0) = (25.0, 0.663, 30.0, 31.6, 32.3);
+        let smear = [len * 0.985, len * 0.17];
+        let e = [smear[0] / len, smear[1] / len];
+        let template = segment(x0, y0, smear, sigma);
+        let total: f64 = template.iter().map(|p| p.2).sum();
+        let variance = |signal: f64| read2 + signal.max(0.0) / 4.0;
+        let nees2 = |d: [f64; 2], c: [[f64; 2]; 2]| {
+            let det = c[0][0] * c[1][1] - c[0][1] * c[1][0];
+            (d[0] * d[0] * c[1][1] - 2.0 * d[0] * d[1] * c[0][1] + d[1] * d[1] * c[0][0]) / det
+        };
+        // (flux DN, fits kept, mean NEES of those kept)
+        let run = |flux: f64| -> (u32, f64) {
+            let (mut kept, mut nees) = (0u32, 0.0);
+            for k in 0..400 {
+                let mut rng = crate::rng::stream(8, &[k]);
+                let start = [x0 + rng.random::<f64>() - 0.5, y0 + rng.random::<f64>() - 0.5];
+                let px: Vec<(usize, usize, f64)> = template
+                    .iter()
+                    .map(|&(u, v, t)| {
+                        let mean = flux * t / total;
+                        let z: f64 = StandardNormal.sample(&mut rng);
+                        (u, v, mean + z * variance(mean).sqrt())
+                    })
+                    .filter(|&(u, v, _)| {
+                        let (du, dv) = (u as f64 - x0, v as f64 - y0);
+                        let (a, b) = (du * e[0] + dv * e[1], (-du * e[1] + dv * e[0]).abs());
+                        (a.abs() - len / 2.0).max(0.0).hypot(b) <= 2.0
+                    })
+                    .collect();
+                if let Some((x, y, _, c)) = streak_fit(&px, smear, sigma, &variance, start) {
+                    kept += 1;
+                    nees += nees2([x - x0, y - y0], c);
+                }
+            }
+            (kept, nees / f64::from(kept.max(1)))
+        };
+        assert_eq!(run(200.0).0, 0, "SNR about 3: never fitted");
+        let (kept, nees) = run(1600.0);
+        assert_eq!(kept, 400, "SNR about 20: always fitted");
+        // 400 draws of chi-square(2): mean within +-0.3 of 2 at 3 sigma; [1.4, 2.6] as above.
+        assert!((1.4..=2.6).contains(&nees), "mean NEES {nees}");
+    }
+
+    #[test]
+    fn the_streak_fit_refuses_what_it_cannot_fit() {
+        let v = |_: f64| 1.0;
+        let px = segment(32.0, 32.0, [10.0, 0.0], 0.663);
+        assert!(streak_fit(&px[..3], [10.0, 0.0], 0.663, &v, [32.0, 32.0]).is_none(), "too few pixels");
+        assert!(streak_fit(&px, [0.0, 0.0], 0.663, &v, [32.0, 32.0]).is_none(), "no smear");
+        assert!(streak_fit(&px, [10.0, 0.0], 0.663, &v, [f64::NAN, 32.0]).is_none(), "no start");
+        let dark: Vec<_> = px.iter().map(|&(u, v, _)| (u, v, 0.0)).collect();
+        assert!(streak_fit(&dark, [10.0, 0.0], 0.663, &v, [32.0, 32.0]).is_none(), "no signal");
+        // Noise free, it lands on the midpoint.
+        let (x, y, _, _) = streak_fit(&px, [10.0, 0.0], 0.663, &v, [32.8, 31.5]).unwrap();
+        assert!((x - 32.0).abs() < 1e-2 && (y - 32.0).abs() < 1e-2, "{x} {y}");
+    }
+
     #[test]
     fn common_smear_needs_agreeing_streaks() {
         let shape = |smear: [f64; 2]| BlobShape::of(segment(32.0, 32.0, smear, 0.663).into_iter()).unwrap();
         let same = [shape([10.0, 1.0]), shape([-10.0, -1.2]), shape([9.0, 0.8]), shape([11.0, 1.0])];
         let s = common_smear(&same).unwrap();
         assert!((s[0].hypot(s[1]) - 10.0).abs() < 1.1 && (s[1] / s[0] - 0.1).abs() < 0.03, "{s:?}");
-        assert_eq!(common_smear(&same[..2]), None, "two streaks are not enough");
+        assert!(common_smear(&same[..2]).is_some(), "two 10-px streaks are enough");
+        assert_eq!(common_smear(&[shape([6.0, 0.5]), shape([-6.0, -0.6])]), None, "two 6-px streaks are not");
+        // Two long streaks that agree are; two that disagree in length or direction are not.
+        let long = [shape([20.0, 2.0]), shape([-19.0, -2.2])];
+        let s = common_smear(&long).unwrap();
+        assert!((s[0].hypot(s[1]) - 20.0).abs() < 2.0 && (s[1] / s[0] - 0.1).abs() < 0.03, "{s:?}");
+        assert_eq!(common_smear(&[shape([20.0, 2.0]), shape([12.0, 1.2])]), None, "lengths disagree");
+        assert_eq!(common_smear(&[shape([20.0, 0.0]), shape([18.0, 9.0])]), None, "26° apart");
         let crossed = [shape([10.0, 0.0]), shape([0.0, 10.0]), shape([7.0, 7.0]), shape([-7.0, 7.0])];
         assert_eq!(common_smear(&crossed), None);
         let round = [shape([0.0, 0.0]), shape([0.5, 0.0]), shape([0.0, 1.0])];
