@@ -258,13 +258,15 @@ pub fn detect_with_background(
     model: &InstrumentModel,
     cfg: &DetectionConfig,
 ) -> Result<(Vec<Detection>, BackgroundMap)> {
-    let (dets, bg, shapes) = detect_inner(frame, model, cfg, &|_, _| None)?;
-    match crate::measure::streak::estimate_smear(&shapes, &model.camera, model.psf.sigma_px) {
-        Some(field) => {
+    let estimate = |shapes: &[crate::measure::streak::BlobShape]| {
+        crate::measure::streak::estimate_smear(shapes, &model.camera, model.psf.sigma_px)
+    };
+    match detect_inner(frame, model, cfg, &|_, _| None, &estimate)? {
+        Inner::Measured(dets, bg) => Ok((dets, bg)),
+        Inner::Streaked(field) => {
             let smear = |x: f64, y: f64| field.at(&model.camera, [x, y]);
             detect_smeared(frame, model, cfg, &smear)
         }
-        None => Ok((dets, bg)),
     }
 }
 
@@ -301,7 +303,11 @@ fn detect_smeared(
     if long_everywhere {
         detect_filtered(frame, model, cfg, smear_at)
     } else {
-        detect_inner(frame, model, cfg, smear_at).map(|(d, b, _)| (d, b))
+        match detect_inner(frame, model, cfg, smear_at, &|_| None)? {
+            Inner::Measured(dets, bg) => Ok((dets, bg)),
+            // `smear_of` never finds one here.
+            Inner::Streaked(_) => Ok((Vec::new(), estimate_background(frame, cfg.tile_px))),
+        }
     }
 }
 
@@ -485,14 +491,25 @@ fn flood_fill(
 /// The expected smear (start to end, px) of a star at a position, if any.
 type SmearAt<'a> = &'a dyn Fn(f64, f64) -> Option<[f64; 2]>;
 
-/// Detection with the smear `smear_at` expected; also the shape of every blob of at least
-/// `min_blob_px` pixels.
+/// What [`detect_inner`] found: the measured detections and the background, or the smear a
+/// streaked frame's blob shapes revealed (its blobs left unmeasured).
+enum Inner {
+    Measured(Vec<Detection>, BackgroundMap),
+    Streaked(crate::measure::streak::SmearField),
+}
+
+/// Detection with the smear `smear_at` expected. The frame is scanned for blobs first; then
+/// `smear_of` sees the shape of every blob of at least `min_blob_px` pixels, and when it finds a
+/// smear the blobs are left unmeasured and the smear is returned (a frame that turns out to be streaked
+/// is detected again with its smear, and measuring its blobs as round stars first would cost
+/// more than the whole streak detection: the deblender fits each long blob as several stars).
 fn detect_inner(
     frame: &Frame,
     model: &InstrumentModel,
     cfg: &DetectionConfig,
     smear_at: SmearAt,
-) -> Result<(Vec<Detection>, BackgroundMap, Vec<crate::measure::streak::BlobShape>)> {
+    smear_of: &dyn Fn(&[crate::measure::streak::BlobShape]) -> Option<crate::measure::streak::SmearField>,
+) -> Result<Inner> {
     check_inputs(frame, model, cfg)?;
     let (w, h) = (frame.width, frame.height);
     let bg = estimate_background(frame, cfg.tile_px);
@@ -513,6 +530,9 @@ fn detect_inner(
     let neighbour_ratio = min_neighbour_ratio(model);
     let mut out = Vec::new();
     let mut shapes = Vec::new();
+    // Every blob's pixels, its shape, and the smear expected there.
+    type Found = (Vec<usize>, Option<crate::measure::streak::BlobShape>, Option<[f64; 2]>);
+    let mut blobs: Vec<Found> = Vec::new();
     let mut roi = Window::zeros(cfg.roi_px);
     for v in 0..h {
         let row = &frame.dn[v * w..(v + 1) * w];
@@ -544,31 +564,37 @@ fn detect_inner(
                 if let Some(sh) = shape {
                     shapes.push(sh);
                 }
-                if let (Some(sh), Some(smear)) = (shape, smear) {
-                    measure_streak(&mut out, frame, &blob, &sh, smear, &bg, &tile_of, sat, model);
-                    continue;
-                }
-                measure_blob(
-                    &mut out,
-                    frame,
-                    &blob,
-                    &bg,
-                    neighbour_ratio,
-                    &seed_t,
-                    &tile_of,
-                    sat,
-                    cfg,
-                    model,
-                    &wm,
-                    &ccfg,
-                    half,
-                    &mut roi,
-                );
+                blobs.push((blob.clone(), shape, smear));
             }
         }
     }
+    if let Some(field) = smear_of(&shapes) {
+        return Ok(Inner::Streaked(field));
+    }
+    for (blob, shape, smear) in &blobs {
+        if let (Some(sh), Some(smear)) = (shape, smear) {
+            measure_streak(&mut out, frame, blob, sh, *smear, &bg, &tile_of, sat, model);
+            continue;
+        }
+        measure_blob(
+            &mut out,
+            frame,
+            blob,
+            &bg,
+            neighbour_ratio,
+            &seed_t,
+            &tile_of,
+            sat,
+            cfg,
+            model,
+            &wm,
+            &ccfg,
+            half,
+            &mut roi,
+        );
+    }
     out.sort_by(|a, b| b.peak_dn.cmp(&a.peak_dn).then(a.peak_px.cmp(&b.peak_px)));
-    Ok((out, bg, shapes))
+    Ok(Inner::Measured(out, bg))
 }
 
 /// A blob where a streak of `smear` px is expected: measured by its centre of gravity over the
