@@ -530,9 +530,11 @@ fn detect_inner(
     let neighbour_ratio = min_neighbour_ratio(model);
     let mut out = Vec::new();
     let mut shapes = Vec::new();
-    // Every blob's pixels, its shape, and the smear expected there.
-    type Found = (Vec<usize>, Option<crate::measure::streak::BlobShape>, Option<[f64; 2]>);
+    // Every blob's pixels (a range of `blob_pixels`, one buffer for the frame), its shape, and
+    // the smear expected there.
+    type Found = (std::ops::Range<usize>, Option<crate::measure::streak::BlobShape>, Option<[f64; 2]>);
     let mut blobs: Vec<Found> = Vec::new();
+    let mut blob_pixels: Vec<usize> = Vec::new();
     let mut roi = Window::zeros(cfg.roi_px);
     for v in 0..h {
         let row = &frame.dn[v * w..(v + 1) * w];
@@ -564,14 +566,17 @@ fn detect_inner(
                 if let Some(sh) = shape {
                     shapes.push(sh);
                 }
-                blobs.push((blob.clone(), shape, smear));
+                let start = blob_pixels.len();
+                blob_pixels.extend_from_slice(&blob);
+                blobs.push((start..blob_pixels.len(), shape, smear));
             }
         }
     }
     if let Some(field) = smear_of(&shapes) {
         return Ok(Inner::Streaked(field));
     }
-    for (blob, shape, smear) in &blobs {
+    for (range, shape, smear) in &blobs {
+        let blob = &blob_pixels[range.clone()];
         if let (Some(sh), Some(smear)) = (shape, smear) {
             measure_streak(&mut out, frame, blob, sh, *smear, &bg, &tile_of, sat, model);
             continue;
