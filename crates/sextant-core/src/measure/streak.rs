@@ -366,7 +366,8 @@ pub fn streak_centroid(pixels: &[(usize, usize, f64)], variance: &dyn Fn(f64) ->
 /// The least flux SNR (flux over its Fisher sigma) at which [`streak_fit`] is kept. Below it the
 /// fit is unstable and claims too little error: over 400 seeded 25-px streaks of 100 to 1600 DN
 /// its mean 2-D NEES was 9.5, 3.6, 2.3, 1.75 and 1.68 (2 is honest) while the centre of
-/// gravity's stayed at or under 1.9 (`the_streak_fit_is_refused_on_faint_streaks`). A faint
+/// gravity's stayed at or under 1.9 (`the_streak_fit_is_refused_on_faint_streaks`'s streaks,
+/// measured with the fit's length still held; not re-measured since it is free). A faint
 /// streak keeps its centre of gravity.
 pub const STREAK_FIT_MIN_SNR: f64 = 10.0;
 
@@ -811,7 +812,8 @@ mod tests {
     /// Faint streaks keep their centre of gravity: the fit is refused under
     /// [`STREAK_FIT_MIN_SNR`]. 25-px streaks in read noise (30 DN²) and shot noise (gain 4),
     /// 400 seeded draws per flux. Without the SNR limit the fit's mean 2-D NEES was 9.5, 3.6,
-    /// 2.3, 1.75 and 1.68 at 100, 200, 400, 800 and 1600 DN, the centre of gravity's 0.86–1.89.
+    /// 2.3, 1.75 and 1.68 at 100, 200, 400, 800 and 1600 DN, the centre of gravity's 0.86–1.89
+    /// (measured while the fit still held the length; not re-measured since it is free).
     #[test]
     fn the_streak_fit_is_refused_on_faint_streaks() {
         use rand::Rng;
