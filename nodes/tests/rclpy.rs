@@ -146,18 +146,17 @@ fn images_received(domain: u16, run: &ImageRun, dir: &std::path::Path) -> (u64, 
     (json["received"].as_u64().unwrap(), format!("{json}\n{stderr}\n{}", sim.log_text()))
 }
 
-/// At 10 Hz the paced frames reach a default subscriber (issue 13's aim: 99 % reliable, 95 % best
-/// effort). At 30 Hz they do not on this 2-core machine (docs/nodes.md has the figures); the
-/// shipped profile does (the test below).
+/// At 10 and 30 Hz the paced frames reach a default subscriber (issue 13's aim: 99 % reliable, 95 %
+/// best effort; docs/nodes.md has the figures).
 #[test]
-fn images_reach_a_default_rclpy_subscriber_at_10_hz() {
+fn images_reach_a_default_rclpy_subscriber_at_10_and_30_hz() {
     let _one_graph_at_a_time = serial();
-    if !isolated("images_reach_a_default_rclpy_subscriber_at_10_hz") {
+    if !isolated("images_reach_a_default_rclpy_subscriber_at_10_and_30_hz") {
         return;
     }
     let dir = tempfile::tempdir().unwrap();
     let mut report = Vec::new();
-    for (rate, frames) in [(10, 100)] {
+    for (rate, frames) in [(10, 100), (30, 300)] {
         for best_effort in [false, true] {
             let run = ImageRun { rate_hz: rate, frames, best_effort, sim: &[], env: &[] };
             let (got, log) = images_received(61, &run, dir.path());
@@ -170,6 +169,42 @@ fn images_reach_a_default_rclpy_subscriber_at_10_hz() {
         }
     }
     eprintln!("images received by a default rclpy subscriber: {}", report.join(", "));
+}
+
+/// `publish_compressed` adds `star_tracker/image/compressed` (image_transport's `compressed`): a
+/// default rclpy subscriber gets it, Pillow decodes each one as a 16-bit PNG equal, pixel for
+/// pixel, to the raw frame of the same stamp, and the size per frame is reported.
+#[test]
+fn compressed_images_decode_in_rclpy_to_the_raw_frames() {
+    let _one_graph_at_a_time = serial();
+    if !isolated("compressed_images_decode_in_rclpy_to_the_raw_frames") {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let (child, rx) = peer_with(64, &["compressed", "--frames", "20", "--timeout", "60"], &[]);
+    wait_ready(&rx);
+    let sim_args = strings(&[
+        "--ros-args",
+        "-p",
+        "rate_hz:=5",
+        "-p",
+        "frames:=20",
+        "-p",
+        "wait_for_subscribers:=1",
+        "-p",
+        "publish_compressed:=true",
+    ]);
+    let mut sim = NodeProcess::start("sky_simulator", "sky_simulator-compressed", &sim_args, 64, dir.path());
+    let (json, stderr) = finish(child, &rx, Duration::from_secs(90));
+    assert!(sim.stop() || sim.child.try_wait().unwrap().is_some_and(|s| s.success()), "{}", sim.log_text());
+    let log = format!("{json}\n{stderr}\n{}", sim.log_text());
+    assert_eq!(json["formats"], serde_json::json!(["mono16; png compressed mono16"]), "{log}");
+    assert!(json["both"].as_u64().unwrap() >= 19, "frames seen on both topics: {log}");
+    assert_eq!(json["equal"], json["both"], "every decoded frame equals its raw frame: {log}");
+    assert_eq!(json["decoded"][0]["format"], "PNG", "{log}");
+    let (packed, raw) = (json["mean_compressed_bytes"].as_f64().unwrap(), json["raw_bytes"].as_f64().unwrap());
+    eprintln!("compressed frames: {packed:.0} bytes on average, {raw:.0} raw ({:.2}x smaller)", raw / packed);
+    assert!(packed > 0.0 && packed < raw, "{log}");
 }
 
 /// The commands of launch-scripts/sextant.launch.py for `args`.

@@ -1,8 +1,9 @@
 #!/usr/bin/env python3
 """Check a Sextant .rrd with the matching Rerun SDK (PyPI rerun-sdk 0.36.3): `rerun rrd verify`,
 then read every chunk with `rerun.experimental.RrdReader` and print, as JSON, the entity paths
-(with their chunk and row counts), whether a blueprint is present, and the values of the scalar
-series under errors/ (so the Rust test compares them with frames.csv).
+(with their chunk and row counts), whether a blueprint is present, the values of the scalar
+series under errors/ (so the Rust test compares them with frames.csv), and for encoded images
+(PNG/JPEG) the media type and the first one as Pillow decodes it (size, mode).
 
     check_rrd.py FILE.rrd
 """
@@ -21,6 +22,7 @@ verify = subprocess.run(["rerun", "rrd", "verify", path], capture_output=True, t
 reader = rrx.RrdReader(path)
 entities = {}
 scalars = {}
+encoded = {}
 for chunk in reader.stream():
     ep = str(chunk.entity_path)
     batch = chunk.to_record_batch()
@@ -29,6 +31,15 @@ for chunk in reader.stream():
     e["rows"] += batch.num_rows
     for name in batch.schema.names:
         e["columns"].add(name)
+    if "EncodedImage:blob" in batch.schema.names and ep not in encoded:
+        import io
+
+        from PIL import Image as PilImage
+
+        blob = batch.column("EncodedImage:blob").to_pylist()[0][0]
+        media = batch.column("EncodedImage:media_type").to_pylist()[0][0]
+        with PilImage.open(io.BytesIO(bytes(blob))) as im:
+            encoded[ep] = {"media_type": media, "format": im.format, "size": list(im.size), "mode": im.mode}
     if ep.startswith("/errors/"):
         for name in batch.schema.names:
             if name.endswith("scalars"):
@@ -43,4 +54,5 @@ print(json.dumps({
     "recordings": len(reader.recordings()),
     "entities": {k: {"chunks": v["chunks"], "rows": v["rows"], "columns": sorted(v["columns"])} for k, v in entities.items()},
     "scalars": scalars,
+    "encoded": encoded,
 }))

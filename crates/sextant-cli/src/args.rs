@@ -67,6 +67,13 @@ pub struct EvalArgs {
     /// Also write the frames, detections, truth, attitudes and error series as a Rerun recording.
     #[arg(long, value_name = "FILE.rrd")]
     pub rerun: Option<PathBuf>,
+    /// In the Rerun recording, the raw mono16 frame on every Nth frame (1: all, 0: none; the
+    /// stretched view is on every frame).
+    #[arg(long, value_name = "N", default_value_t = 10)]
+    pub rerun_raw_every: u32,
+    /// In the Rerun recording, how the stretched view is stored: raw, png (lossless) or jpeg:Q.
+    #[arg(long, value_name = "ENCODING", default_value = "raw")]
+    pub rerun_stretched: String,
 }
 
 /// `sextant record`.

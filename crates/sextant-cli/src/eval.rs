@@ -54,6 +54,11 @@ fn percentile(v: &mut [f64], p: f64) -> f64 {
 /// `sextant eval`.
 pub fn run(a: &EvalArgs) -> Result<()> {
     crate::no_rerun_in_this_build(a.rerun.as_deref())?;
+    #[cfg(feature = "rerun")]
+    let images = sextant_rerun::FrameImages {
+        raw_every: a.rerun_raw_every,
+        stretched: a.rerun_stretched.parse().context("--rerun-stretched")?,
+    };
     let algorithms = AlgorithmId::parse_list(&a.algorithms)?;
     let spinner = ProgressBar::new_spinner().with_message(format!("reading {}", a.bag.display()));
     let bag = Recording::load(&a.bag, a.image_topic.as_deref(), &|| spinner.tick())?;
@@ -103,7 +108,7 @@ pub fn run(a: &EvalArgs) -> Result<()> {
     }
     #[cfg(feature = "rerun")]
     if let Some(rrd) = &a.rerun {
-        log_rerun(rrd, &algorithms, &bag, &instrument, &catalog, &replay.results)?;
+        log_rerun(rrd, &algorithms, &bag, &instrument, &catalog, &replay.results, images)?;
     }
     let wm = instrument.window_model(7);
     let stats = statistics(&algorithms, &bag, &replay.results);
@@ -119,6 +124,7 @@ fn log_rerun(
     model: &sextant_core::instrument::InstrumentModel,
     catalog: &sextant_core::catalog::Catalog,
     results: &[Vec<Option<FrameResult>>],
+    images: sextant_rerun::FrameImages,
 ) -> Result<()> {
     let rec = sextant_rerun::open("sextant_eval", &sextant_rerun::Sink::Save(path.to_path_buf()))?;
     let names: Vec<&str> = algorithms.iter().map(|a| a.name()).collect();
@@ -130,7 +136,7 @@ fn log_rerun(
         let stamp = img.header.stamp;
         sextant_rerun::set_time(&rec, fi as i64, stamp.as_secs_f64());
         let truth = bag.truth.get(&stamp.as_nanos());
-        sextant_rerun::log_frame(&rec, img, truth)?;
+        sextant_rerun::log_frame(&rec, img, truth, fi as u64, images)?;
         if let Some(t) = truth {
             let q = &t.inertial_from_sensor;
             sextant_rerun::log_boresight(&rec, "truth", [q.x, q.y, q.z, q.w], half, [255, 255, 255])?;

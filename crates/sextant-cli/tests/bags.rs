@@ -46,7 +46,8 @@ fn record(dir: &Path, domain: u16) -> PathBuf {
     nodes.push(NodeProcess::start(
         "rerun_bridge",
         "rerun_bridge",
-        &strings(&["--save", dir.join("live.rrd").to_str().unwrap()]),
+        // The raw frame every 4th frame and the stretch as PNG (the eval below keeps the defaults).
+        &strings(&["--save", dir.join("live.rrd").to_str().unwrap(), "--raw-every", "4", "--stretched", "png"]),
         domain,
         dir,
     ));
@@ -266,15 +267,20 @@ fn recorded_bags_read_everywhere_and_eval_reproduces_the_live_evaluator() {
         .unwrap();
         v
     };
-    for (file, algorithms, expected_xb) in
-        [(rrd.clone(), vec!["gauss_fit", "cog"], offline_xb), (dir.path().join("live.rrd"), vec!["gauss_fit"], live_xb)]
-    {
+    // (file, algorithms, error series, raw frames of 20, the stretch PNG-encoded)
+    for (file, algorithms, expected_xb, raw_frames, png) in [
+        (rrd.clone(), vec!["gauss_fit", "cog"], offline_xb, 2, false),
+        (dir.path().join("live.rrd"), vec!["gauss_fit"], live_xb, 5, true),
+    ] {
         let json = python_json("check_rrd.py", &[file.to_str().unwrap()]);
         assert!(json.contains("\"verify_rc\": 0"), "{file:?}: {json}");
         assert!(!json.contains("\"blueprints\": 0"), "{file:?}: a blueprint is sent");
         let rows = |entity: &str| rrd_rows(&json, entity);
-        assert_eq!(rows("/frame/image"), 20, "{file:?}");
+        assert_eq!(rows("/frame/image"), raw_frames, "{file:?}");
         assert_eq!(rows("/frame/stretched"), 20, "{file:?}");
+        let decoded =
+            r#""/frame/stretched": {"media_type": "image/png", "format": "PNG", "size": [1024, 1024], "mode": "L"}"#;
+        assert_eq!(json.contains(decoded), png, "{file:?}: {json}");
         assert_eq!(rows("/frame/truth"), 20, "{file:?}");
         assert_eq!(rows("/sky/catalog"), 1, "{file:?}");
         assert_eq!(rows("/sky/boresight/truth/fov"), 20, "{file:?}");
@@ -517,8 +523,8 @@ fn rerun_bridge_connect_streams_the_run_to_a_running_viewer() {
     drop(viewer);
     let json = python_json("check_rrd.py", &[saved.to_str().unwrap()]);
     assert!(!json.contains("\"blueprints\": 0"), "a blueprint is sent: {json}");
+    assert_eq!(rrd_rows(&json, "/frame/image"), 1, "the raw frame on every 10th frame: {json}");
     for entity in [
-        "/frame/image",
         "/frame/stretched",
         "/frame/truth",
         "/sky/boresight/truth/fov",

@@ -4,8 +4,8 @@
 //!
 //! | entity | what |
 //! |---|---|
-//! | `frame/image` | the frame as recorded (mono16; 10-bit values look black on a 16-bit scale) |
-//! | `frame/stretched` | an 8-bit asinh stretch of it (median to the 99.95th percentile) |
+//! | `frame/image` | the frame as recorded (mono16; 10-bit values look black on a 16-bit scale), every 10th frame by default ([`FrameImages`]) |
+//! | `frame/stretched` | an 8-bit asinh stretch of it (3 noise sigmas above the median to the 99.95th percentile) |
 //! | `frame/truth` | true star positions (V ≤ 6.5), labelled `HIP n  V m` |
 //! | `frame/detections/ALG` | clean centroids per algorithm, coloured per algorithm, labelled with the identified catalog id and the measured magnitude |
 //! | `frame/residuals/ALG` | truth → estimate arrows, scaled ×[`RESIDUAL_SCALE`] so sub-pixel errors show |
@@ -123,8 +123,15 @@ fn pixels(img: &Image) -> Option<Vec<u16>> {
     sextant_pipeline::convert::frame_from_image(img).ok().map(|f| f.dn)
 }
 
-/// An 8-bit asinh stretch from the median to the 99.95th percentile (stars visible, background
-/// grey-black).
+/// Black point of the display stretch, in background noise sigmas above the median. With the
+/// median itself (before), half the background was noise on a grey floor, and the graph's 100
+/// stretched frames took 57 MB of a recording; with 3 sigmas the background is black (0.13 % of
+/// its pixels above it), every star a detector would find (5 sigma) shows, and they take 3.5 MB
+/// (docs/rerun.md, "Recording size").
+pub const STRETCH_BLACK_SIGMA: f64 = 3.0;
+
+/// An 8-bit asinh stretch from [`STRETCH_BLACK_SIGMA`] noise sigmas above the median to the
+/// 99.95th percentile (stars visible, background black).
 pub fn stretch(dn: &[u16]) -> Vec<u8> {
     if dn.is_empty() {
         return Vec::new();
@@ -144,7 +151,11 @@ pub fn stretch(dn: &[u16]) -> Vec<u8> {
         }
         65_535.0
     };
-    let lo = rank(dn.len() / 2);
+    let median = rank(dn.len() / 2);
+    // The background's noise: the 84.13th percentile less the median (one sigma of a Gaussian;
+    // stars are a fraction of a percent of the pixels and do not move it).
+    let sigma = rank(((dn.len() as f64 * 0.8413) as usize).min(dn.len() - 1)) - median;
+    let lo = median + STRETCH_BLACK_SIGMA * sigma;
     let hi = rank(((dn.len() as f64 * 0.9995) as usize).min(dn.len() - 1)).max(lo + 20.0);
     let scale = (hi - lo) / 10.0;
     let norm = 10f64.asinh();
@@ -155,15 +166,109 @@ pub fn stretch(dn: &[u16]) -> Vec<u8> {
     dn.iter().map(|&v| lut[usize::from(v)]).collect()
 }
 
-/// The frame (raw and stretched) and its truth.
-pub fn log_frame(rec: &RecordingStream, img: &Image, truth: Option<&SkyTruth>) -> Result<()> {
+/// What of each frame goes into a recording. With every frame's raw image and an 8-bit stretch
+/// whose black point was the median, the graph's 10 s recording (100 frames of 1024x1024) was
+/// 151 MB (docs/rerun.md, "Recording size").
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct FrameImages {
+    /// Log the frame as recorded (`frame/image`, lossless mono16: the DN values on hover) on
+    /// frames whose index is a multiple of this; 1 = every frame, 0 = never.
+    pub raw_every: u32,
+    /// How the stretched view (`frame/stretched`, what the frame view shows) is stored.
+    pub stretched: StretchedEncoding,
+}
+
+/// How `frame/stretched` is stored. Display only: measurements never read it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StretchedEncoding {
+    /// Uncompressed 8-bit (the recording's chunks are LZ4-compressed); the default.
+    Raw,
+    /// PNG (lossless, `EncodedImage`).
+    Png,
+    /// JPEG of this quality, 1-100 (lossy, `EncodedImage`).
+    Jpeg(u8),
+}
+
+impl std::str::FromStr for StretchedEncoding {
+    type Err = anyhow::Error;
+
+    /// `raw`, `png` or `jpeg:Q` (Q in 1-100).
+    fn from_str(s: &str) -> Result<Self> {
+        match s {
+            "raw" => Ok(StretchedEncoding::Raw),
+            "png" => Ok(StretchedEncoding::Png),
+            _ => {
+                let q = s.strip_prefix("jpeg:").and_then(|q| q.parse::<u8>().ok()).filter(|q| (1..=100).contains(q));
+                q.map(StretchedEncoding::Jpeg)
+                    .with_context(|| format!("stretched encoding '{s}': expected raw, png or jpeg:Q with Q in 1-100"))
+            }
+        }
+    }
+}
+
+impl Default for FrameImages {
+    /// The raw frame every 10th frame, the stretch uncompressed: with the black point at 3 sigmas
+    /// the recording's LZ4 chunks hold it in less than PNG or JPEG does (docs/rerun.md).
+    fn default() -> Self {
+        FrameImages { raw_every: 10, stretched: StretchedEncoding::Raw }
+    }
+}
+
+impl FrameImages {
+    /// Every frame raw and the stretch uncompressed.
+    pub const EVERYTHING: FrameImages = FrameImages { raw_every: 1, stretched: StretchedEncoding::Raw };
+
+    /// Whether frame `index` carries its raw image.
+    pub fn raw_at(&self, index: u64) -> bool {
+        self.raw_every != 0 && index % u64::from(self.raw_every) == 0
+    }
+}
+
+/// An 8-bit greyscale image as PNG or JPEG.
+fn encode_l8(pixels: &[u8], [width, height]: [u32; 2], encoding: StretchedEncoding) -> Result<Vec<u8>> {
+    use image::ImageEncoder;
+    let mut out = Vec::new();
+    match encoding {
+        StretchedEncoding::Raw => out.extend_from_slice(pixels),
+        StretchedEncoding::Png => image::codecs::png::PngEncoder::new(&mut out)
+            .write_image(pixels, width, height, image::ColorType::L8)
+            .context("encoding the stretched frame as PNG")?,
+        StretchedEncoding::Jpeg(q) => image::codecs::jpeg::JpegEncoder::new_with_quality(&mut out, q.clamp(1, 100))
+            .encode(pixels, width, height, image::ColorType::L8)
+            .context("encoding the stretched frame as JPEG")?,
+    }
+    Ok(out)
+}
+
+/// Frame `index`: its stretched view, its raw image where `images` says so, and its truth.
+pub fn log_frame(
+    rec: &RecordingStream,
+    img: &Image,
+    truth: Option<&SkyTruth>,
+    index: u64,
+    images: FrameImages,
+) -> Result<()> {
     let Some(dn) = pixels(img) else {
         rec.log("frame/note", &rerun::TextLog::new(format!("image encoding {} not shown", img.encoding)))?;
         return Ok(());
     };
     let wh = [img.width, img.height];
-    rec.log("frame/image", &rerun::Image::from_elements(&dn, wh, rerun::ColorModel::L))?;
-    rec.log("frame/stretched", &rerun::Image::from_l8(stretch(&dn), wh))?;
+    if images.raw_at(index) {
+        rec.log("frame/image", &rerun::Image::from_elements(&dn, wh, rerun::ColorModel::L))?;
+    }
+    let stretched = stretch(&dn);
+    let media_type = match images.stretched {
+        StretchedEncoding::Raw => None,
+        StretchedEncoding::Png => Some(rerun::components::MediaType::png()),
+        StretchedEncoding::Jpeg(_) => Some(rerun::components::MediaType::jpeg()),
+    };
+    match media_type {
+        None => rec.log("frame/stretched", &rerun::Image::from_l8(stretched, wh))?,
+        Some(m) => {
+            let bytes = encode_l8(&stretched, wh, images.stretched)?;
+            rec.log("frame/stretched", &rerun::EncodedImage::from_file_contents(bytes).with_media_type(m))?
+        }
+    }
     if let Some(t) = truth {
         log_truth(rec, t)?;
     }
@@ -426,5 +531,50 @@ mod tests {
         assert_eq!(pixels(&img), Some(vec![1, 256]));
         assert_eq!(pixels(&Image { encoding: "rgb8".into(), ..img.clone() }), None);
         assert_eq!(pixels(&Image { data: vec![1], ..img }), None);
+    }
+
+    #[test]
+    fn raw_frames_are_logged_on_multiples_of_raw_every() {
+        let every_third = FrameImages { raw_every: 3, ..FrameImages::default() };
+        let raw: Vec<u64> = (0..10).filter(|&k| every_third.raw_at(k)).collect();
+        assert_eq!(raw, [0, 3, 6, 9]);
+        assert!((0..10).all(|k| FrameImages::EVERYTHING.raw_at(k)));
+        assert!(!(0..10).any(|k| FrameImages { raw_every: 0, ..FrameImages::default() }.raw_at(k)));
+    }
+
+    #[test]
+    fn stretched_encodings_parse_and_refuse_with_the_choices() {
+        assert_eq!("raw".parse::<StretchedEncoding>().unwrap(), StretchedEncoding::Raw);
+        assert_eq!("png".parse::<StretchedEncoding>().unwrap(), StretchedEncoding::Png);
+        assert_eq!("jpeg:85".parse::<StretchedEncoding>().unwrap(), StretchedEncoding::Jpeg(85));
+        for bad in ["jpeg:0", "jpeg:101", "jpeg", "gif"] {
+            let err = bad.parse::<StretchedEncoding>().unwrap_err().to_string();
+            assert!(err.contains(bad) && err.contains("raw, png or jpeg:Q"), "{err}");
+        }
+    }
+
+    #[test]
+    fn the_encoded_stretch_decodes_to_the_stretch() {
+        // A dark noisy background with three stars: the stretch of a synthetic 64x64 frame.
+        let (w, h) = (64u32, 64u32);
+        let mut dn: Vec<u16> = (0..w * h).map(|i| 50 + (i.wrapping_mul(2_654_435_761) >> 28) as u16).collect();
+        for (u, v) in [(10u32, 12u32), (40, 30), (20, 50)] {
+            for dv in 0..3 {
+                for du in 0..3 {
+                    dn[((v + dv) * w + u + du) as usize] = 900;
+                }
+            }
+        }
+        let stretched = stretch(&dn);
+        let png = encode_l8(&stretched, [w, h], StretchedEncoding::Png).unwrap();
+        let back = image::load_from_memory_with_format(&png, image::ImageFormat::Png).unwrap().to_luma8();
+        assert_eq!(back.as_raw(), &stretched, "PNG is lossless");
+        let jpeg = encode_l8(&stretched, [w, h], StretchedEncoding::Jpeg(90)).unwrap();
+        let back = image::load_from_memory_with_format(&jpeg, image::ImageFormat::Jpeg).unwrap().to_luma8();
+        assert_eq!(back.dimensions(), (w, h));
+        let mean_abs = back.as_raw().iter().zip(&stretched).map(|(&a, &b)| f64::from(a.abs_diff(b))).sum::<f64>()
+            / stretched.len() as f64;
+        assert!(mean_abs < 3.0, "mean |JPEG - stretch| {mean_abs} levels");
+        assert!(back.get_pixel(41, 31)[0] > 200, "a star core stays bright: {}", back.get_pixel(41, 31)[0]);
     }
 }

@@ -3,9 +3,11 @@
 //! attitudes on the sky and error series. Namespaced side-by-side chains are found by discovery.
 //!
 //! ```text
-//! rerun_bridge [--save FILE.rrd | --connect URL | --spawn] [--namespaces /alg/a,/alg/b] [--ros-args ...]
+//! rerun_bridge [--save FILE.rrd | --connect URL | --spawn] [--namespaces /alg/a,/alg/b]
+//!              [--raw-every N] [--stretched raw|png|jpeg:Q] [--ros-args ...]
 //! ```
-//! Default `--save sextant.rrd`. SIGINT/SIGTERM flushes and closes.
+//! Default `--save sextant.rrd`; the raw frame on every 10th frame and the stretched view on every
+//! frame, uncompressed (`sextant_rerun::FrameImages`). SIGINT/SIGTERM flushes and closes.
 
 use anyhow::{bail, Context, Result};
 use ros2_client::{NodeOptions, Subscription};
@@ -40,6 +42,7 @@ fn run() -> Result<()> {
     let mut raw: Vec<String> = std::env::args().skip(1).collect();
     let mut sink = Sink::Save("sextant.rrd".into());
     let mut preset: Vec<String> = Vec::new();
+    let mut images_cfg = sextant_rerun::FrameImages::default();
     let i = 0;
     while i < raw.len() && raw[i] != "--ros-args" {
         match raw[i].as_str() {
@@ -56,11 +59,19 @@ fn run() -> Result<()> {
                     preset.push(ns.trim_end_matches('/').to_string());
                 }
             }
+            "--raw-every" => {
+                let v = raw.get(i + 1).context("--raw-every N")?;
+                images_cfg.raw_every =
+                    v.parse().with_context(|| format!("--raw-every {v}: not a whole number (1: every frame, 0: none)"))?;
+            }
+            "--stretched" => {
+                images_cfg.stretched = raw.get(i + 1).context("--stretched raw|png|jpeg:Q")?.parse()?;
+            }
             "-h" | "--help" => {
-                println!("rerun_bridge [--save FILE.rrd | --connect URL | --spawn] [--namespaces /alg/a,/alg/b] [--ros-args ...]  (docs/rerun.md)");
+                println!("rerun_bridge [--save FILE.rrd | --connect URL | --spawn] [--namespaces /alg/a,/alg/b] [--raw-every N] [--stretched raw|png|jpeg:Q] [--ros-args ...]  (docs/rerun.md)");
                 return Ok(());
             }
-            other => bail!("unknown argument '{other}' (--save FILE.rrd, --connect URL, --spawn, --namespaces LIST, --ros-args ...)"),
+            other => bail!("unknown argument '{other}' (--save FILE.rrd, --connect URL, --spawn, --namespaces LIST, --raw-every N, --stretched raw|png|jpeg:Q, --ros-args ...)"),
         }
         raw.drain(i..i + 2);
     }
@@ -126,7 +137,7 @@ fn run() -> Result<()> {
             any = true;
             let stamp = img.header.stamp.as_nanos();
             time(&mut frame_of, &mut next_frame, stamp);
-            sextant_rerun::log_frame(&rec, &img, None)?;
+            sextant_rerun::log_frame(&rec, &img, None, frames, images_cfg)?;
             frames += 1;
         }
         for c in &chains {

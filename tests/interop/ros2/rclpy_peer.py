@@ -8,6 +8,11 @@ with the environment of tests/interop/ros2/setup; prints one JSON object on stdo
         reliable, volatile, keep last 10; or `qos_profile_sensor_data`: best effort, keep last 5)
         counts the frames it receives, with no DDS profile of its own.
 
+    rclpy_peer.py compressed --frames N [--timeout S]
+        Default subscribers to /star_tracker/image and /star_tracker/image/compressed
+        (sensor_msgs/CompressedImage, image_transport's `compressed`); every compressed frame is
+        decoded with Pillow (16-bit PNG) and compared with the raw frame of the same stamp.
+
     rclpy_peer.py graph [--timeout S] [--expect-nodes a,b] [--params-node /centroider]
         Graph introspection (node names, topic types), the parameter services (list, describe,
         get, set a writable one, a refused set of a read-only one), the pose with covariance, a
@@ -63,6 +68,63 @@ def images(args):
         "qos": "best_effort" if args.best_effort else "reliable",
         "span_s": (last[0] - first[0]) if first[0] is not None else 0.0,
         "stamps_ns": sorted(stamps),
+    }
+    node.destroy_node()
+    rclpy.shutdown()
+    print(json.dumps(out), flush=True)
+
+
+def compressed(args):
+    import io
+
+    from PIL import Image as PilImage
+    from sensor_msgs.msg import CompressedImage, Image
+
+    rclpy.init()
+    node = Node("rclpy_compressed_checker")
+    raw = {}
+    packed = {}
+
+    def stamp(msg):
+        return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+    def on_image(msg):
+        raw[stamp(msg)] = (msg.width, msg.height, msg.encoding, msg.is_bigendian, bytes(msg.data))
+
+    def on_compressed(msg):
+        packed[stamp(msg)] = (msg.format, bytes(msg.data))
+
+    node.create_subscription(Image, "/star_tracker/image", on_image, 10)
+    node.create_subscription(CompressedImage, "/star_tracker/image/compressed", on_compressed, 10)
+    print(json.dumps({"ready": True}), flush=True)
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < args.timeout and min(len(raw), len(packed)) < args.frames:
+        rclpy.spin_once(node, timeout_sec=0.1)
+    same = 0
+    checked = []
+    formats = set()
+    for t, (fmt, data) in sorted(packed.items()):
+        formats.add(fmt)
+        if t not in raw:
+            continue
+        w, h, enc, big, pixels = raw[t]
+        with PilImage.open(io.BytesIO(data)) as im:
+            decoded = {"format": im.format, "mode": im.mode, "size": list(im.size)}
+            # Pillow's "I;16" is 16-bit little endian, as a mono16 frame with is_bigendian 0.
+            equal = im.mode == "I;16" and list(im.size) == [w, h] and enc == "mono16" and not big \
+                and im.tobytes() == pixels
+        same += int(equal)
+        checked.append(decoded)
+    sizes = [len(d) for _, d in packed.values()]
+    out = {
+        "raw": len(raw),
+        "compressed": len(packed),
+        "both": len(checked),
+        "equal": same,
+        "formats": sorted(formats),
+        "decoded": checked[:1],
+        "mean_compressed_bytes": (sum(sizes) / len(sizes)) if sizes else 0,
+        "raw_bytes": len(next(iter(raw.values()))[4]) if raw else 0,
     }
     node.destroy_node()
     rclpy.shutdown()
@@ -284,6 +346,9 @@ def main():
     i.add_argument("--best-effort", action="store_true")
     i.add_argument("--topic", default="/star_tracker/image")
     i.add_argument("--timeout", type=float, default=60.0)
+    c = sub.add_parser("compressed")
+    c.add_argument("--frames", type=int, required=True)
+    c.add_argument("--timeout", type=float, default=60.0)
     g = sub.add_parser("graph")
     g.add_argument("--timeout", type=float, default=30.0)
     g.add_argument("--expect-nodes", default="")
@@ -291,7 +356,7 @@ def main():
     g.add_argument("--set-writable", default="", help="NAME=STRING to set on the params node")
     g.add_argument("--set-read-only", default="", help="NAME=FLOAT that must be refused")
     a = p.parse_args()
-    {"images": images, "graph": graph}[a.cmd](a)
+    {"images": images, "compressed": compressed, "graph": graph}[a.cmd](a)
 
 
 if __name__ == "__main__":
