@@ -3,6 +3,8 @@
 //! Run with the README's test command (release mode: the statistical tests run the paper's full
 //! Monte Carlo, 36 magnitudes x 10,000 windows, which takes seconds optimised and minutes not).
 
+mod aberration;
+mod ephemeris;
 mod frames;
 mod identification;
 mod paper_findings;

@@ -6,7 +6,7 @@
 //!
 //! | room | modules | what |
 //! |---|---|---|
-//! | shared models | [`attitude`], [`camera`], [`catalog`], [`psf`], [`sensor`], [`instrument`], [`window`], [`image`], [`units`], [`rng`], [`error`] | conventions (pixels, frames, quaternions, magnitudes), the optics and noise models, pixel containers |
+//! | shared models | [`aberration`], [`ephemeris`], [`attitude`], [`camera`], [`catalog`], [`psf`], [`sensor`], [`instrument`], [`window`], [`image`], [`units`], [`rng`], [`error`] | conventions (pixels, frames, quaternions, magnitudes), the optics and noise models, pixel containers |
 //! | [`measure`] (flight code) | background, detection, centroiding, Cramér–Rao bound, identification, Wahba | what runs on the spacecraft; never imports `sim` |
 //! | [`sim`] (simulator) | synthetic windows, full frames, sensor effects, the sky in view | what makes the images |
 //! | [`montecarlo`] | the AST-INPE study's experiment | `sim` windows through `measure` algorithms, scored against the bound |
@@ -26,9 +26,11 @@
 //! assert!((c.x_px - truth.x_px).hypot(c.y_px - truth.y_px) < 0.2);
 //! ```
 
+pub mod aberration;
 pub mod attitude;
 pub mod camera;
 pub mod catalog;
+pub mod ephemeris;
 pub mod error;
 pub mod image;
 pub mod instrument;
