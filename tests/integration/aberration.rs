@@ -75,3 +75,93 @@ fn aberration_matches_erfa_ab() {
     let max_possible = (40_000.0 / SPEED_OF_LIGHT_M_S).asin() * ARCSEC_PER_RAD;
     assert!(largest_shift > 20.0 && largest_shift <= max_possible + 1e-9, "{largest_shift}");
 }
+
+/// What aberration does to a star tracker's attitude, end to end on the core library: frames
+/// rendered from the apparent sky of a LEO spacecraft on 2026 March 20 (the Earth's velocity from
+/// `sextant_core::ephemeris`, plus 7.6 km/s of orbital velocity at right angles to it), detected
+/// and identified lost in space, solved against the catalog (no correction) and against the
+/// apparent catalog (`Catalog::apparent`, the correction). Uncorrected, the whole field moves
+/// towards the apex, so the attitude is off by β sin θ (θ: the boresight's angle from the apex);
+/// corrected, the error is the noise (issue 15 expects 20–26″ and the noise level).
+#[test]
+fn aberration_biases_the_attitude_by_beta_sin_theta_unless_corrected() {
+    use sextant_core::attitude::Attitude;
+    use sextant_core::ephemeris::earth_heliocentric;
+    use sextant_core::measure::detect::DetectionConfig;
+    use sextant_core::measure::identify::{lost_in_space, Database, IdentifyConfig, Observed};
+    use sextant_core::measure::observe;
+    use sextant_core::measure::wahba::attitude_error_arcsec;
+    use sextant_core::sim::frame::{FixedPattern, FrameModel};
+    use sextant_core::sim::sky::stars_in_view;
+
+    let earth = earth_heliocentric(2_461_120.5).expect("2026-03-20");
+    let across = earth.velocity_m_s.cross(&Vector3::z()).normalize();
+    let velocity = earth.velocity_m_s + across * 7_600.0;
+    let beta = velocity.norm() / SPEED_OF_LIGHT_M_S;
+    let catalog = crate::frames::hipparcos();
+    let apparent = catalog.apparent(velocity).expect("apparent sky");
+    let model = FrameModel::default();
+    let cam = model.camera;
+    let db = Database::build(&catalog, IdentifyConfig::for_camera(cam.half_diagonal_fov_rad(), cam.focal_length_px()));
+    let pattern = FixedPattern::new(&model);
+    let mut rng = sextant_core::rng::stream(1515, &[]);
+    let (mut solved, mut worst_bias_miss, mut bias_sum, mut corrected_sq, mut biggest) =
+        (0u32, 0.0f64, 0.0, 0.0, 0.0f64);
+    let mut rest_sq = 0.0;
+    for k in 0..60u64 {
+        let truth = Attitude::random(&mut rng);
+        let stars: Vec<_> = stars_in_view(&apparent, &model, &truth, [0.0; 3], 7.5, 6.0)
+            .expect("view")
+            .iter()
+            .map(|t| t.pixel_star())
+            .collect();
+        let frame = model.render(&stars, &pattern, 1515, k).expect("render");
+        let obs: Vec<Observed> = observe(&frame, &model.instrument(), &DetectionConfig::default()).expect("detect");
+        // The same attitude and noise without the motion: the noise level to compare with.
+        let still: Vec<_> = stars_in_view(&catalog, &model, &truth, [0.0; 3], 7.5, 6.0)
+            .expect("view")
+            .iter()
+            .map(|t| t.pixel_star())
+            .collect();
+        let still_frame = model.render(&still, &pattern, 1515, k).expect("render");
+        let still_obs: Vec<Observed> =
+            observe(&still_frame, &model.instrument(), &DetectionConfig::default()).expect("detect");
+        let (Some(raw), Some(fixed), Some(at_rest)) = (
+            lost_in_space(&db, &catalog, &obs),
+            lost_in_space(&db, &apparent, &obs),
+            lost_in_space(&db, &catalog, &still_obs),
+        ) else {
+            continue;
+        };
+        let (xb_rest, _) = attitude_error_arcsec(&at_rest.solution.attitude, &truth);
+        rest_sq += xb_rest * xb_rest;
+        solved += 1;
+        let theta = truth.boresight_icrf().angle(&velocity);
+        let expected = (beta * theta.sin()).asin() * ARCSEC_PER_RAD;
+        let (xb_raw, _) = attitude_error_arcsec(&raw.solution.attitude, &truth);
+        let (xb_fixed, roll_fixed) = attitude_error_arcsec(&fixed.solution.attitude, &truth);
+        worst_bias_miss = worst_bias_miss.max((xb_raw - expected).abs());
+        bias_sum += xb_raw;
+        biggest = biggest.max(xb_raw);
+        corrected_sq += xb_fixed * xb_fixed;
+        assert!(xb_fixed < 2.0 && roll_fixed.abs() < 30.0, "frame {k}: corrected {xb_fixed}\" / {roll_fixed}\"");
+    }
+    assert!(solved >= 55, "{solved} of 60 solved");
+    let corrected_rms = (corrected_sq / f64::from(solved)).sqrt();
+    let rest_rms = (rest_sq / f64::from(solved)).sqrt();
+    eprintln!(
+        "aberration at {:.1} km/s (asin beta = {:.1}\"), {solved} frames: uncorrected cross-boresight mean {:.1}\", \
+         largest {biggest:.1}\", within {worst_bias_miss:.2}\" of beta sin theta; corrected RMS {corrected_rms:.2}\" \
+         (the same attitudes at rest: {rest_rms:.2}\")",
+        velocity.norm() / 1e3,
+        beta.asin() * ARCSEC_PER_RAD,
+        bias_sum / f64::from(solved)
+    );
+    // The bias is the boresight's shift to within the noise and the field's differential
+    // aberration (the apparent field is also magnified by ~β cos θ: arcseconds at its edge).
+    assert!(worst_bias_miss < 3.0, "uncorrected bias {worst_bias_miss}\" from beta sin theta");
+    assert!(biggest > 18.0, "some boresights near right angles to the apex: {biggest}\"");
+    // Corrected, the error is the noise: the RMS of 55+ frames is within 30 % of the same
+    // attitudes at rest (each RMS of 55 two-dimensional errors spreads by ~1/(2 sqrt 55) = 7 %).
+    assert!(corrected_rms < 1.3 * rest_rms, "corrected RMS {corrected_rms}\" against {rest_rms}\" at rest");
+}

@@ -151,6 +151,28 @@ impl Catalog {
         Catalog::new(stars, catalog_epoch_jyear, epoch_jyear)
     }
 
+    /// The same stars at their apparent places for an observer moving at
+    /// `observer_velocity_m_s` (ICRF axes, relative to the solar-system barycentre): every
+    /// direction aberrated ([`crate::aberration::apparent_from_catalog`]) and the cone index
+    /// rebuilt. The sky a moving star tracker sees, and the reference its attitude must be solved
+    /// against to be the true one. Errors for a velocity not below the speed of light.
+    pub fn apparent(&self, observer_velocity_m_s: Vector3<f64>) -> Result<Catalog> {
+        let mut order = Vec::with_capacity(self.directions.len());
+        for (d, &i) in self.directions.iter().zip(&self.by_dec) {
+            let a = crate::aberration::apparent_from_catalog(*d, observer_velocity_m_s)?;
+            order.push((a.z.clamp(-1.0, 1.0).asin(), i, a));
+        }
+        order.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        Ok(Catalog {
+            dec_rad: order.iter().map(|o| o.0).collect(),
+            by_dec: order.iter().map(|o| o.1).collect(),
+            directions: order.iter().map(|o| o.2).collect(),
+            stars: self.stars.clone(),
+            catalog_epoch_jyear: self.catalog_epoch_jyear,
+            epoch_jyear: self.epoch_jyear,
+        })
+    }
+
     /// The stars, in the order they were given.
     pub fn stars(&self) -> &[CatalogStar] {
         &self.stars
@@ -245,6 +267,47 @@ mod tests {
 
     fn random_catalog(n: usize, seed: u64) -> Catalog {
         synthetic_catalog(n, 0.0, 7.5, seed).unwrap()
+    }
+
+    #[test]
+    fn the_apparent_sky_moves_every_star_towards_the_apex_and_keeps_the_cone_search_right() {
+        let cat = random_catalog(5_000, 3);
+        let v = Vector3::new(0.0, 29_800.0, 7_500.0);
+        let apparent = cat.apparent(v).unwrap();
+        let apex = v.normalize();
+        let beta = v.norm() / crate::aberration::SPEED_OF_LIGHT_M_S;
+        // Same stars, each moved by β sin θ (first order) towards the apex.
+        let (mut hits, mut moved) = (Vec::new(), Vec::new());
+        cat.cone(&Vector3::x(), 0.3, 9.0, &mut hits);
+        apparent.cone(&Vector3::x(), 0.3, 9.0, &mut moved);
+        assert!(hits.len() > 50);
+        // Stars near the cone's edge may cross it; the rest are found, each where it should be.
+        let by_hip: std::collections::HashMap<u32, Vector3<f64>> =
+            moved.iter().map(|h| (h.star.hip, h.direction_icrf)).collect();
+        let mut found = 0;
+        for h in &hits {
+            let Some(a) = by_hip.get(&h.star.hip) else { continue };
+            found += 1;
+            let theta = h.direction_icrf.angle(&apex);
+            let shift = h.direction_icrf.angle(a);
+            assert!((shift - beta * theta.sin()).abs() < 2.0 * beta * beta, "HIP {}", h.star.hip);
+            assert!(a.angle(&apex) < theta, "towards the apex");
+        }
+        assert!(found + 2 >= hits.len(), "{found} of {}", hits.len());
+        // The index is rebuilt: a cone search agrees with a scan of every apparent direction.
+        let all: Vec<u32> = {
+            let mut v = Vec::new();
+            apparent.cone(&Vector3::z(), 4.0, 9.0, &mut v);
+            v.iter().map(|h| h.star.hip).collect()
+        };
+        assert_eq!(all.len(), cat.len());
+        let centre = Vector3::new(0.3, -0.5, 0.8).normalize();
+        apparent.cone(&centre, 0.2, 9.0, &mut moved);
+        let mut scan = Vec::new();
+        apparent.cone(&Vector3::z(), 4.0, 9.0, &mut scan);
+        let expect = scan.iter().filter(|h| h.direction_icrf.dot(&centre) >= 0.2f64.cos()).count();
+        assert_eq!(moved.len(), expect);
+        assert!(cat.apparent(Vector3::new(3.0e8, 0.0, 0.0)).is_err());
     }
 
     #[test]
