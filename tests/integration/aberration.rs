@@ -104,28 +104,22 @@ fn aberration_biases_the_attitude_by_beta_sin_theta_unless_corrected() {
     let cam = model.camera;
     let db = Database::build(&catalog, IdentifyConfig::for_camera(cam.half_diagonal_fov_rad(), cam.focal_length_px()));
     let pattern = FixedPattern::new(&model);
+    // Frame `k` of the sky `sky` at `truth`, detected.
+    let observed = |sky: &sextant_core::catalog::Catalog, truth: &Attitude, k: u64| -> Vec<Observed> {
+        let view = stars_in_view(sky, &model, truth, [0.0; 3], 7.5, 6.0).expect("view");
+        let stars: Vec<_> = view.iter().map(|t| t.pixel_star()).collect();
+        let frame = model.render(&stars, &pattern, 1515, k).expect("render");
+        observe(&frame, &model.instrument(), &DetectionConfig::default()).expect("detect")
+    };
     let mut rng = sextant_core::rng::stream(1515, &[]);
     let (mut solved, mut worst_bias_miss, mut bias_sum, mut corrected_sq, mut biggest) =
         (0u32, 0.0f64, 0.0, 0.0, 0.0f64);
     let mut rest_sq = 0.0;
     for k in 0..60u64 {
         let truth = Attitude::random(&mut rng);
-        let stars: Vec<_> = stars_in_view(&apparent, &model, &truth, [0.0; 3], 7.5, 6.0)
-            .expect("view")
-            .iter()
-            .map(|t| t.pixel_star())
-            .collect();
-        let frame = model.render(&stars, &pattern, 1515, k).expect("render");
-        let obs: Vec<Observed> = observe(&frame, &model.instrument(), &DetectionConfig::default()).expect("detect");
+        let obs = observed(&apparent, &truth, k);
         // The same attitude and noise without the motion: the noise level to compare with.
-        let still: Vec<_> = stars_in_view(&catalog, &model, &truth, [0.0; 3], 7.5, 6.0)
-            .expect("view")
-            .iter()
-            .map(|t| t.pixel_star())
-            .collect();
-        let still_frame = model.render(&still, &pattern, 1515, k).expect("render");
-        let still_obs: Vec<Observed> =
-            observe(&still_frame, &model.instrument(), &DetectionConfig::default()).expect("detect");
+        let still_obs = observed(&catalog, &truth, k);
         let (Some(raw), Some(fixed), Some(at_rest)) = (
             lost_in_space(&db, &catalog, &obs),
             lost_in_space(&db, &apparent, &obs),
