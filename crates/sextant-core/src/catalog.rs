@@ -96,23 +96,33 @@ impl Catalog {
                 return Err(Error::InvalidCatalog { reason: format!("HIP {}: invalid entry {s:?}", s.hip) });
             }
         }
-        let mut order: Vec<(f64, u32, Vector3<f64>)> = stars
+        let directions: Vec<(u32, Vector3<f64>)> = stars
             .iter()
             .enumerate()
-            .map(|(i, s)| {
-                let d = s.direction_at(catalog_epoch_jyear, epoch_jyear);
-                (d.z.clamp(-1.0, 1.0).asin(), i as u32, d)
-            })
+            .map(|(i, s)| (i as u32, s.direction_at(catalog_epoch_jyear, epoch_jyear)))
             .collect();
+        Ok(Catalog::indexed(stars, directions, catalog_epoch_jyear, epoch_jyear))
+    }
+
+    /// A catalog of `stars` whose star `i` points at the direction paired with `i`, with the
+    /// declination index of the cone search built (ties in declination ordered by star).
+    fn indexed(
+        stars: Vec<CatalogStar>,
+        directions: Vec<(u32, Vector3<f64>)>,
+        catalog_epoch_jyear: f64,
+        epoch_jyear: f64,
+    ) -> Catalog {
+        let mut order: Vec<(f64, u32, Vector3<f64>)> =
+            directions.into_iter().map(|(i, d)| (d.z.clamp(-1.0, 1.0).asin(), i, d)).collect();
         order.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-        Ok(Catalog {
+        Catalog {
             dec_rad: order.iter().map(|o| o.0).collect(),
             by_dec: order.iter().map(|o| o.1).collect(),
             directions: order.iter().map(|o| o.2).collect(),
             stars,
             catalog_epoch_jyear,
             epoch_jyear,
-        })
+        }
     }
 
     /// Parse the CSV of `data/` (header `hip,ra_deg,dec_deg,pm_ra_cosdec_mas_yr,pm_dec_mas_yr,
@@ -157,20 +167,11 @@ impl Catalog {
     /// rebuilt. The sky a moving star tracker sees, and the reference its attitude must be solved
     /// against to be the true one. Errors for a velocity not below the speed of light.
     pub fn apparent(&self, observer_velocity_m_s: Vector3<f64>) -> Result<Catalog> {
-        let mut order = Vec::with_capacity(self.directions.len());
+        let mut moved = Vec::with_capacity(self.directions.len());
         for (d, &i) in self.directions.iter().zip(&self.by_dec) {
-            let a = crate::aberration::apparent_from_catalog(*d, observer_velocity_m_s)?;
-            order.push((a.z.clamp(-1.0, 1.0).asin(), i, a));
+            moved.push((i, crate::aberration::apparent_from_catalog(*d, observer_velocity_m_s)?));
         }
-        order.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-        Ok(Catalog {
-            dec_rad: order.iter().map(|o| o.0).collect(),
-            by_dec: order.iter().map(|o| o.1).collect(),
-            directions: order.iter().map(|o| o.2).collect(),
-            stars: self.stars.clone(),
-            catalog_epoch_jyear: self.catalog_epoch_jyear,
-            epoch_jyear: self.epoch_jyear,
-        })
+        Ok(Catalog::indexed(self.stars.clone(), moved, self.catalog_epoch_jyear, self.epoch_jyear))
     }
 
     /// The stars, in the order they were given.

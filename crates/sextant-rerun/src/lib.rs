@@ -224,20 +224,31 @@ impl FrameImages {
     }
 }
 
-/// An 8-bit greyscale image as PNG or JPEG.
-fn encode_l8(pixels: &[u8], [width, height]: [u32; 2], encoding: StretchedEncoding) -> Result<Vec<u8>> {
+/// An 8-bit greyscale image as PNG or JPEG, with its media type; `None` for
+/// [`StretchedEncoding::Raw`] (logged as it is).
+fn encode_l8(
+    pixels: &[u8],
+    [width, height]: [u32; 2],
+    encoding: StretchedEncoding,
+) -> Result<Option<(Vec<u8>, rerun::components::MediaType)>> {
     use image::ImageEncoder;
     let mut out = Vec::new();
-    match encoding {
-        StretchedEncoding::Raw => out.extend_from_slice(pixels),
-        StretchedEncoding::Png => image::codecs::png::PngEncoder::new(&mut out)
-            .write_image(pixels, width, height, image::ColorType::L8)
-            .context("encoding the stretched frame as PNG")?,
-        StretchedEncoding::Jpeg(q) => image::codecs::jpeg::JpegEncoder::new_with_quality(&mut out, q.clamp(1, 100))
-            .encode(pixels, width, height, image::ColorType::L8)
-            .context("encoding the stretched frame as JPEG")?,
-    }
-    Ok(out)
+    let media_type = match encoding {
+        StretchedEncoding::Raw => return Ok(None),
+        StretchedEncoding::Png => {
+            image::codecs::png::PngEncoder::new(&mut out)
+                .write_image(pixels, width, height, image::ColorType::L8)
+                .context("encoding the stretched frame as PNG")?;
+            rerun::components::MediaType::png()
+        }
+        StretchedEncoding::Jpeg(q) => {
+            image::codecs::jpeg::JpegEncoder::new_with_quality(&mut out, q.clamp(1, 100))
+                .encode(pixels, width, height, image::ColorType::L8)
+                .context("encoding the stretched frame as JPEG")?;
+            rerun::components::MediaType::jpeg()
+        }
+    };
+    Ok(Some((out, media_type)))
 }
 
 /// Frame `index`: its stretched view, its raw image where `images` says so, and its truth.
@@ -257,16 +268,10 @@ pub fn log_frame(
         rec.log("frame/image", &rerun::Image::from_elements(&dn, wh, rerun::ColorModel::L))?;
     }
     let stretched = stretch(&dn);
-    let media_type = match images.stretched {
-        StretchedEncoding::Raw => None,
-        StretchedEncoding::Png => Some(rerun::components::MediaType::png()),
-        StretchedEncoding::Jpeg(_) => Some(rerun::components::MediaType::jpeg()),
-    };
-    match media_type {
+    match encode_l8(&stretched, wh, images.stretched)? {
         None => rec.log("frame/stretched", &rerun::Image::from_l8(stretched, wh))?,
-        Some(m) => {
-            let bytes = encode_l8(&stretched, wh, images.stretched)?;
-            rec.log("frame/stretched", &rerun::EncodedImage::from_file_contents(bytes).with_media_type(m))?
+        Some((bytes, media_type)) => {
+            rec.log("frame/stretched", &rerun::EncodedImage::from_file_contents(bytes).with_media_type(media_type))?
         }
     }
     if let Some(t) = truth {
@@ -566,10 +571,13 @@ mod tests {
             }
         }
         let stretched = stretch(&dn);
-        let png = encode_l8(&stretched, [w, h], StretchedEncoding::Png).unwrap();
+        assert!(encode_l8(&stretched, [w, h], StretchedEncoding::Raw).unwrap().is_none());
+        let (png, media_type) = encode_l8(&stretched, [w, h], StretchedEncoding::Png).unwrap().unwrap();
+        assert_eq!(media_type, rerun::components::MediaType::png());
         let back = image::load_from_memory_with_format(&png, image::ImageFormat::Png).unwrap().to_luma8();
         assert_eq!(back.as_raw(), &stretched, "PNG is lossless");
-        let jpeg = encode_l8(&stretched, [w, h], StretchedEncoding::Jpeg(90)).unwrap();
+        let (jpeg, media_type) = encode_l8(&stretched, [w, h], StretchedEncoding::Jpeg(90)).unwrap().unwrap();
+        assert_eq!(media_type, rerun::components::MediaType::jpeg());
         let back = image::load_from_memory_with_format(&jpeg, image::ImageFormat::Jpeg).unwrap().to_luma8();
         assert_eq!(back.dimensions(), (w, h));
         let mean_abs = back.as_raw().iter().zip(&stretched).map(|(&a, &b)| f64::from(a.abs_diff(b))).sum::<f64>()
