@@ -3,6 +3,8 @@
 uint8 MODE_NONE=0                   # no solution (valid is false)
 uint8 MODE_LOST_IN_SPACE=1
 uint8 MODE_TRACKING=2
+uint8 ABERRATION_NONE=0             # solved against catalog places
+uint8 ABERRATION_ORBIT=1            # corrected with the configured orbit's velocity (plus the Earth's)
 
 std_msgs/Header header              # the frame's stamp; frame_id "icrf"
 bool valid
@@ -16,3 +18,5 @@ uint32[] matched_catalog_id         # the catalog id each matched star was ident
 float64[] residuals_arcsec          # per matched star, observed vs predicted
 float64 false_probability           # chance-match probability of a lost-in-space solution (0 when tracking)
 float64 solve_time_ms               # wall time of identification + solve (diagnostic only)
+uint8 aberration_correction         # ABERRATION_*: which stellar-aberration correction was applied
+geometry_msgs/Vector3 aberration_velocity_icrf_m_s  # the observer velocity it used (barycentric, ICRF); zero with ABERRATION_NONE

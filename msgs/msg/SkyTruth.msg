@@ -7,3 +7,16 @@ geometry_msgs/Quaternion inertial_from_sensor   # true attitude, (x, y, z, w); m
 geometry_msgs/Vector3 angular_rate_sensor_rad_s # true body rate in the sensor frame
 float64 exposure_s
 TrueStar[] stars                    # every star brighter than the render limit that lands on the image
+
+# The spacecraft's world (the simulator's [environment]; environment false and the rest zero
+# without one). Frames: GCRF (geocentric, ICRF axes) and ICRF; docs/conventions.md.
+bool environment
+string epoch_utc                    # the frame's instant, ISO 8601 UTC
+geometry_msgs/Vector3 position_gcrf_m           # spacecraft position from the Earth's centre
+geometry_msgs/Vector3 velocity_gcrf_m_s         # spacecraft velocity relative to the Earth
+geometry_msgs/Vector3 aberration_velocity_icrf_m_s  # observer velocity the stars were aberrated by (barycentric); zero: catalog places
+float64 sun_angle_deg               # boresight to the Sun's centre
+float64 moon_angle_deg              # boresight to the Moon's centre
+float64 earth_limb_angle_deg        # boresight to the Earth's limb (with the atmosphere margin); negative: it meets the Earth
+bool sun_eclipsed                   # the spacecraft is in the Earth's shadow
+uint32 stars_occulted               # stars in the field hidden by the Earth (not rendered)

@@ -17,8 +17,10 @@ pub struct TrueStar {
     pub magnitude: f64,
     /// Expected total signal, DN.
     pub flux_dn: f64,
-    /// Unit vector, sensor frame.
+    /// Unit vector, sensor frame (the apparent direction, where the star was drawn).
     pub direction_sensor: Vector3,
+    /// The catalog (unaberrated) direction by the true attitude, sensor frame.
+    pub direction_catalog_sensor: Vector3,
 }
 
 /// `sextant_msgs/msg/SkyTruth`: ground truth of one frame, with the image's stamp.
@@ -36,6 +38,26 @@ pub struct SkyTruth {
     pub exposure_s: f64,
     /// Stars on the image.
     pub stars: Vec<TrueStar>,
+    /// Whether the simulator has an environment (orbit, epoch); the fields below are zero without.
+    pub environment: bool,
+    /// The frame's instant, ISO 8601 UTC.
+    pub epoch_utc: String,
+    /// Spacecraft position, geocentric GCRF, m.
+    pub position_gcrf_m: Vector3,
+    /// Spacecraft velocity relative to the Earth, GCRF, m/s.
+    pub velocity_gcrf_m_s: Vector3,
+    /// The observer velocity the stars were aberrated by (barycentric, ICRF), m/s; zero: none.
+    pub aberration_velocity_icrf_m_s: Vector3,
+    /// Boresight to the Sun's centre, degrees.
+    pub sun_angle_deg: f64,
+    /// Boresight to the Moon's centre, degrees.
+    pub moon_angle_deg: f64,
+    /// Boresight to the Earth's limb with the atmosphere margin, degrees (negative: inside it).
+    pub earth_limb_angle_deg: f64,
+    /// The spacecraft is in the Earth's shadow.
+    pub sun_eclipsed: bool,
+    /// Stars in the field hidden by the Earth.
+    pub stars_occulted: u32,
 }
 
 /// `sextant_msgs/msg/StarObservation`: one detected, centroided star.
@@ -132,6 +154,10 @@ pub struct AttitudeSolution {
     pub false_probability: f64,
     /// Wall time of identification and solve, ms (diagnostic).
     pub solve_time_ms: f64,
+    /// `ABERRATION_*`: the stellar-aberration correction applied.
+    pub aberration_correction: u8,
+    /// The observer velocity the correction used (barycentric, ICRF), m/s.
+    pub aberration_velocity_icrf_m_s: Vector3,
 }
 
 impl AttitudeSolution {
@@ -141,6 +167,10 @@ impl AttitudeSolution {
     pub const MODE_LOST_IN_SPACE: u8 = 1;
     /// From the previous solution.
     pub const MODE_TRACKING: u8 = 2;
+    /// Solved against catalog places.
+    pub const ABERRATION_NONE: u8 = 0;
+    /// Corrected with the configured orbit's velocity plus the Earth's.
+    pub const ABERRATION_ORBIT: u8 = 1;
 }
 
 /// `sextant_msgs/msg/AttitudeError`: estimate against truth.
@@ -212,7 +242,7 @@ crate::ros_message!(
     "sextant_msgs",
     "AttitudeSolution",
     "../msg/AttitudeSolution.msg",
-    [Header, Quaternion]
+    [Header, Quaternion, Vector3]
 );
 crate::ros_message!(AttitudeError, "sextant_msgs", "AttitudeError", "../msg/AttitudeError.msg", [Header]);
 crate::ros_message!(CentroidError, "sextant_msgs", "CentroidError", "../msg/CentroidError.msg", [Header]);

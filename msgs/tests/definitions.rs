@@ -196,6 +196,8 @@ fn constants_match_the_rust_constants() {
         ("MODE_NONE", A::MODE_NONE),
         ("MODE_LOST_IN_SPACE", A::MODE_LOST_IN_SPACE),
         ("MODE_TRACKING", A::MODE_TRACKING),
+        ("ABERRATION_NONE", A::ABERRATION_NONE),
+        ("ABERRATION_ORBIT", A::ABERRATION_ORBIT),
     ];
     let msg = consts(A::DEFINITION);
     assert_eq!(msg.len(), rust_modes.len());

@@ -598,3 +598,97 @@ fn a_scenario_kind_given_as_a_parameter_replaces_the_default_slew() {
         assert!(w.x == 0.0 && w.y == 0.0 && w.z == 0.0, "a hold has no rate: {w:?}");
     }
 }
+
+/// The documented environment (`-p environment.enabled:=true -p environment.orbit.kind:=geostationary
+/// -p environment.orbit.longitude_deg:=-75.0`, docs/nodes.md) given to the simulator and the
+/// estimator, a hold at right angles to the Earth's motion: the truth carries the orbit and the
+/// aberration velocity, the estimator corrects by the velocity the frames were drawn with, and the
+/// evaluator scores the true attitude to the noise level instead of the ~20" bias.
+#[test]
+fn a_geostationary_tracker_sees_the_aberrated_sky_and_the_estimator_corrects_it() {
+    let _one_graph_at_a_time = serial();
+    if !isolated("a_geostationary_tracker_sees_the_aberrated_sky_and_the_estimator_corrects_it") {
+        return;
+    }
+    let domain = 43;
+    let dir = tempfile::tempdir().unwrap();
+    let mut me = listener("environment_test", domain);
+    let att_sub = me.subscription::<AttitudeSolution>("/star_tracker/attitude", QosClass::Results.profile()).unwrap();
+    let err_sub =
+        me.subscription::<AttitudeError>("/star_tracker/attitude_error", QosClass::Results.profile()).unwrap();
+    let truth_sub = me.subscription::<SkyTruth>("/star_tracker/truth", QosClass::Results.profile()).unwrap();
+    let env = [
+        "-p",
+        "environment.enabled:=true",
+        "-p",
+        "environment.orbit.kind:=geostationary",
+        "-p",
+        "environment.orbit.longitude_deg:=-75.0",
+    ];
+    let mut estimator_args = strings(&["--ros-args"]);
+    estimator_args.extend(strings(&env));
+    let cen_args = strings(&["--ros-args", "-p", "when_behind:=process_all"]);
+    let common = strings(&["--ros-args"]);
+    let mut nodes = vec![
+        NodeProcess::start("centroider", "centroider", &cen_args, domain, dir.path()),
+        NodeProcess::start("attitude_estimator", "attitude_estimator", &estimator_args, domain, dir.path()),
+        NodeProcess::start("evaluator", "evaluator", &common, domain, dir.path()),
+    ];
+    let mut sim_extra = env.to_vec();
+    sim_extra.extend([
+        "-p",
+        "scenario.kind:=inertial_hold",
+        "-p",
+        "scenario.ra_deg:=180.0",
+        "-p",
+        "scenario.dec_deg:=0.0",
+    ]);
+    nodes.push(simulator(domain, dir.path(), 20, 1, &sim_extra));
+    let (mut atts, mut errs, mut truths) = (Vec::new(), Vec::new(), Vec::new());
+    let done = wait_until(Duration::from_secs(60), || {
+        drain(&att_sub, &mut atts);
+        drain(&err_sub, &mut errs);
+        drain(&truth_sub, &mut truths);
+        errs.len() >= 20
+    });
+    let logs = logs(&nodes);
+    assert!(done, "{} attitudes, {} errors of 20 frames\n{logs}", atts.len(), errs.len());
+    for n in &mut nodes {
+        assert!(n.stop(), "{} did not exit cleanly\n{}", n.name, n.log_text());
+    }
+    assert_eq!(truths.len(), 20);
+    let norm = |v: &sextant_msgs::geometry_msgs::Vector3| (v.x * v.x + v.y * v.y + v.z * v.z).sqrt();
+    let mut expected_bias = 0.0;
+    for t in &truths {
+        assert!(t.environment && t.epoch_utc.starts_with("2026-03-20T12:00:0"), "{}", t.epoch_utc);
+        assert!((norm(&t.position_gcrf_m) / 1e3 - 42_164.2).abs() < 0.5, "GEO radius");
+        let v = norm(&t.aberration_velocity_icrf_m_s);
+        assert!((27_000.0..33_000.0).contains(&v), "{v} m/s");
+        assert!(t.earth_limb_angle_deg > 20.0 && t.stars_occulted == 0, "looking away from the Earth");
+        let q = &t.inertial_from_sensor;
+        let a = sextant_core::attitude::Attitude::from_xyzw(q.x, q.y, q.z, q.w).unwrap();
+        let v_icrf = nalgebra::Vector3::new(
+            t.aberration_velocity_icrf_m_s.x,
+            t.aberration_velocity_icrf_m_s.y,
+            t.aberration_velocity_icrf_m_s.z,
+        );
+        let beta = v / sextant_core::aberration::SPEED_OF_LIGHT_M_S;
+        expected_bias += (beta * a.boresight_icrf().angle(&v_icrf).sin()).asin() * sextant_core::units::ARCSEC_PER_RAD;
+    }
+    expected_bias /= truths.len() as f64;
+    for a in &atts {
+        assert!(a.valid, "{a:?}");
+        assert_eq!(a.aberration_correction, AttitudeSolution::ABERRATION_ORBIT);
+        let t = truths.iter().find(|t| t.header.stamp == a.header.stamp).expect("truth of the frame");
+        let dv = nalgebra::Vector3::new(
+            a.aberration_velocity_icrf_m_s.x - t.aberration_velocity_icrf_m_s.x,
+            a.aberration_velocity_icrf_m_s.y - t.aberration_velocity_icrf_m_s.y,
+            a.aberration_velocity_icrf_m_s.z - t.aberration_velocity_icrf_m_s.z,
+        );
+        assert!(dv.norm() < 1e-6, "the estimator's velocity is the simulator's: {} m/s apart", dv.norm());
+    }
+    let mean_error = errs.iter().map(|e| e.cross_boresight_arcsec).sum::<f64>() / errs.len() as f64;
+    eprintln!("GEO hold: uncorrected bias would be {expected_bias:.1}\", corrected mean error {mean_error:.2}\"");
+    assert!(expected_bias > 15.0, "the hold is at right angles to the motion: {expected_bias}\"");
+    assert!(mean_error < 2.0, "corrected mean cross-boresight error {mean_error}\"");
+}

@@ -9,3 +9,4 @@ mod frames;
 mod identification;
 mod paper_findings;
 mod regress_montecarlo;
+mod solar_system;

@@ -58,7 +58,8 @@ pub fn run(a: &CalibrateArgs) -> Result<()> {
                 rms / sextant_core::units::ARCSEC_PER_RAD * s.focal_length_px
             }
         );
-        let stars = id.matches.iter().zip(&s.matched_icrf).map(|(&(i, _), r)| (solved.measured_px[i], *r)).collect();
+        let stars =
+            id.matches.iter().zip(&id.references_icrf).map(|(&(i, _), r)| (solved.measured_px[i], *r)).collect();
         for &(i, hip) in &id.matches {
             if let Some(v) = v_of.get(&hip) {
                 zero_points.push(solved.flux_dn[i] / 10f64.powf(-0.4 * v));

@@ -1,7 +1,8 @@
 //! The per-frame astronomy: the Earth's ephemeris for a date and the aberration of the stars in
 //! view (issue 15's budget: ephemeris and orbit ≤ 0.1 ms a frame).
 //!
-//! `cargo bench -p sextant-core --bench astro`.
+//! `cargo bench -p sextant-core --bench astro`. The DE421 benchmark reads `data/de421.bsp`
+//! (`python3 data/fetch_de421.py`).
 
 #![allow(missing_docs)] // criterion_group! generates an undocumented function
 
@@ -9,7 +10,12 @@ use criterion::{criterion_group, criterion_main, Criterion};
 use nalgebra::Vector3;
 use sextant_core::aberration::apparent_from_catalog;
 use sextant_core::ephemeris::earth_heliocentric;
+use sextant_core::orbit::{sun_synchronous, Sgp4Orbit};
+use sextant_core::solar_system::Ephemeris;
+use sextant_core::spk::Spk;
+use sextant_core::time::{parse_utc, ScenarioClock};
 use std::hint::black_box;
+use std::sync::Arc;
 
 fn astro(c: &mut Criterion) {
     c.bench_function("ephemeris_earth_heliocentric", |b| {
@@ -30,5 +36,31 @@ fn astro(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, astro);
+/// One frame's environment: the instant, the orbit state, the Sun, Moon and Earth seen from it.
+fn environment(c: &mut Criterion) {
+    let epoch = parse_utc("2026-03-20T12:00:00").expect("date");
+    let clock = ScenarioClock::new(epoch);
+    let kepler = sun_synchronous(epoch, 550.0, 10.5).expect("preset");
+    c.bench_function("orbit_kepler_j2_state", |b| b.iter(|| black_box(kepler.state(clock.at(black_box(1234.5))))));
+    let sgp4 = Sgp4Orbit::from_tle(
+        "1 99999U 26001A   26172.50000000  .00000500  00000-0  25000-4 0  9993",
+        "2 99999  97.5977 270.0000 0001000  90.0000 270.0000 15.15000000    12",
+    )
+    .expect("TLE");
+    c.bench_function("orbit_sgp4_state_gcrf", |b| {
+        b.iter(|| black_box(sgp4.state(clock.at(black_box(1234.5))).expect("SGP4")))
+    });
+    let state = kepler.state(epoch);
+    c.bench_function("bodies_analytic", |b| {
+        b.iter(|| black_box(Ephemeris::Analytic.seen_from(clock.at(black_box(60.0)), &state).expect("bodies")))
+    });
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../data/de421.bsp");
+    let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{path}: {e} (python3 data/fetch_de421.py)"));
+    let jpl = Ephemeris::Jpl(Arc::new(Spk::parse(bytes).expect("DE421")));
+    c.bench_function("bodies_de421", |b| {
+        b.iter(|| black_box(jpl.seen_from(clock.at(black_box(60.0)), &state).expect("bodies")))
+    });
+}
+
+criterion_group!(benches, astro, environment);
 criterion_main!(benches);

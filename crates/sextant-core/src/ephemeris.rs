@@ -1,5 +1,7 @@
-//! A low-precision ephemeris of the Earth: its heliocentric position and velocity, for the
-//! direction of the Sun and the annual aberration ([`crate::aberration`]).
+//! Low-precision ephemerides of the Earth and the Moon: the Earth's heliocentric position and
+//! velocity, for the direction of the Sun and the annual aberration ([`crate::aberration`]), and
+//! the Moon's geocentric position ([`moon_geocentric_low_precision`]). A JPL file read by
+//! [`crate::spk`] replaces both where accuracy matters ([`crate::solar_system`]).
 //!
 //! The Earth–Moon barycentre (EMB) on the mean Keplerian orbit of E. M. Standish, "Keplerian
 //! Elements for Approximate Positions of the Major Planets" (JPL Solar System Dynamics, Table 1,
@@ -92,9 +94,52 @@ pub fn earth_heliocentric(tdb_jd: f64) -> Result<EarthState> {
     Ok(EarthState { position_m: to_icrf * r_plane, velocity_m_s: to_icrf * v_plane })
 }
 
+/// The Moon's geocentric position, m, GCRF axes, at `tdb_jd` (1800–2050 AD): the low-precision
+/// formulae of the Astronomical Almanac (section D, "Low-precision formulas for the Moon's
+/// coordinates": six terms in longitude, four in latitude, five in parallax; stated accuracy
+/// 0.3° in longitude, 0.2° in latitude, 0.003° in parallax, i.e. ~0.2 % in distance), in the
+/// mean ecliptic and equinox of date, rotated to GCRF by the obliquity of date and the IAU 1976
+/// precession (`crate::orbit::gcrf_from_mean_of_date`).
+///
+/// Good enough for an exclusion cone of several degrees; a JPL file (`crate::spk`, DE421) is
+/// the accurate source. `tests/integration/ephemeris.rs` measures this model against DE421.
+pub fn moon_geocentric_low_precision(tdb_jd: f64) -> Result<Vector3<f64>> {
+    if !tdb_jd.is_finite() || !VALID_JD.contains(&tdb_jd) {
+        return Err(Error::InvalidConfig {
+            field: "ephemeris.tdb_jd",
+            value: format!("{tdb_jd}"),
+            expected: "a Julian date (TDB) between 2378496.5 and 2470172.5 (1800-2050 AD, the elements' range)",
+        });
+    }
+    let t = (tdb_jd - J2000_JD) / 36_525.0;
+    let s = |a: f64, b: f64| (a + b * t).to_radians().sin();
+    let c = |a: f64, b: f64| (a + b * t).to_radians().cos();
+    let lon_deg = 218.32 + 481_267.881 * t + 6.29 * s(135.0, 477_198.87) - 1.27 * s(259.3, -413_335.36)
+        + 0.66 * s(235.7, 890_534.22)
+        + 0.21 * s(269.9, 954_397.74)
+        - 0.19 * s(357.5, 35_999.05)
+        - 0.11 * s(186.5, 966_404.03);
+    let lat_deg = 5.13 * s(93.3, 483_202.02) + 0.28 * s(228.2, 960_400.89)
+        - 0.28 * s(318.3, 6_003.15)
+        - 0.17 * s(217.6, -407_332.21);
+    let parallax_deg = 0.9508
+        + 0.0518 * c(135.0, 477_198.87)
+        + 0.0095 * c(259.3, -413_335.36)
+        + 0.0078 * c(235.7, 890_534.22)
+        + 0.0028 * c(269.9, 954_397.74);
+    let distance_m = crate::orbit::EARTH_EQUATORIAL_RADIUS_M / parallax_deg.to_radians().sin();
+    let (lon, lat) = (lon_deg.to_radians(), lat_deg.to_radians());
+    let ecliptic = Vector3::new(lat.cos() * lon.cos(), lat.cos() * lon.sin(), lat.sin()) * distance_m;
+    // Obliquity of date (IAU 1976, linear term), then the precession to GCRF.
+    let obliquity = (84_381.448 - 46.815 * t) / 3600.0 * std::f64::consts::PI / 180.0;
+    let equator_of_date = Rotation3::from_axis_angle(&Vector3::x_axis(), obliquity) * ecliptic;
+    // TDB for TT: 1.7 ms is nothing to the precession.
+    Ok(crate::orbit::gcrf_from_mean_of_date(tdb_jd) * equator_of_date)
+}
+
 /// The eccentric anomaly `E` with `E - e sin E = M` (Newton's method from `E = M`; converges in a
 /// few steps for the planets' small eccentricities).
-fn solve_kepler(mean_anomaly: f64, e: f64) -> f64 {
+pub(crate) fn solve_kepler(mean_anomaly: f64, e: f64) -> f64 {
     let mut ecc = mean_anomaly;
     for _ in 0..20 {
         let step = (ecc - e * ecc.sin() - mean_anomaly) / (1.0 - e * ecc.cos());

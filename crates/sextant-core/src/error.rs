@@ -26,6 +26,18 @@ pub enum Error {
         /// What was wrong, with the line or entry.
         reason: String,
     },
+    /// An ephemeris file (SPK) that cannot be used, or a date outside an ephemeris' span.
+    #[error("ephemeris: {reason}")]
+    Ephemeris {
+        /// What was wrong, with the file offset, body or date.
+        reason: String,
+    },
+    /// An orbit that cannot be propagated: a malformed TLE, a decayed or hyperbolic orbit.
+    #[error("orbit: {reason}")]
+    Orbit {
+        /// What was wrong.
+        reason: String,
+    },
     /// An algorithm name that is not one of Sextant's.
     #[error("unknown algorithm '{name}'; valid names: {valid}")]
     UnknownAlgorithm {

@@ -6,7 +6,7 @@
 //!
 //! | room | modules | what |
 //! |---|---|---|
-//! | shared models | [`aberration`], [`ephemeris`], [`attitude`], [`camera`], [`catalog`], [`psf`], [`sensor`], [`instrument`], [`window`], [`image`], [`units`], [`rng`], [`error`] | conventions (pixels, frames, quaternions, magnitudes), the optics and noise models, pixel containers |
+//! | shared models | [`aberration`], [`ephemeris`], [`spk`], [`solar_system`], [`orbit`], [`time`], [`attitude`], [`camera`], [`catalog`], [`psf`], [`sensor`], [`instrument`], [`window`], [`image`], [`units`], [`rng`], [`error`] | conventions (pixels, frames, quaternions, magnitudes), the optics and noise models, pixel containers |
 //! | [`measure`] (flight code) | background, detection, centroiding, Cramér–Rao bound, identification, Wahba | what runs on the spacecraft; never imports `sim` |
 //! | [`sim`] (simulator) | synthetic windows, full frames, sensor effects, the sky in view | what makes the images |
 //! | [`montecarlo`] | the AST-INPE study's experiment | `sim` windows through `measure` algorithms, scored against the bound |
@@ -36,10 +36,14 @@ pub mod image;
 pub mod instrument;
 pub mod measure;
 pub mod montecarlo;
+pub mod orbit;
 pub mod psf;
 pub mod rng;
 pub mod sensor;
 pub mod sim;
+pub mod solar_system;
+pub mod spk;
+pub mod time;
 pub mod units;
 pub mod window;
 

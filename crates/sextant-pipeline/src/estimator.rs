@@ -2,6 +2,7 @@
 //! solution when there is one, lost in space otherwise) and solves the attitude.
 
 use crate::convert::{camera_from_info, msg_from_attitude};
+use crate::environment::{Environment, EnvironmentConfig};
 use crate::gyro::{Gyro, GyroConfig};
 use crate::CatalogConfig;
 use anyhow::{ensure, Context, Result};
@@ -10,7 +11,9 @@ use serde::{Deserialize, Serialize};
 use sextant_core::attitude::Attitude;
 use sextant_core::camera::Camera;
 use sextant_core::catalog::Catalog;
-use sextant_core::measure::identify::{identify, propagate, rate_between, Database, IdentifyConfig, Mode, Observed};
+use sextant_core::measure::identify::{
+    correct_aberration, identify, propagate, rate_between, Database, IdentifyConfig, Mode, Observed,
+};
 use sextant_msgs::builtin_interfaces::Time;
 use sextant_msgs::sensor_msgs::{CameraInfo, Imu};
 use sextant_msgs::sextant::{AttitudeSolution, StarObservations};
@@ -50,6 +53,10 @@ pub struct EstimatorConfig {
     /// A gyro's rate on `imu`: with a sample near a frame's stamp, tracking propagates the
     /// previous solution by it instead of by the rate of the last two solutions.
     pub gyro: GyroConfig,
+    /// The spacecraft's orbit and epoch (the simulator's `[environment]` table): with
+    /// `enabled` and `aberration`, every solution is corrected for stellar aberration by the
+    /// orbit's velocity plus the Earth's, and says so (`aberration_correction`).
+    pub environment: EnvironmentConfig,
 }
 
 impl Default for EstimatorConfig {
@@ -65,6 +72,7 @@ impl Default for EstimatorConfig {
             centroid_floor_px: 0.0,
             tf: crate::tf::TfConfig::default(),
             gyro: GyroConfig::default(),
+            environment: EnvironmentConfig::default(),
         }
     }
 }
@@ -87,6 +95,8 @@ pub struct Estimator {
     gyro: Gyro,
     /// Frames whose tracking prior was propagated by the gyro.
     gyro_propagations: u64,
+    /// The orbit the aberration correction takes its velocity from.
+    environment: Option<Environment>,
 }
 
 fn database_for(camera: &Camera, catalog: &Catalog) -> Database {
@@ -127,7 +137,8 @@ impl Estimator {
             }
             _ => database_for(&cfg.camera, &catalog),
         };
-        Ok(Estimator { camera: cfg.camera, cfg, catalog, db, last: None, gyro, gyro_propagations: 0 })
+        let environment = cfg.environment.build()?.filter(Environment::aberration);
+        Ok(Estimator { camera: cfg.camera, cfg, catalog, db, last: None, gyro, gyro_propagations: 0, environment })
     }
 
     /// Take a gyro sample (`imu`); errors say why it was refused (docs: [`crate::gyro`]).
@@ -187,7 +198,24 @@ impl Estimator {
                 .then(|| propagate(&a, gyro_rate.unwrap_or(rate), dt))
         });
         self.gyro_propagations += u64::from(prior.is_some() && gyro_rate.is_some());
-        let found = identify(&self.db, &self.catalog, &obs, prior.as_ref());
+        let mut found = identify(&self.db, &self.catalog, &obs, prior.as_ref());
+        let mut aberration_velocity = None;
+        if let (Some(env), Some(id)) = (&self.environment, &found) {
+            // Identified on catalog places; the attitude re-solved on apparent ones.
+            match env.at(stamp).and_then(|m| {
+                let v = m.bodies.observer_velocity_m_s;
+                Ok((correct_aberration(id, &obs, v)?, v))
+            }) {
+                Ok((corrected, v)) => {
+                    found = Some(corrected);
+                    aberration_velocity = Some(v);
+                }
+                Err(e) => {
+                    log::warn!("frame at {:.3} s: no aberration correction, no solution: {e:#}", stamp.as_secs_f64());
+                    found = None;
+                }
+            }
+        }
         let mut out = AttitudeSolution {
             header: Header { stamp, frame_id: self.cfg.frame_id.clone() },
             algorithm: stars.algorithm.clone(),
@@ -220,6 +248,10 @@ impl Estimator {
                 out.matched_catalog_id = id.matches.iter().map(|(_, c)| *c).collect();
                 out.residuals_arcsec = id.residuals_arcsec.clone();
                 out.false_probability = id.false_probability;
+                if let Some(v) = aberration_velocity {
+                    out.aberration_correction = AttitudeSolution::ABERRATION_ORBIT;
+                    out.aberration_velocity_icrf_m_s = <[f64; 3]>::from(v).into();
+                }
             }
             None => {
                 out.mode = AttitudeSolution::MODE_NONE;
@@ -336,6 +368,75 @@ mod tests {
             assert_eq!(sources[..2], [None, None], "{rate_deg_s}°/s: no rate before two solutions");
             assert!(sources[2..].iter().all(|s| *s == expected), "{rate_deg_s}°/s: {sources:?}");
         }
+    }
+
+    /// The sun-synchronous LEO preset through the chain: the simulator draws the stars at their
+    /// apparent places (the Earth's ~30 km/s plus the orbit's 7.6 km/s) and hides those behind
+    /// the Earth; an estimator that knows the orbit corrects the attitude to the noise level, one
+    /// that does not is biased by asin(v/c) sin(theta).
+    #[test]
+    fn an_estimator_that_knows_the_orbit_removes_the_aberration_bias() {
+        use crate::environment::EnvironmentConfig;
+        use sextant_core::aberration::SPEED_OF_LIGHT_M_S;
+        use sextant_core::units::ARCSEC_PER_RAD;
+        let cat = default_synthetic_catalog().unwrap();
+        let environment = EnvironmentConfig { enabled: true, ..Default::default() };
+        let sim_cfg = SkySimulatorConfig { environment: environment.clone(), ..Default::default() };
+        let mut sim = SkySimulator::new(sim_cfg, cat.clone()).unwrap();
+        let cen = Centroider::new(&CentroiderConfig::default()).unwrap();
+        let lis = EstimatorConfig { max_track_gap_s: 0.0, ..Default::default() };
+        let mut raw = Estimator::new(lis.clone(), cat.clone()).unwrap();
+        let mut fixed = Estimator::new(EstimatorConfig { environment, ..lis }, cat).unwrap();
+        let mut rng = sextant_core::rng::stream(77, &[]);
+        let (mut n, mut raw_miss, mut fixed_sq, mut raw_sum, mut hidden) = (0u32, 0.0f64, 0.0, 0.0, 0u32);
+        // One frame every 2 minutes over one ~95.6-minute orbit.
+        for k in 0..48 {
+            let t = f64::from(k) * 120.0;
+            let att = Attitude::random(&mut rng);
+            let f = sim.render(Time::from_secs_f64(t).unwrap(), &att, [0.0; 3]).unwrap();
+            assert!(f.truth.environment && f.truth.epoch_utc.ends_with("UTC"), "{}", f.truth.epoch_utc);
+            let stars = cen.process(&f.image).unwrap();
+            let (a, b) = (raw.process(&stars), fixed.process(&stars));
+            if f.truth.earth_limb_angle_deg < -15.0 {
+                // Looking into the Earth: nothing drawn, nothing solved.
+                assert!(f.truth.stars.is_empty() && f.truth.stars_occulted > 0 && !a.valid && !b.valid, "frame {k}");
+                hidden += 1;
+                continue;
+            }
+            if !(a.valid && b.valid) {
+                continue;
+            }
+            assert_eq!(a.aberration_correction, AttitudeSolution::ABERRATION_NONE);
+            assert_eq!(b.aberration_correction, AttitudeSolution::ABERRATION_ORBIT);
+            let v = Vector3::new(
+                b.aberration_velocity_icrf_m_s.x,
+                b.aberration_velocity_icrf_m_s.y,
+                b.aberration_velocity_icrf_m_s.z,
+            );
+            let truth_v = &f.truth.aberration_velocity_icrf_m_s;
+            assert!(
+                (v - Vector3::new(truth_v.x, truth_v.y, truth_v.z)).norm() < 1e-6,
+                "the velocity the frame was drawn with"
+            );
+            let expected =
+                (v.norm() / SPEED_OF_LIGHT_M_S * att.boresight_icrf().angle(&v).sin()).asin() * ARCSEC_PER_RAD;
+            let (xb_raw, _) = attitude_error_arcsec(&attitude_from_msg(&a.inertial_from_sensor).unwrap(), &att);
+            let (xb_fixed, _) = attitude_error_arcsec(&attitude_from_msg(&b.inertial_from_sensor).unwrap(), &att);
+            raw_miss = raw_miss.max((xb_raw - expected).abs());
+            raw_sum += xb_raw;
+            fixed_sq += xb_fixed * xb_fixed;
+            n += 1;
+        }
+        let fixed_rms = (fixed_sq / f64::from(n)).sqrt();
+        eprintln!(
+            "LEO preset, {n} frames solved over one orbit ({hidden} into the Earth): uncorrected cross-boresight mean \
+             {:.1}\" (within {raw_miss:.2}\" of asin(beta) sin theta), corrected RMS {fixed_rms:.2}\"",
+            raw_sum / f64::from(n)
+        );
+        assert!(n >= 20 && hidden >= 3, "{n} solved, {hidden} into the Earth");
+        assert!(raw_miss < 3.0, "uncorrected bias {raw_miss}\" from the expected");
+        assert!(raw_sum / f64::from(n) > 8.0, "the bias must show: mean {}\"", raw_sum / f64::from(n));
+        assert!(fixed_rms < 2.0, "corrected RMS {fixed_rms}\"");
     }
 
     #[test]

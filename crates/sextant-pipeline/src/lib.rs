@@ -11,7 +11,8 @@
 //! | attitude estimator | [`estimator::Estimator`] | [`estimator::EstimatorConfig`] |
 //! | evaluator | [`evaluator::Evaluator`], with [`evaluator::Scores`] as the one aggregate of its scores | [`evaluator::EvaluatorConfig`] |
 //!
-//! [`convert`] maps core types to messages and back; [`gyro`] takes a gyro's rate (`imu`) for
+//! [`convert`] maps core types to messages and back; [`environment`] is the spacecraft's world
+//! (epoch, orbit, ephemeris) the simulator renders and the estimator corrects for; [`gyro`] takes a gyro's rate (`imu`) for
 //! the centroider and the estimator; [`tf`] gives the estimate as TF edges and a
 //! pose with covariance; [`replay`] reads a recorded bag back for the
 //! offline chain (`sextant eval`). Dependency arrows point one way: `nodes/` and `sextant-cli` →
@@ -20,6 +21,7 @@
 
 pub mod centroider;
 pub mod convert;
+pub mod environment;
 pub mod estimator;
 pub mod evaluator;
 pub mod gyro;

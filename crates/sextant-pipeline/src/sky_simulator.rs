@@ -4,6 +4,7 @@
 //! stamps give the same bytes however the frames were requested (free run, lockstep, a replay).
 
 use crate::convert::{camera_info, header, image_from_frame, msg_from_attitude};
+use crate::environment::{Environment, EnvironmentConfig};
 use crate::scenario::Scenario;
 use crate::CatalogConfig;
 use anyhow::{ensure, Result};
@@ -11,7 +12,7 @@ use serde::{Deserialize, Serialize};
 use sextant_core::attitude::Attitude;
 use sextant_core::catalog::Catalog;
 use sextant_core::sim::frame::{FixedPattern, FrameModel};
-use sextant_core::sim::sky::stars_in_view;
+use sextant_core::sim::sky::{stars_seen_from, Vantage};
 use sextant_msgs::builtin_interfaces::Time;
 use sextant_msgs::sensor_msgs::{CameraInfo, Image};
 use sextant_msgs::sextant::{SkyTruth, TrueStar};
@@ -78,6 +79,9 @@ pub struct SkySimulatorConfig {
     pub publish_compressed: bool,
     /// The attitude scenario of free run.
     pub scenario: Scenario,
+    /// The spacecraft's world: epoch, orbit, ephemeris, aberration, the Earth hiding stars
+    /// (`crate::environment`). Off by default.
+    pub environment: EnvironmentConfig,
 }
 
 impl Default for SkySimulatorConfig {
@@ -98,6 +102,7 @@ impl Default for SkySimulatorConfig {
             frame_id: "star_tracker".into(),
             publish_compressed: false,
             scenario: Scenario::default(),
+            environment: EnvironmentConfig::default(),
         }
     }
 }
@@ -135,6 +140,7 @@ pub struct SimFrame {
 /// The simulator.
 pub struct SkySimulator {
     cfg: SkySimulatorConfig,
+    environment: Option<Environment>,
     catalog: Catalog,
     pattern: FixedPattern,
     frame_index: u64,
@@ -145,7 +151,8 @@ impl SkySimulator {
     pub fn new(cfg: SkySimulatorConfig, catalog: Catalog) -> Result<SkySimulator> {
         cfg.validate()?;
         let pattern = FixedPattern::new(&cfg.model);
-        Ok(SkySimulator { cfg, catalog, pattern, frame_index: 0 })
+        let environment = cfg.environment.build()?;
+        Ok(SkySimulator { cfg, environment, catalog, pattern, frame_index: 0 })
     }
 
     /// The configuration.
@@ -161,13 +168,26 @@ impl SkySimulator {
     /// Render the frame at `stamp` (mid-exposure) for `attitude` turning at `rate_sensor_rad_s`.
     pub fn render(&mut self, stamp: Time, attitude: &Attitude, rate_sensor_rad_s: [f64; 3]) -> Result<SimFrame> {
         let model = &self.cfg.model;
-        let truth_stars =
-            stars_in_view(&self.catalog, model, attitude, rate_sensor_rad_s, self.cfg.render_mag_limit, 6.0)?;
+        let moment = self.environment.as_ref().map(|env| env.at(stamp)).transpose()?;
+        let vantage = match (&self.environment, &moment) {
+            (Some(env), Some(m)) => env.vantage(m),
+            _ => Vantage::default(),
+        };
+        let view = stars_seen_from(
+            &self.catalog,
+            model,
+            attitude,
+            rate_sensor_rad_s,
+            self.cfg.render_mag_limit,
+            6.0,
+            &vantage,
+        )?;
+        let truth_stars = view.stars;
         let pixel: Vec<_> = truth_stars.iter().map(|t| t.pixel_star()).collect();
         let frame = model.render(&pixel, &self.pattern, self.cfg.seed, stamp.as_nanos() as u64)?;
         let (w, h) = (f64::from(model.camera.width_px), f64::from(model.camera.height_px));
         let hdr = header(stamp, &self.cfg.frame_id);
-        let truth = SkyTruth {
+        let mut truth = SkyTruth {
             header: hdr.clone(),
             frame_index: self.frame_index,
             inertial_from_sensor: msg_from_attitude(attitude),
@@ -183,9 +203,25 @@ impl SkySimulator {
                     magnitude: t.v_mag,
                     flux_dn: t.flux_dn,
                     direction_sensor: t.direction_sensor.into(),
+                    direction_catalog_sensor: t.direction_catalog_sensor.into(),
                 })
                 .collect(),
+            ..Default::default()
         };
+        if let (Some(env), Some(m)) = (&self.environment, &moment) {
+            let angles = env.angles(m, &attitude.boresight_icrf().into_inner());
+            truth.environment = true;
+            truth.epoch_utc = m.epoch.to_string();
+            truth.position_gcrf_m = <[f64; 3]>::from(m.state.position_m).into();
+            truth.velocity_gcrf_m_s = <[f64; 3]>::from(m.state.velocity_m_s).into();
+            truth.aberration_velocity_icrf_m_s =
+                <[f64; 3]>::from(vantage.observer_velocity_m_s.unwrap_or_default()).into();
+            truth.sun_angle_deg = angles.sun_deg;
+            truth.moon_angle_deg = angles.moon_deg;
+            truth.earth_limb_angle_deg = angles.earth_limb_deg;
+            truth.sun_eclipsed = angles.sun_eclipsed;
+            truth.stars_occulted = view.occulted as u32;
+        }
         self.frame_index += 1;
         Ok(SimFrame {
             image: image_from_frame(&frame, hdr.clone()),
@@ -224,6 +260,50 @@ mod tests {
         assert!(f64::from(px) > 100.0, "{s:?} {px}");
         let other = a.render(Time { sec: 3, nanosec: 501 }, &att, [0.0; 3]).unwrap();
         assert_ne!(other.image.data, fa.image.data, "a different stamp has different noise");
+    }
+
+    /// The environment with the analytic ephemeris and with DE421 (`data/de421.bsp`, written by
+    /// `python3 data/fetch_de421.py`, which the test command runs): the same stars where
+    /// aberration puts them to a few thousandths of a pixel, the bodies' angles as the two
+    /// ephemerides' stated accuracies allow; without the environment the stars sit ~20" away.
+    #[test]
+    fn the_environment_renders_alike_with_either_ephemeris_and_moves_the_stars() {
+        let de421 = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/de421.bsp");
+        assert!(
+            de421.exists(),
+            "{} is missing: run python3 data/fetch_de421.py (launch-scripts/test does)",
+            de421.display()
+        );
+        let environment = EnvironmentConfig { enabled: true, ..Default::default() };
+        let jpl = EnvironmentConfig { ephemeris_spk: Some(de421), ..environment.clone() };
+        let cat = default_synthetic_catalog().unwrap();
+        let make = |env: EnvironmentConfig| {
+            SkySimulator::new(SkySimulatorConfig { environment: env, ..Default::default() }, cat.clone()).unwrap()
+        };
+        let (mut analytic, mut spk, mut rest) = (make(environment), make(jpl), sim());
+        let att = Attitude::from_ra_dec_roll_deg(120.0, 40.0, 10.0).unwrap();
+        let t = Time { sec: 600, nanosec: 0 };
+        let (a, b, r) = (
+            analytic.render(t, &att, [0.0; 3]).unwrap().truth,
+            spk.render(t, &att, [0.0; 3]).unwrap().truth,
+            rest.render(t, &att, [0.0; 3]).unwrap().truth,
+        );
+        assert!(a.environment && b.environment && !r.environment);
+        assert_eq!(a.stars.len(), b.stars.len());
+        let worst_px =
+            a.stars.iter().zip(&b.stars).map(|(x, y)| (x.u_px - y.u_px).hypot(x.v_px - y.v_px)).fold(0.0, f64::max);
+        assert!(worst_px < 0.005, "analytic vs DE421 velocity: {worst_px} px");
+        assert!((a.sun_angle_deg - b.sun_angle_deg).abs() < 0.01, "{} {}", a.sun_angle_deg, b.sun_angle_deg);
+        assert!((a.moon_angle_deg - b.moon_angle_deg).abs() < 0.4, "{} {}", a.moon_angle_deg, b.moon_angle_deg);
+        let moved_px =
+            a.stars.iter().zip(&r.stars).map(|(x, y)| (x.u_px - y.u_px).hypot(x.v_px - y.v_px)).fold(0.0, f64::max);
+        let v = &b.aberration_velocity_icrf_m_s;
+        let beta_px = (v.x.hypot(v.y).hypot(v.z) / sextant_core::aberration::SPEED_OF_LIGHT_M_S).asin()
+            * SkySimulatorConfig::default().model.camera.focal_length_px();
+        assert!(
+            moved_px > 0.2 * beta_px && moved_px <= beta_px * 1.001,
+            "moved {moved_px} px, asin(beta) is {beta_px} px"
+        );
     }
 
     #[test]

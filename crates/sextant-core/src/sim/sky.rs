@@ -26,8 +26,12 @@ pub struct TrueStar {
     pub v_mag: f64,
     /// Total signal, DN.
     pub flux_dn: f64,
-    /// Unit direction in the sensor frame at mid-exposure.
+    /// Unit direction in the sensor frame at mid-exposure: the apparent one (aberrated when
+    /// the [`Vantage`] moves), where the star is drawn.
     pub direction_sensor: [f64; 3],
+    /// The star's catalog direction (unaberrated) in the sensor frame, by the same attitude:
+    /// `direction_sensor` when the vantage is at rest.
+    pub direction_catalog_sensor: [f64; 3],
     /// Image motion over the exposure, pixels.
     pub smear_px: [f64; 2],
 }
@@ -37,6 +41,26 @@ impl TrueStar {
     pub fn pixel_star(&self) -> PixelStar {
         PixelStar { x_px: self.x_px, y_px: self.y_px, flux_dn: self.flux_dn, smear_px: self.smear_px }
     }
+}
+
+/// Where the camera looks from: what moves or hides the stars before the optics.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Vantage {
+    /// The observer's velocity relative to the solar-system barycentre, ICRF axes, m/s: stars
+    /// are drawn at their aberrated places ([`crate::aberration`]). `None`: catalog places.
+    pub observer_velocity_m_s: Option<Vector3<f64>>,
+    /// The Earth's disc seen from the spacecraft: (unit direction of its centre, ICRF; angular
+    /// radius with the atmosphere margin, rad). Stars behind it are not drawn.
+    pub earth_disc: Option<(Vector3<f64>, f64)>,
+}
+
+/// The stars of a frame and the number hidden by the Earth.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct View {
+    /// The stars drawn, as [`stars_in_view`] returns them.
+    pub stars: Vec<TrueStar>,
+    /// Stars that would be in view but are behind the Earth's disc.
+    pub occulted: usize,
 }
 
 /// Stars brighter than `max_v_mag` whose mid-exposure position falls on the image (or within
@@ -50,6 +74,19 @@ pub fn stars_in_view(
     max_v_mag: f64,
     margin_px: f64,
 ) -> Result<Vec<TrueStar>> {
+    Ok(stars_seen_from(catalog, model, attitude, rate_sensor_rad_s, max_v_mag, margin_px, &Vantage::default())?.stars)
+}
+
+/// [`stars_in_view`] from a [`Vantage`]: aberrated by its velocity, hidden by its Earth.
+pub fn stars_seen_from(
+    catalog: &Catalog,
+    model: &FrameModel,
+    attitude: &Attitude,
+    rate_sensor_rad_s: [f64; 3],
+    max_v_mag: f64,
+    margin_px: f64,
+    vantage: &Vantage,
+) -> Result<View> {
     model.validate()?;
     if !rate_sensor_rad_s.iter().all(|r| r.is_finite()) {
         return Err(Error::InvalidAttitude { reason: format!("rate {rate_sensor_rad_s:?} rad/s is not finite") });
@@ -59,15 +96,25 @@ pub fn stars_in_view(
     let omega = Vector3::from(rate_sensor_rad_s);
     // The cone: the image's half-diagonal, the margin, and the smear's half-length.
     let smear_rad = omega.norm() * model.exposure_s * 0.5;
-    let radius = cam.half_diagonal_fov_rad() + margin_px.max(0.0) / f + smear_rad;
+    // Aberration moves a star by at most asin(v/c) (~1.1e-4 rad): the catalog cone grows by it.
+    let aberration_rad = match vantage.observer_velocity_m_s {
+        Some(v) => (v.norm() / crate::aberration::SPEED_OF_LIGHT_M_S).min(1.0).asin() * 1.01,
+        None => 0.0,
+    };
+    let radius = cam.half_diagonal_fov_rad() + margin_px.max(0.0) / f + smear_rad + aberration_rad;
     let sensor_from_inertial = attitude.sensor_from_inertial();
     let boresight = attitude.boresight_icrf().into_inner();
     let mut hits = Vec::new();
     catalog.cone(&boresight, radius, max_v_mag, &mut hits);
     let (w, h) = (f64::from(cam.width_px), f64::from(cam.height_px));
     let mut out = Vec::with_capacity(hits.len());
+    let mut occulted = 0;
     for hit in hits {
-        let d = sensor_from_inertial * hit.direction_icrf;
+        let seen_icrf = match vantage.observer_velocity_m_s {
+            Some(v) => crate::aberration::apparent_from_catalog(hit.direction_icrf, v)?,
+            None => hit.direction_icrf,
+        };
+        let d = sensor_from_inertial * seen_icrf;
         let Some(uv) = cam.project(&d) else { continue };
         if uv[0] < -0.5 - margin_px
             || uv[1] < -0.5 - margin_px
@@ -76,6 +123,13 @@ pub fn stars_in_view(
         {
             continue;
         }
+        if let Some((earth, radius_rad)) = vantage.earth_disc {
+            if seen_icrf.angle(&earth) < radius_rad {
+                occulted += 1;
+                continue;
+            }
+        }
+        let catalog_sensor = sensor_from_inertial * hit.direction_icrf;
         // The sensor turns by ω: fixed stars move by -ω × d in the sensor frame.
         let dt = model.exposure_s * 0.5;
         let motion = -omega.cross(&d);
@@ -90,11 +144,12 @@ pub fn stars_in_view(
             v_mag: hit.star.v_mag,
             flux_dn: model.sensor.flux_dn(hit.star.v_mag),
             direction_sensor: [d.x, d.y, d.z],
+            direction_catalog_sensor: [catalog_sensor.x, catalog_sensor.y, catalog_sensor.z],
             smear_px,
         });
     }
     out.sort_by(|a, b| a.v_mag.total_cmp(&b.v_mag).then(a.hip.cmp(&b.hip)));
-    Ok(out)
+    Ok(View { stars: out, occulted })
 }
 
 #[cfg(test)]
@@ -149,6 +204,33 @@ mod tests {
         let len = s[0].smear_px[0].hypot(s[0].smear_px[1]);
         assert!((len - 2.909).abs() < 0.01 && s[0].smear_px[1].abs() < 1e-6, "{:?}", s[0].smear_px);
         assert!(stars_in_view(&cat, &model, &att, [f64::NAN, 0.0, 0.0], 7.0, 0.0).is_err());
+    }
+
+    #[test]
+    fn a_moving_vantage_draws_stars_aberrated_and_the_earth_hides_them() {
+        let cat = Catalog::new(vec![star(1, 10.0, 0.0, 4.0), star(2, 10.0, 3.0, 4.0)], 2000.0, 2000.0).unwrap();
+        let model = FrameModel::default();
+        let att = Attitude::from_ra_dec_roll_deg(10.0, 0.0, 0.0).unwrap();
+        let rest = stars_in_view(&cat, &model, &att, [0.0; 3], 7.0, 0.0).unwrap();
+        // 30 km/s towards the north pole: stars move north (up the image) by ~20.6".
+        let moving = Vantage { observer_velocity_m_s: Some(Vector3::new(0.0, 0.0, 30_000.0)), earth_disc: None };
+        let seen = stars_seen_from(&cat, &model, &att, [0.0; 3], 7.0, 0.0, &moving).unwrap();
+        assert_eq!(seen.stars.len(), 2);
+        let shift_px = rest[0].y_px - seen.stars[0].y_px;
+        let expected_px = 20.6 / crate::units::ARCSEC_PER_RAD * model.camera.focal_length_px();
+        assert!((shift_px - expected_px).abs() < 0.02 * expected_px, "{shift_px} px vs {expected_px}");
+        assert_eq!(seen.stars[0].direction_catalog_sensor, rest[0].direction_sensor);
+        assert_ne!(seen.stars[0].direction_sensor, seen.stars[0].direction_catalog_sensor);
+        // An Earth disc of 2° radius centred 3.5° north hides the northern star only.
+        let north = Vector3::new(
+            3.5f64.to_radians().cos() * 10f64.to_radians().cos(),
+            3.5f64.to_radians().cos() * 10f64.to_radians().sin(),
+            3.5f64.to_radians().sin(),
+        );
+        let earth = Vantage { observer_velocity_m_s: None, earth_disc: Some((north, 2f64.to_radians())) };
+        let hidden = stars_seen_from(&cat, &model, &att, [0.0; 3], 7.0, 0.0, &earth).unwrap();
+        assert_eq!((hidden.stars.len(), hidden.occulted), (1, 1));
+        assert_eq!(hidden.stars[0].hip, 1);
     }
 
     #[test]

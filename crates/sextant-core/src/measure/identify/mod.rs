@@ -459,6 +459,9 @@ pub struct Identification {
     pub solution: AttitudeSolution,
     /// `(observation index, catalog id)` of every star used in the solution.
     pub matches: Vec<(usize, u32)>,
+    /// The catalog direction (ICRF, at the catalog's epoch) each match was solved against, same
+    /// order as `matches`.
+    pub references_icrf: Vec<Vector3<f64>>,
     /// Residual of each used star (same order as `matches`): the angle between the solved
     /// attitude's prediction and the observation, arcseconds.
     pub residuals_arcsec: Vec<f64>,
@@ -651,6 +654,7 @@ pub fn lost_in_space(db: &Database, catalog: &Catalog, obs: &[Observed]) -> Opti
                     residuals_arcsec: residuals(obs, &solution, &used),
                     solution,
                     matches: used.iter().map(|&(i, id, _)| (i, id)).collect(),
+                    references_icrf: used.iter().map(|&(_, _, r)| r).collect(),
                     false_probability: pf,
                     mode: Mode::LostInSpace,
                 });
@@ -678,8 +682,46 @@ pub fn track(db: &Database, catalog: &Catalog, obs: &[Observed], prior: &Attitud
         residuals_arcsec: residuals(obs, &solution, &used),
         solution,
         matches: used.iter().map(|&(i, id, _)| (i, id)).collect(),
+        references_icrf: used.iter().map(|&(_, _, r)| r).collect(),
         false_probability: 0.0,
         mode: Mode::Tracking,
+    })
+}
+
+/// The identification re-solved against the apparent places of its matched stars, for an
+/// observer moving at `observer_velocity_m_s` (ICRF axes, relative to the solar-system
+/// barycentre: the Earth's orbital velocity plus the spacecraft's): the stellar-aberration
+/// correction of flight software.
+///
+/// Identification itself tolerates the ≤ 26″ of aberration (its match radius is larger), so it
+/// runs on catalog places and only the final solve changes: the same matches, every reference
+/// direction aberrated ([`crate::aberration::apparent_from_catalog`]), the residuals recomputed.
+/// The result is the true (inertial) attitude; without it the attitude is biased by up to
+/// asin(v/c) ≈ 21″ in LEO (`docs/conventions.md`, "Aberration"). Errors for a velocity not below
+/// the speed of light or a degenerate re-solve.
+pub fn correct_aberration(
+    id: &Identification,
+    obs: &[Observed],
+    observer_velocity_m_s: Vector3<f64>,
+) -> crate::error::Result<Identification> {
+    let mut used = Vec::with_capacity(id.matches.len());
+    for (&(i, hip), r) in id.matches.iter().zip(&id.references_icrf) {
+        used.push((i, hip, crate::aberration::apparent_from_catalog(*r, observer_velocity_m_s)?));
+    }
+    let pairs: Vec<VectorPair> = used
+        .iter()
+        .map(|&(i, _, r)| VectorPair { body: obs[i].direction_sensor, reference: r, sigma_rad: obs[i].sigma_rad })
+        .collect();
+    let solution = solve_svd(&pairs).map_err(|e| crate::error::Error::InvalidAttitude {
+        reason: format!("re-solving against apparent places failed: {e}"),
+    })?;
+    Ok(Identification {
+        residuals_arcsec: residuals(obs, &solution, &used),
+        solution,
+        matches: id.matches.clone(),
+        references_icrf: id.references_icrf.clone(),
+        false_probability: id.false_probability,
+        mode: id.mode,
     })
 }
 
@@ -718,6 +760,39 @@ mod tests {
     use crate::sim::frame::{FixedPattern, FrameModel};
     use crate::sim::sky::stars_in_view;
     use rand::Rng;
+
+    #[test]
+    fn correcting_aberration_removes_its_bias_from_the_attitude() {
+        use crate::measure::wahba::attitude_error_arcsec;
+        let cat = default_synthetic_catalog().unwrap();
+        // 30 km/s at right angles to the boresight (+x): every star 20.6" towards +y.
+        let v = Vector3::new(0.0, 30_000.0, 0.0);
+        let apparent = cat.apparent(v).unwrap();
+        let truth = Attitude::from_ra_dec_roll_deg(0.0, 0.0, 15.0).unwrap();
+        let model = FrameModel::default();
+        let view = stars_in_view(&apparent, &model, &truth, [0.0; 3], 7.5, 0.0).unwrap();
+        let obs: Vec<Observed> = view
+            .iter()
+            .map(|t| Observed {
+                direction_sensor: Vector3::from(t.direction_sensor),
+                sigma_rad: 5e-6,
+                flux: 10.0 - t.v_mag,
+            })
+            .collect();
+        let db = Database::build(
+            &cat,
+            IdentifyConfig::for_camera(model.camera.half_diagonal_fov_rad(), model.camera.focal_length_px()),
+        );
+        let id = lost_in_space(&db, &cat, &obs).expect("identified on catalog places");
+        let (raw, _) = attitude_error_arcsec(&id.solution.attitude, &truth);
+        assert!((raw - 20.6).abs() < 0.5, "uncorrected {raw}\"");
+        let fixed = correct_aberration(&id, &obs, v).unwrap();
+        let (xb, roll) = attitude_error_arcsec(&fixed.solution.attitude, &truth);
+        assert!(xb < 0.01 && roll.abs() < 0.5, "corrected {xb}\" / {roll}\"");
+        assert_eq!(fixed.matches, id.matches);
+        assert!(fixed.residuals_arcsec.iter().all(|r| *r < 0.01), "{:?}", fixed.residuals_arcsec);
+        assert!(correct_aberration(&id, &obs, Vector3::new(3e8, 0.0, 0.0)).is_err());
+    }
 
     #[test]
     fn propagation_turns_the_sensor_by_the_rate() {

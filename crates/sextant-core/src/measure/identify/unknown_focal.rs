@@ -103,9 +103,6 @@ pub struct FieldSolution {
     /// The detections as observations with the fitted focal length (the indices of
     /// `identification.matches` point into it, and into the input).
     pub observations: Vec<Observed>,
-    /// The catalog direction (ICRF, at the catalog's epoch of use) of every match, in the order
-    /// of `identification.matches`.
-    pub matched_icrf: Vec<Vector3<f64>>,
 }
 
 /// A detection as an observation for the focal length `f_px` (pinhole, principal point at the
@@ -306,16 +303,16 @@ fn verify_candidate(
         }
     }
     let (f, obs, solution, used) = best?;
-    let matched_icrf = used.iter().map(|&(_, _, r)| r).collect();
     let identification = Identification {
         residuals_arcsec: super::residuals(&obs, &solution, &used),
         solution,
         matches: used.iter().map(|&(i, id, _)| (i, id)).collect(),
+        references_icrf: used.iter().map(|&(_, _, r)| r).collect(),
         false_probability: pf,
         mode: Mode::LostInSpace,
     };
     let horizontal_fov_deg = 2.0 * (0.5 * f64::from(search.width_px) / f).atan().to_degrees();
-    Some(FieldSolution { identification, focal_length_px: f, horizontal_fov_deg, observations: obs, matched_icrf })
+    Some(FieldSolution { identification, focal_length_px: f, horizontal_fov_deg, observations: obs })
 }
 
 #[cfg(test)]

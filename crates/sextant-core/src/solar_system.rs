@@ -1,0 +1,213 @@
+//! The Sun, the Moon and the Earth as seen from the spacecraft, and the velocity that aberrates
+//! its view of the stars.
+//!
+//! Conventions (documented once here; `docs/conventions.md`, "Bright bodies"):
+//! - [`SkyBodies`] vectors point **from the spacecraft** to each body's centre, GCRF/ICRF axes,
+//!   metres.
+//! - With a JPL file ([`Ephemeris::Jpl`], DE421) the Sun and the Moon are **astrometric**: where
+//!   the light that arrives now left them (light time iterated; no aberration, which is applied
+//!   to every direction alike by [`crate::aberration`], no gravitational deflection). The
+//!   aberration velocity is the spacecraft's velocity relative to the solar-system barycentre.
+//! - With [`Ephemeris::Analytic`] (no file needed) they are geometric, from the Earth–Moon
+//!   barycentre's Keplerian orbit and the Almanac's low-precision Moon
+//!   ([`crate::ephemeris`]), and the velocity is relative to the Sun. Accuracy, measured against
+//!   DE421 in `tests/integration/ephemeris.rs`: the Sun to ~30″, the Moon to ~0.3°, the
+//!   velocity to ~30 m/s (0.02″ of aberration).
+//! - The Earth is a sphere of the equatorial radius (6378.137 km; the polar radius is 21 km
+//!   less, at most 0.2° of limb seen from 550 km) plus an atmosphere margin a caller chooses
+//!   (stars are lost through the atmosphere well above the solid limb).
+
+use crate::aberration::SPEED_OF_LIGHT_M_S;
+use crate::error::Result;
+use crate::orbit::{OrbitState, EARTH_EQUATORIAL_RADIUS_M};
+use crate::spk::{Spk, EARTH, MOON, SSB, SUN};
+use crate::time::{tdb_jd, tdb_seconds_j2000, Epoch};
+use nalgebra::Vector3;
+use std::sync::Arc;
+
+/// Where the bodies' positions come from.
+#[derive(Clone, Debug)]
+pub enum Ephemeris {
+    /// Analytic theories (module documentation): no file, 1800–2050 AD.
+    Analytic,
+    /// A JPL development ephemeris (DE421: 1900–2050 AD) read by [`crate::spk`].
+    Jpl(Arc<Spk>),
+}
+
+impl Ephemeris {
+    /// A short name for logs and truth records: `analytic` or `jpl`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Ephemeris::Analytic => "analytic",
+            Ephemeris::Jpl(_) => "jpl",
+        }
+    }
+
+    /// The bodies seen from a spacecraft in `spacecraft` state (geocentric, GCRF) at `at`.
+    pub fn seen_from(&self, at: Epoch, spacecraft: &OrbitState) -> Result<SkyBodies> {
+        spacecraft.validate()?;
+        self.view(at, spacecraft)
+    }
+
+    /// The Sun and the Moon from the Earth's centre (the Earth's own velocity for aberration;
+    /// `earth_m` is zero): the geocentric places almanacs tabulate.
+    pub fn geocentric(&self, at: Epoch) -> Result<SkyBodies> {
+        self.view(at, &OrbitState { position_m: Vector3::zeros(), velocity_m_s: Vector3::zeros() })
+    }
+
+    fn view(&self, at: Epoch, spacecraft: &OrbitState) -> Result<SkyBodies> {
+        let jd = tdb_jd(at);
+        match self {
+            Ephemeris::Analytic => {
+                let earth = crate::ephemeris::earth_heliocentric(jd)?;
+                let moon = crate::ephemeris::moon_geocentric_low_precision(jd)?;
+                Ok(SkyBodies {
+                    tdb_jd: jd,
+                    sun_m: -earth.position_m - spacecraft.position_m,
+                    moon_m: moon - spacecraft.position_m,
+                    earth_m: -spacecraft.position_m,
+                    observer_velocity_m_s: earth.velocity_m_s + spacecraft.velocity_m_s,
+                })
+            }
+            Ephemeris::Jpl(spk) => {
+                let et = tdb_seconds_j2000(at);
+                let (earth_p, earth_v) = spk.state(EARTH, SSB, et)?;
+                let observer = earth_p + spacecraft.position_m;
+                let astrometric = |body: i32| -> Result<Vector3<f64>> {
+                    let mut light_time_s = 0.0;
+                    let mut relative = Vector3::zeros();
+                    // Three iterations: the Sun's light time (499 s) is then good to nanoseconds.
+                    for _ in 0..3 {
+                        let (p, _) = spk.state(body, SSB, et - light_time_s)?;
+                        relative = p - observer;
+                        light_time_s = relative.norm() / SPEED_OF_LIGHT_M_S;
+                    }
+                    Ok(relative)
+                };
+                Ok(SkyBodies {
+                    tdb_jd: jd,
+                    sun_m: astrometric(SUN)?,
+                    moon_m: astrometric(MOON)?,
+                    earth_m: -spacecraft.position_m,
+                    observer_velocity_m_s: earth_v + spacecraft.velocity_m_s,
+                })
+            }
+        }
+    }
+}
+
+/// The Sun, the Moon and the Earth from the spacecraft at one instant (module documentation).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SkyBodies {
+    /// The instant, a Julian date in TDB.
+    pub tdb_jd: f64,
+    /// From the spacecraft to the Sun, m.
+    pub sun_m: Vector3<f64>,
+    /// From the spacecraft to the Moon, m.
+    pub moon_m: Vector3<f64>,
+    /// From the spacecraft to the Earth's centre, m.
+    pub earth_m: Vector3<f64>,
+    /// The spacecraft's velocity for stellar aberration, m/s (relative to the barycentre with a
+    /// JPL file, to the Sun with the analytic ephemeris).
+    pub observer_velocity_m_s: Vector3<f64>,
+}
+
+/// Angles from one direction (the boresight) to the bright bodies, degrees.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BodyAngles {
+    /// To the Sun's centre.
+    pub sun_deg: f64,
+    /// To the Moon's centre.
+    pub moon_deg: f64,
+    /// To the Earth's limb (with the atmosphere margin): negative when the direction meets the Earth.
+    pub earth_limb_deg: f64,
+    /// The Earth's angular radius (with the margin).
+    pub earth_radius_deg: f64,
+    /// Whether the Sun's centre is behind the Earth (the spacecraft in the Earth's shadow: no
+    /// sunlight to scatter; the penumbra is not modelled).
+    pub sun_eclipsed: bool,
+}
+
+impl SkyBodies {
+    /// The Earth's angular radius, rad, grown by `atmosphere_m` above the equatorial radius.
+    pub fn earth_angular_radius_rad(&self, atmosphere_m: f64) -> f64 {
+        ((EARTH_EQUATORIAL_RADIUS_M + atmosphere_m) / self.earth_m.norm()).min(1.0).asin()
+    }
+
+    /// Whether `direction` (unit, GCRF) passes through the Earth or its `atmosphere_m` margin.
+    pub fn occulted(&self, direction: &Vector3<f64>, atmosphere_m: f64) -> bool {
+        direction.angle(&self.earth_m) < self.earth_angular_radius_rad(atmosphere_m)
+    }
+
+    /// The angles from `boresight` (unit, GCRF) to the bodies.
+    pub fn angles(&self, boresight: &Vector3<f64>, atmosphere_m: f64) -> BodyAngles {
+        let earth_radius = self.earth_angular_radius_rad(atmosphere_m);
+        BodyAngles {
+            sun_deg: boresight.angle(&self.sun_m).to_degrees(),
+            moon_deg: boresight.angle(&self.moon_m).to_degrees(),
+            earth_limb_deg: (boresight.angle(&self.earth_m) - earth_radius).to_degrees(),
+            earth_radius_deg: earth_radius.to_degrees(),
+            sun_eclipsed: self.occulted(&self.sun_m.normalize(), 0.0),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::orbit::{sun_synchronous, OrbitState};
+    use crate::time::{parse_utc, ScenarioClock};
+
+    #[test]
+    fn the_earth_fills_its_angular_radius_and_hides_what_is_behind_it() {
+        let e = parse_utc("2026-06-21T00:00:00").expect("date");
+        let state = OrbitState {
+            position_m: Vector3::new(6_928_137.0, 0.0, 0.0),
+            velocity_m_s: Vector3::new(0.0, 7_585.0, 0.0),
+        };
+        let b = Ephemeris::Analytic.seen_from(e, &state).expect("bodies");
+        // From 550 km the Earth's radius is asin(6378/6928) = 67.0°.
+        let r = b.earth_angular_radius_rad(0.0).to_degrees();
+        assert!((r - 67.0).abs() < 0.05, "{r}");
+        let nadir = -Vector3::x();
+        assert!(b.occulted(&nadir, 0.0));
+        assert!(!b.occulted(&Vector3::x(), 0.0));
+        let a = b.angles(&Vector3::y(), 0.0);
+        assert!((a.earth_limb_deg - (90.0 - r)).abs() < 1e-9);
+        let margin = b.angles(&Vector3::y(), 100e3);
+        assert!(margin.earth_limb_deg < a.earth_limb_deg);
+        // The aberration velocity is the Earth's ~30 km/s plus the spacecraft's.
+        let v = b.observer_velocity_m_s.norm();
+        assert!((22_000.0..38_000.0).contains(&v), "{v}");
+    }
+
+    #[test]
+    fn a_dawn_dusk_orbit_never_enters_the_shadow_and_a_noon_one_does() {
+        // LTAN 06:00 at the June solstice: the orbit plane faces the Sun; 10:30 does not.
+        let e = parse_utc("2026-06-21T00:00:00").expect("date");
+        let clock = ScenarioClock::new(e);
+        let eclipsed_fraction = |ltan: f64| {
+            let orbit = sun_synchronous(e, 700.0, ltan).expect("preset");
+            let n = 400;
+            let eclipsed = (0..n)
+                .filter(|k| {
+                    let at = clock.at(orbit.period_s() * f64::from(*k) / f64::from(n));
+                    let b = Ephemeris::Analytic.seen_from(at, &orbit.state(at)).expect("bodies");
+                    b.angles(&Vector3::z(), 0.0).sun_eclipsed
+                })
+                .count();
+            eclipsed as f64 / f64::from(n)
+        };
+        assert_eq!(eclipsed_fraction(6.0), 0.0);
+        // A 700 km orbit with the Sun in its plane is in shadow ~35 % of the time.
+        let noon = eclipsed_fraction(12.0);
+        assert!((0.30..0.40).contains(&noon), "{noon}");
+    }
+
+    #[test]
+    fn a_state_in_kilometres_is_refused() {
+        let e = parse_utc("2026-06-21T00:00:00").expect("date");
+        let km = OrbitState { position_m: Vector3::new(6928.0, 0.0, 0.0), velocity_m_s: Vector3::zeros() };
+        assert!(Ephemeris::Analytic.seen_from(e, &km).is_err());
+    }
+}

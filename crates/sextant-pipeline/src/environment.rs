@@ -1,0 +1,204 @@
+//! The spacecraft's world, shared by the sky simulator and the attitude estimator: a scenario
+//! epoch, an orbit, an ephemeris, and what a frame's stamp means in them.
+//!
+//! A stamp `t` (the ROS `builtin_interfaces/Time` of a frame, simulation time) is the instant
+//! `epoch_utc + t` seconds (SI seconds, leap seconds counted: `sextant_core::time`). Off by
+//! default: without `[environment] enabled = true` the frames are those of a star tracker at
+//! rest at the catalog's places, as before issue 15.
+//!
+//! ```toml
+//! [environment]
+//! enabled = true
+//! epoch_utc = "2026-03-20T12:00:00"
+//! orbit = { kind = "sun_synchronous", altitude_km = 550.0, ltan_hours = 10.5 }
+//! # ephemeris_spk = "data/de421.bsp"   # python3 data/fetch_de421.py; default: analytic
+//! ```
+
+use anyhow::{ensure, Context, Result};
+use serde::{Deserialize, Serialize};
+use sextant_core::orbit::{Orbit, OrbitConfig, OrbitState};
+use sextant_core::sim::sky::Vantage;
+use sextant_core::solar_system::{BodyAngles, Ephemeris, SkyBodies};
+use sextant_core::spk::Spk;
+use sextant_core::time::{parse_utc, Epoch, ScenarioClock};
+use sextant_msgs::builtin_interfaces::Time;
+use std::path::PathBuf;
+use std::sync::Arc;
+
+/// The `[environment]` table of the simulator's and the estimator's configurations.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
+#[serde(deny_unknown_fields, default)]
+pub struct EnvironmentConfig {
+    /// Simulate the orbit, the time scale and the bodies. Default false: frames as at rest.
+    pub enabled: bool,
+    /// The instant of stamp 0, ISO 8601 UTC (`2026-03-20T12:00:00`).
+    pub epoch_utc: String,
+    /// The orbit (a table with `kind`: `sun_synchronous`, `geostationary`, `kepler`, `tle`).
+    pub orbit: OrbitConfig,
+    /// A JPL ephemeris in SPK format (DE421: `python3 data/fetch_de421.py` writes
+    /// `data/de421.bsp`). Empty (default): the analytic ephemeris (Sun ~30″, Moon ~0.3°).
+    pub ephemeris_spk: Option<PathBuf>,
+    /// Stellar aberration: the simulator draws apparent places, the estimator corrects for
+    /// them. Default true.
+    pub aberration: bool,
+    /// Height above the Earth's equatorial radius below which stars are hidden and that the
+    /// limb angle counts from, km. Default 100.
+    pub atmosphere_margin_km: f64,
+}
+
+impl Default for EnvironmentConfig {
+    fn default() -> Self {
+        EnvironmentConfig {
+            enabled: false,
+            epoch_utc: "2026-03-20T12:00:00".into(),
+            orbit: OrbitConfig::SunSynchronous { altitude_km: 550.0, ltan_hours: 10.5 },
+            ephemeris_spk: None,
+            aberration: true,
+            atmosphere_margin_km: 100.0,
+        }
+    }
+}
+
+impl EnvironmentConfig {
+    /// The environment, or `None` when it is off. Errors name the field (and the file).
+    pub fn build(&self) -> Result<Option<Environment>> {
+        if !self.enabled {
+            return Ok(None);
+        }
+        ensure!(
+            self.atmosphere_margin_km.is_finite() && (0.0..=1000.0).contains(&self.atmosphere_margin_km),
+            "environment.atmosphere_margin_km {} must be in 0..=1000",
+            self.atmosphere_margin_km
+        );
+        let epoch = parse_utc(&self.epoch_utc).context("environment.epoch_utc")?;
+        let orbit = self.orbit.build(epoch).context("environment.orbit")?;
+        let ephemeris = match self.ephemeris_spk.as_ref().filter(|p| !p.as_os_str().is_empty()) {
+            None => Ephemeris::Analytic,
+            Some(path) => {
+                let bytes = std::fs::read(path)
+                    .with_context(|| format!("reading the ephemeris {} (environment.ephemeris_spk)", path.display()))?;
+                let spk = Spk::parse(bytes).with_context(|| format!("parsing the ephemeris {}", path.display()))?;
+                Ephemeris::Jpl(Arc::new(spk))
+            }
+        };
+        let env = Environment {
+            clock: ScenarioClock::new(epoch),
+            orbit,
+            ephemeris,
+            aberration: self.aberration,
+            atmosphere_m: self.atmosphere_margin_km * 1e3,
+        };
+        // Fail at start, not at the first frame: the epoch must be inside the ephemeris.
+        env.at(Time::default()).context("environment at the epoch")?;
+        Ok(Some(env))
+    }
+}
+
+/// A built environment (see [`EnvironmentConfig`]).
+#[derive(Clone, Debug)]
+pub struct Environment {
+    clock: ScenarioClock,
+    orbit: Orbit,
+    ephemeris: Ephemeris,
+    aberration: bool,
+    atmosphere_m: f64,
+}
+
+/// The environment at one frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Moment {
+    /// The instant (UTC).
+    pub epoch: Epoch,
+    /// The spacecraft's geocentric state, GCRF.
+    pub state: OrbitState,
+    /// The Sun, the Moon and the Earth from the spacecraft, and the aberration velocity.
+    pub bodies: SkyBodies,
+}
+
+impl Environment {
+    /// The instant a stamp stands for.
+    pub fn epoch_at(&self, stamp: Time) -> Epoch {
+        self.clock.at(stamp.as_nanos() as f64 * 1e-9)
+    }
+
+    /// The environment at `stamp`.
+    pub fn at(&self, stamp: Time) -> Result<Moment> {
+        let epoch = self.epoch_at(stamp);
+        let state = self.orbit.state(epoch)?;
+        let bodies = self.ephemeris.seen_from(epoch, &state)?;
+        Ok(Moment { epoch, state, bodies })
+    }
+
+    /// Whether stellar aberration is on.
+    pub fn aberration(&self) -> bool {
+        self.aberration
+    }
+
+    /// The atmosphere margin, m.
+    pub fn atmosphere_m(&self) -> f64 {
+        self.atmosphere_m
+    }
+
+    /// The ephemeris in use.
+    pub fn ephemeris(&self) -> &Ephemeris {
+        &self.ephemeris
+    }
+
+    /// What the camera sees from at `moment`: aberrated by its velocity (if on), hidden by the Earth.
+    pub fn vantage(&self, moment: &Moment) -> Vantage {
+        Vantage {
+            observer_velocity_m_s: self.aberration.then_some(moment.bodies.observer_velocity_m_s),
+            earth_disc: Some((
+                moment.bodies.earth_m.normalize(),
+                moment.bodies.earth_angular_radius_rad(self.atmosphere_m),
+            )),
+        }
+    }
+
+    /// The angles from `boresight_icrf` to the bodies at `moment`.
+    pub fn angles(&self, moment: &Moment, boresight_icrf: &nalgebra::Vector3<f64>) -> BodyAngles {
+        moment.bodies.angles(boresight_icrf, self.atmosphere_m)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn off_by_default_and_errors_name_the_field() {
+        assert!(EnvironmentConfig::default().build().unwrap().is_none());
+        let bad_epoch = EnvironmentConfig { enabled: true, epoch_utc: "yesterday".into(), ..Default::default() };
+        let e = format!("{:#}", bad_epoch.build().unwrap_err());
+        assert!(e.contains("environment.epoch_utc"), "{e}");
+        let missing = EnvironmentConfig {
+            enabled: true,
+            ephemeris_spk: Some("/nonexistent/de421.bsp".into()),
+            ..Default::default()
+        };
+        let e = format!("{:#}", missing.build().unwrap_err());
+        assert!(e.contains("environment.ephemeris_spk") && e.contains("/nonexistent/de421.bsp"), "{e}");
+        let junk = tempfile::NamedTempFile::new().unwrap();
+        std::fs::write(junk.path(), vec![7u8; 2048]).unwrap();
+        let not_spk =
+            EnvironmentConfig { enabled: true, ephemeris_spk: Some(junk.path().into()), ..Default::default() };
+        let e = format!("{:#}", not_spk.build().unwrap_err());
+        assert!(e.contains("not an SPK file"), "{e}");
+        let late = EnvironmentConfig { enabled: true, epoch_utc: "2075-01-01T00:00:00".into(), ..Default::default() };
+        let e = format!("{:#}", late.build().unwrap_err());
+        assert!(e.contains("1800-2050"), "{e}");
+    }
+
+    #[test]
+    fn a_stamp_is_seconds_after_the_epoch_on_the_orbit() {
+        let env = EnvironmentConfig { enabled: true, ..Default::default() }.build().unwrap().unwrap();
+        let a = env.at(Time::default()).unwrap();
+        let b = env.at(Time::from_secs_f64(60.0).unwrap()).unwrap();
+        assert!((sextant_core::time::seconds_between(a.epoch, b.epoch) - 60.0).abs() < 1e-9);
+        // 550 km: 7.59 km/s, so a minute is ~455 km along the orbit.
+        let moved_km = (b.state.position_m - a.state.position_m).norm() / 1e3;
+        assert!((moved_km - 455.0).abs() < 5.0, "{moved_km}");
+        assert!(env.vantage(&a).observer_velocity_m_s.is_some());
+    }
+}
