@@ -20,3 +20,4 @@ float64 false_probability           # chance-match probability of a lost-in-spac
 float64 solve_time_ms               # wall time of identification + solve (diagnostic only)
 uint8 aberration_correction         # ABERRATION_*: which stellar-aberration correction was applied
 geometry_msgs/Vector3 aberration_velocity_icrf_m_s  # the observer velocity it used (barycentric, ICRF); zero with ABERRATION_NONE
+string invalid_reason               # why valid is false (too few stars, no identification, a body in its exclusion cone); "" when valid

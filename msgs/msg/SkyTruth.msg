@@ -20,3 +20,4 @@ float64 moon_angle_deg              # boresight to the Moon's centre
 float64 earth_limb_angle_deg        # boresight to the Earth's limb (with the atmosphere margin); negative: it meets the Earth
 bool sun_eclipsed                   # the spacecraft is in the Earth's shadow
 uint32 stars_occulted               # stars in the field hidden by the Earth (not rendered)
+string excluded_by                  # "sun", "earth" or "moon": the boresight is inside that exclusion cone; "" otherwise

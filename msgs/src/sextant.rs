@@ -58,6 +58,8 @@ pub struct SkyTruth {
     pub sun_eclipsed: bool,
     /// Stars in the field hidden by the Earth.
     pub stars_occulted: u32,
+    /// `sun`, `earth` or `moon` when the boresight is inside that exclusion cone; empty otherwise.
+    pub excluded_by: String,
 }
 
 /// `sextant_msgs/msg/StarObservation`: one detected, centroided star.
@@ -158,6 +160,8 @@ pub struct AttitudeSolution {
     pub aberration_correction: u8,
     /// The observer velocity the correction used (barycentric, ICRF), m/s.
     pub aberration_velocity_icrf_m_s: Vector3,
+    /// Why `valid` is false; empty when valid.
+    pub invalid_reason: String,
 }
 
 impl AttitudeSolution {

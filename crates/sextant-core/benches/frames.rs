@@ -67,6 +67,41 @@ fn render(c: &mut Criterion) {
     });
 }
 
+/// The same frame with the Sun 40° from the boresight, the Earth's limb 20° off and the Moon
+/// 25° off: the glare map (stray light from all three) and its render.
+fn render_glare(c: &mut Criterion) {
+    use sextant_core::sim::glare::{glare_dn, GlareConfig, GlareSources};
+    use sextant_core::solar_system::ExclusionConfig;
+    let model = FrameModel::default();
+    let pattern = FixedPattern::new(&model);
+    let stars = sixty_stars(&model, 12);
+    let off = |az: f64, deg: f64| {
+        let (o, a) = (deg.to_radians(), az.to_radians());
+        Vector3::new(o.sin() * a.cos(), o.sin() * a.sin(), o.cos())
+    };
+    let sources = GlareSources {
+        sun_sensor: Some(off(0.0, 40.0)),
+        moon_sensor: off(120.0, 25.0),
+        earth_sensor: (off(240.0, 87.0), 67f64.to_radians()),
+    };
+    let cfg = GlareConfig { enabled: true, ..Default::default() };
+    let cones = ExclusionConfig::default();
+    let full = model.sensor.adc_max_dn();
+    c.bench_function("glare_map_1024x1024_sun_moon_earth", |b| {
+        b.iter(|| black_box(glare_dn(&model.camera, &cfg, &cones, black_box(&sources), full).expect("glare")))
+    });
+    let map = glare_dn(&model.camera, &cfg, &cones, &sources, full).expect("glare").expect("some glare");
+    let mut frame_index = 0;
+    c.bench_function("render_1024x1024_60_stars_glare", |b| {
+        b.iter(|| {
+            frame_index += 1;
+            black_box(
+                model.render_with_background(black_box(&stars), &pattern, 1, frame_index, Some(&map)).expect("render"),
+            )
+        })
+    });
+}
+
 fn detection(c: &mut Criterion) {
     let model = FrameModel::default();
     let pattern = FixedPattern::new(&model);
@@ -150,5 +185,5 @@ fn detection_orion(c: &mut Criterion) {
     }
 }
 
-criterion_group!(benches, cone, render, detection, detection_streaks, catalog_load, detection_orion);
+criterion_group!(benches, cone, render, render_glare, detection, detection_streaks, catalog_load, detection_orion);
 criterion_main!(benches);

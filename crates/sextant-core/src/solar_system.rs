@@ -18,11 +18,12 @@
 //!   (stars are lost through the atmosphere well above the solid limb).
 
 use crate::aberration::SPEED_OF_LIGHT_M_S;
-use crate::error::Result;
+use crate::error::{check, Result};
 use crate::orbit::{OrbitState, EARTH_EQUATORIAL_RADIUS_M};
 use crate::spk::{Spk, EARTH, MOON, SSB, SUN};
 use crate::time::{tdb_jd, tdb_seconds_j2000, Epoch};
 use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 
 /// Where the bodies' positions come from.
@@ -152,6 +153,111 @@ impl SkyBodies {
     }
 }
 
+/// A bright body.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Body {
+    /// The Sun.
+    Sun,
+    /// The Moon.
+    Moon,
+    /// The Earth (its limb).
+    Earth,
+}
+
+impl Body {
+    /// Lower-case name: `sun`, `moon`, `earth` (the truth's `excluded_by`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Body::Sun => "sun",
+            Body::Moon => "moon",
+            Body::Earth => "earth",
+        }
+    }
+}
+
+/// The exclusion cones of a star tracker: half-angles from the boresight inside which a body
+/// makes the frame unusable (stray light over the baffle's rejection). The defaults are typical
+/// of a small tracker's baffle; a real one's come from its stray-light analysis.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
+#[serde(deny_unknown_fields, default)]
+pub struct ExclusionConfig {
+    /// The Sun's half-angle, degrees (not counted while the spacecraft is in the Earth's
+    /// shadow). Default 30.
+    pub sun_half_angle_deg: f64,
+    /// The Moon's half-angle, degrees. Default 10.
+    pub moon_half_angle_deg: f64,
+    /// Half-angle from the Earth's limb (with the atmosphere margin), degrees. Default 15.
+    pub earth_limb_half_angle_deg: f64,
+}
+
+impl Default for ExclusionConfig {
+    fn default() -> Self {
+        ExclusionConfig { sun_half_angle_deg: 30.0, moon_half_angle_deg: 10.0, earth_limb_half_angle_deg: 15.0 }
+    }
+}
+
+/// Why a frame is excluded: the body, its angle from the boresight (to the limb for the Earth)
+/// and the cone's half-angle, degrees.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Exclusion {
+    /// The body.
+    pub body: Body,
+    /// Its angle from the boresight, degrees.
+    pub angle_deg: f64,
+    /// The cone's half-angle, degrees.
+    pub half_angle_deg: f64,
+}
+
+impl std::fmt::Display for Exclusion {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let what = match self.body {
+            Body::Sun => "the Sun",
+            Body::Moon => "the Moon",
+            Body::Earth => "the Earth's limb",
+        };
+        write!(
+            f,
+            "{what} {:.1}° from the boresight, inside its {:.1}° exclusion cone",
+            self.angle_deg, self.half_angle_deg
+        )
+    }
+}
+
+impl ExclusionConfig {
+    /// Reject half-angles outside 0..=180°.
+    pub fn validate(&self) -> Result<()> {
+        for (field, v) in [
+            ("exclusion.sun_half_angle_deg", self.sun_half_angle_deg),
+            ("exclusion.moon_half_angle_deg", self.moon_half_angle_deg),
+            ("exclusion.earth_limb_half_angle_deg", self.earth_limb_half_angle_deg),
+        ] {
+            check(v.is_finite() && (0.0..=180.0).contains(&v), field, v, "0..=180 degrees")?;
+        }
+        Ok(())
+    }
+
+    /// The first body (Sun, Earth, Moon) whose cone contains the boresight, if any.
+    pub fn excluded_by(&self, angles: &BodyAngles) -> Option<Exclusion> {
+        let sun = (!angles.sun_eclipsed && angles.sun_deg < self.sun_half_angle_deg).then_some(Exclusion {
+            body: Body::Sun,
+            angle_deg: angles.sun_deg,
+            half_angle_deg: self.sun_half_angle_deg,
+        });
+        let earth = (angles.earth_limb_deg < self.earth_limb_half_angle_deg).then_some(Exclusion {
+            body: Body::Earth,
+            angle_deg: angles.earth_limb_deg,
+            half_angle_deg: self.earth_limb_half_angle_deg,
+        });
+        let moon = (angles.moon_deg < self.moon_half_angle_deg).then_some(Exclusion {
+            body: Body::Moon,
+            angle_deg: angles.moon_deg,
+            half_angle_deg: self.moon_half_angle_deg,
+        });
+        sun.or(earth).or(moon)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -202,6 +308,27 @@ mod tests {
         // A 700 km orbit with the Sun in its plane is in shadow ~35 % of the time.
         let noon = eclipsed_fraction(12.0);
         assert!((0.30..0.40).contains(&noon), "{noon}");
+    }
+
+    #[test]
+    fn the_cones_exclude_in_order_and_an_eclipsed_sun_does_not_count() {
+        let cones = ExclusionConfig::default();
+        let clear = BodyAngles {
+            sun_deg: 90.0,
+            moon_deg: 60.0,
+            earth_limb_deg: 40.0,
+            earth_radius_deg: 67.0,
+            sun_eclipsed: false,
+        };
+        assert_eq!(cones.excluded_by(&clear), None);
+        let sun = BodyAngles { sun_deg: 12.0, moon_deg: 5.0, ..clear };
+        let e = cones.excluded_by(&sun).expect("sun");
+        assert_eq!(e.body, Body::Sun);
+        assert_eq!(e.to_string(), "the Sun 12.0° from the boresight, inside its 30.0° exclusion cone");
+        assert_eq!(cones.excluded_by(&BodyAngles { sun_eclipsed: true, ..sun }).map(|e| e.body), Some(Body::Moon));
+        let earth = BodyAngles { earth_limb_deg: -3.0, ..clear };
+        assert_eq!(cones.excluded_by(&earth).map(|e| e.body), Some(Body::Earth));
+        assert!(ExclusionConfig { sun_half_angle_deg: f64::NAN, ..cones }.validate().is_err());
     }
 
     #[test]

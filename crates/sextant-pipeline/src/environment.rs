@@ -18,7 +18,7 @@ use anyhow::{ensure, Context, Result};
 use serde::{Deserialize, Serialize};
 use sextant_core::orbit::{Orbit, OrbitConfig, OrbitState};
 use sextant_core::sim::sky::Vantage;
-use sextant_core::solar_system::{BodyAngles, Ephemeris, SkyBodies};
+use sextant_core::solar_system::{BodyAngles, Ephemeris, Exclusion, ExclusionConfig, SkyBodies};
 use sextant_core::spk::Spk;
 use sextant_core::time::{parse_utc, Epoch, ScenarioClock};
 use sextant_msgs::builtin_interfaces::Time;
@@ -45,6 +45,10 @@ pub struct EnvironmentConfig {
     /// Height above the Earth's equatorial radius below which stars are hidden and that the
     /// limb angle counts from, km. Default 100.
     pub atmosphere_margin_km: f64,
+    /// The tracker's exclusion cones (Sun 30°, Moon 10°, Earth's limb 15°): the estimator
+    /// answers `valid = false` with the reason for a boresight inside one; the simulator names
+    /// the body in the truth's `excluded_by` and scales its stray light to them.
+    pub exclusion: ExclusionConfig,
 }
 
 impl Default for EnvironmentConfig {
@@ -56,6 +60,7 @@ impl Default for EnvironmentConfig {
             ephemeris_spk: None,
             aberration: true,
             atmosphere_margin_km: 100.0,
+            exclusion: ExclusionConfig::default(),
         }
     }
 }
@@ -71,6 +76,7 @@ impl EnvironmentConfig {
             "environment.atmosphere_margin_km {} must be in 0..=1000",
             self.atmosphere_margin_km
         );
+        self.exclusion.validate().context("environment.exclusion")?;
         let epoch = parse_utc(&self.epoch_utc).context("environment.epoch_utc")?;
         let orbit = self.orbit.build(epoch).context("environment.orbit")?;
         let ephemeris = match self.ephemeris_spk.as_ref().filter(|p| !p.as_os_str().is_empty()) {
@@ -88,6 +94,7 @@ impl EnvironmentConfig {
             ephemeris,
             aberration: self.aberration,
             atmosphere_m: self.atmosphere_margin_km * 1e3,
+            exclusion: self.exclusion,
         };
         // Fail at start, not at the first frame: the epoch must be inside the ephemeris.
         env.at(Time::default()).context("environment at the epoch")?;
@@ -103,6 +110,7 @@ pub struct Environment {
     ephemeris: Ephemeris,
     aberration: bool,
     atmosphere_m: f64,
+    exclusion: ExclusionConfig,
 }
 
 /// The environment at one frame.
@@ -130,6 +138,11 @@ impl Environment {
         Ok(Moment { epoch, state, bodies })
     }
 
+    /// The orbit.
+    pub fn orbit(&self) -> &Orbit {
+        &self.orbit
+    }
+
     /// Whether stellar aberration is on.
     pub fn aberration(&self) -> bool {
         self.aberration
@@ -154,6 +167,16 @@ impl Environment {
                 moment.bodies.earth_angular_radius_rad(self.atmosphere_m),
             )),
         }
+    }
+
+    /// The exclusion cones.
+    pub fn exclusion(&self) -> &ExclusionConfig {
+        &self.exclusion
+    }
+
+    /// The cone `boresight_icrf` is inside at `moment`, if any.
+    pub fn excluded_by(&self, moment: &Moment, boresight_icrf: &nalgebra::Vector3<f64>) -> Option<Exclusion> {
+        self.exclusion.excluded_by(&self.angles(moment, boresight_icrf))
     }
 
     /// The angles from `boresight_icrf` to the bodies at `moment`.
@@ -200,5 +223,68 @@ mod tests {
         let moved_km = (b.state.position_m - a.state.position_m).norm() / 1e3;
         assert!((moved_km - 455.0).abs() < 5.0, "{moved_km}");
         assert!(env.vantage(&a).observer_velocity_m_s.is_some());
+    }
+
+    /// The fraction of one orbit each preset's tracker spends inside an exclusion cone (the
+    /// figures of docs/conventions.md, "Bright bodies"), sampled every 30 s (GEO: 2 min), with
+    /// the analytic check the GEO case allows: a boresight in the equator is within
+    /// asin((R + 100 km) / r) + 15° of the Earth's centre for 2 x 23.8° of the 360° a sidereal day
+    /// turns, 13.2 %.
+    #[test]
+    fn the_presets_spend_the_documented_fractions_of_an_orbit_blinded() {
+        use nalgebra::Vector3;
+        use sextant_core::orbit::OrbitConfig;
+        let ra_dec = |ra: f64, dec: f64| {
+            let (a, d) = (ra.to_radians(), dec.to_radians());
+            Vector3::new(d.cos() * a.cos(), d.cos() * a.sin(), d.sin())
+        };
+        let sso = OrbitConfig::SunSynchronous { altitude_km: 550.0, ltan_hours: 10.5 };
+        let geo = OrbitConfig::Geostationary { longitude_deg: -75.0 };
+        // (name, orbit, pointing: None = zenith, Some = inertial)
+        let cases = [
+            ("SSO 550 km, inertial RA 83.8 Dec -1.2", sso.clone(), Some(ra_dec(83.8, -1.2))),
+            ("SSO 550 km, zenith", sso, None),
+            ("GEO, inertial RA 83.8 Dec -1.2", geo, Some(ra_dec(83.8, -1.2))),
+        ];
+        let mut fractions = Vec::new();
+        for (name, orbit, pointing) in cases {
+            let env = EnvironmentConfig { enabled: true, orbit, ..Default::default() }.build().unwrap().unwrap();
+            let period_s = match env.orbit() {
+                Orbit::Kepler(k) => k.period_s(),
+                Orbit::Sgp4(_) => unreachable!("presets are Keplerian"),
+            };
+            let step_s = if period_s > 20_000.0 { 120.0 } else { 30.0 };
+            let n = (period_s / step_s).round() as u32;
+            let (mut sun, mut earth, mut moon, mut eclipsed) = (0u32, 0u32, 0u32, 0u32);
+            for k in 0..n {
+                let m = env.at(Time::from_secs_f64(f64::from(k) * step_s).unwrap()).unwrap();
+                let boresight = pointing.unwrap_or_else(|| m.state.position_m.normalize());
+                let angles = env.angles(&m, &boresight);
+                eclipsed += u32::from(angles.sun_eclipsed);
+                match env.excluded_by(&m, &boresight).map(|e| e.body) {
+                    Some(sextant_core::solar_system::Body::Sun) => sun += 1,
+                    Some(sextant_core::solar_system::Body::Earth) => earth += 1,
+                    Some(sextant_core::solar_system::Body::Moon) => moon += 1,
+                    None => {}
+                }
+            }
+            let pct = |c: u32| 100.0 * f64::from(c) / f64::from(n);
+            eprintln!(
+                "{name}: blinded {:.1} % of the orbit (Sun {:.1} %, Earth {:.1} %, Moon {:.1} %), in the Earth's shadow {:.1} %",
+                pct(sun + earth + moon),
+                pct(sun),
+                pct(earth),
+                pct(moon),
+                pct(eclipsed)
+            );
+            fractions.push((pct(sun), pct(earth), pct(moon), pct(eclipsed)));
+        }
+        // Zenith from LEO never sees the Earth's limb within 15°.
+        assert_eq!(fractions[1].1, 0.0);
+        // GEO: the analytic 13.2 % for the Earth, within the 2-minute sampling (0.14 % a step).
+        let expected = 2.0 * ((6_478.137f64 / 42_164.17).asin().to_degrees() + 15.0) / 360.0 * 100.0;
+        assert!((fractions[2].1 - expected).abs() < 0.5, "GEO Earth {} % vs {expected} %", fractions[2].1);
+        // An inertial boresight from LEO passes behind the Earth's limb cone for a large part of the orbit.
+        assert!(fractions[0].1 > 20.0, "{:?}", fractions[0]);
     }
 }

@@ -55,7 +55,8 @@ pub struct EstimatorConfig {
     pub gyro: GyroConfig,
     /// The spacecraft's orbit and epoch (the simulator's `[environment]` table): with
     /// `enabled` and `aberration`, every solution is corrected for stellar aberration by the
-    /// orbit's velocity plus the Earth's, and says so (`aberration_correction`).
+    /// orbit's velocity plus the Earth's, and says so (`aberration_correction`); with `enabled`,
+    /// a boresight inside an exclusion cone gives `valid = false` with the reason.
     pub environment: EnvironmentConfig,
 }
 
@@ -137,7 +138,7 @@ impl Estimator {
             }
             _ => database_for(&cfg.camera, &catalog),
         };
-        let environment = cfg.environment.build()?.filter(Environment::aberration);
+        let environment = cfg.environment.build()?;
         Ok(Estimator { camera: cfg.camera, cfg, catalog, db, last: None, gyro, gyro_propagations: 0, environment })
     }
 
@@ -172,6 +173,36 @@ impl Estimator {
         self.last = None;
     }
 
+    /// The environment's part of a frame: the aberration correction of `found` (when on) with
+    /// the velocity used, and the exclusion cone the boresight is in (the solved one, else the
+    /// tracking prior's), if any.
+    #[allow(clippy::type_complexity)]
+    fn environment_check(
+        &self,
+        env: &Environment,
+        stamp: Time,
+        obs: &[Observed],
+        found: Option<&sextant_core::measure::identify::Identification>,
+        prior: Option<&Attitude>,
+    ) -> Result<(
+        Option<sextant_core::measure::identify::Identification>,
+        Option<Vector3<f64>>,
+        Option<sextant_core::solar_system::Exclusion>,
+    )> {
+        let moment = env.at(stamp)?;
+        let (corrected, velocity) = match found {
+            Some(id) if env.aberration() => {
+                // Identified on catalog places; the attitude re-solved on apparent ones.
+                let v = moment.bodies.observer_velocity_m_s;
+                (Some(correct_aberration(id, obs, v)?), Some(v))
+            }
+            _ => (None, None),
+        };
+        let pointing = corrected.as_ref().or(found).map(|id| id.solution.attitude).or(prior.copied());
+        let exclusion = pointing.and_then(|a| env.excluded_by(&moment, &a.boresight_icrf().into_inner()));
+        Ok((corrected, velocity, exclusion))
+    }
+
     /// Identify and solve one star list. Always answers: `valid = false` when no attitude was
     /// found (too few stars, no match, a frame with no stars).
     pub fn process(&mut self, stars: &StarObservations) -> AttitudeSolution {
@@ -199,20 +230,29 @@ impl Estimator {
         });
         self.gyro_propagations += u64::from(prior.is_some() && gyro_rate.is_some());
         let mut found = identify(&self.db, &self.catalog, &obs, prior.as_ref());
+        let mut invalid_reason = match &found {
+            Some(_) => String::new(),
+            None if obs.len() < 4 => format!("{} clean stars: too few to identify (4 needed)", obs.len()),
+            None => format!("no identification among {} clean stars", obs.len()),
+        };
         let mut aberration_velocity = None;
-        if let (Some(env), Some(id)) = (&self.environment, &found) {
-            // Identified on catalog places; the attitude re-solved on apparent ones.
-            match env.at(stamp).and_then(|m| {
-                let v = m.bodies.observer_velocity_m_s;
-                Ok((correct_aberration(id, &obs, v)?, v))
-            }) {
-                Ok((corrected, v)) => {
-                    found = Some(corrected);
-                    aberration_velocity = Some(v);
+        if let Some(env) = &self.environment {
+            match self.environment_check(env, stamp, &obs, found.as_ref(), prior.as_ref()) {
+                Ok((corrected, v, exclusion)) => {
+                    if let Some(c) = corrected {
+                        found = Some(c);
+                    }
+                    aberration_velocity = v;
+                    if let Some(e) = exclusion {
+                        // Never an attitude from a glared frame, however well it seemed to solve.
+                        found = None;
+                        invalid_reason = e.to_string();
+                    }
                 }
                 Err(e) => {
-                    log::warn!("frame at {:.3} s: no aberration correction, no solution: {e:#}", stamp.as_secs_f64());
                     found = None;
+                    invalid_reason = format!("environment at {:.3} s: {e:#}", stamp.as_secs_f64());
+                    log::warn!("{invalid_reason}");
                 }
             }
         }
@@ -257,6 +297,7 @@ impl Estimator {
                 out.mode = AttitudeSolution::MODE_NONE;
                 out.covariance_rad2 = [f64::NAN; 9];
                 out.inertial_from_sensor = Default::default();
+                out.invalid_reason = invalid_reason;
             }
         }
         out.solve_time_ms = t0.elapsed().as_secs_f64() * 1e3;
@@ -389,9 +430,10 @@ mod tests {
         let mut fixed = Estimator::new(EstimatorConfig { environment, ..lis }, cat).unwrap();
         let mut rng = sextant_core::rng::stream(77, &[]);
         let (mut n, mut raw_miss, mut fixed_sq, mut raw_sum, mut hidden) = (0u32, 0.0f64, 0.0, 0.0, 0u32);
-        // One frame every 2 minutes over one ~95.6-minute orbit.
-        for k in 0..48 {
-            let t = f64::from(k) * 120.0;
+        let mut refused_by_cone = 0u32;
+        // One frame a minute over one ~95.6-minute orbit.
+        for k in 0..96 {
+            let t = f64::from(k) * 60.0;
             let att = Attitude::random(&mut rng);
             let f = sim.render(Time::from_secs_f64(t).unwrap(), &att, [0.0; 3]).unwrap();
             assert!(f.truth.environment && f.truth.epoch_utc.ends_with("UTC"), "{}", f.truth.epoch_utc);
@@ -401,6 +443,13 @@ mod tests {
                 // Looking into the Earth: nothing drawn, nothing solved.
                 assert!(f.truth.stars.is_empty() && f.truth.stars_occulted > 0 && !a.valid && !b.valid, "frame {k}");
                 hidden += 1;
+                continue;
+            }
+            if !f.truth.excluded_by.is_empty() {
+                // The estimator that knows the orbit knows the cones too: never an attitude, and
+                // the cone named whenever the stars gave it a pointing to test.
+                assert!(!b.valid, "frame {k}: excluded by the {} but solved", f.truth.excluded_by);
+                refused_by_cone += u32::from(b.invalid_reason.contains("exclusion cone"));
                 continue;
             }
             if !(a.valid && b.valid) {
@@ -433,10 +482,75 @@ mod tests {
              {:.1}\" (within {raw_miss:.2}\" of asin(beta) sin theta), corrected RMS {fixed_rms:.2}\"",
             raw_sum / f64::from(n)
         );
-        assert!(n >= 20 && hidden >= 3, "{n} solved, {hidden} into the Earth");
+        assert!(n >= 30 && hidden >= 6, "{n} solved, {hidden} into the Earth");
+        assert!(refused_by_cone >= 3, "{refused_by_cone} frames refused for their exclusion cone");
         assert!(raw_miss < 3.0, "uncorrected bias {raw_miss}\" from the expected");
         assert!(raw_sum / f64::from(n) > 8.0, "the bias must show: mean {}\"", raw_sum / f64::from(n));
         assert!(fixed_rms < 2.0, "corrected RMS {fixed_rms}\"");
+    }
+
+    /// A boresight 20° from the Sun (inside the 30° cone) is never answered with an attitude:
+    /// under faint stray light the stars still identify and the cone refuses them, by name;
+    /// under the default glare (~370 DN more at the centre) the stars are lost too. 60° away the
+    /// frame is solved. The truth names the cone.
+    #[test]
+    fn a_boresight_in_the_sun_exclusion_cone_is_glared_and_never_solved() {
+        use crate::environment::EnvironmentConfig;
+        use nalgebra::{Unit, UnitQuaternion};
+        use sextant_core::sim::glare::GlareConfig;
+        let cat = default_synthetic_catalog().unwrap();
+        let environment = EnvironmentConfig { enabled: true, ..Default::default() };
+        let cen = Centroider::new(&CentroiderConfig::default()).unwrap();
+        let env = environment.build().unwrap().unwrap();
+        let t = Time::from_secs_f64(100.0).unwrap();
+        let m = env.at(t).unwrap();
+        let sun = m.bodies.sun_m.normalize();
+        // Away from the Sun towards the zenith, so the Earth stays out of the way.
+        let axis = Unit::new_normalize(sun.cross(&(-m.bodies.earth_m.normalize())));
+        let pointing = |off_deg: f64| {
+            let b = UnitQuaternion::from_axis_angle(&axis, off_deg.to_radians()) * sun;
+            Attitude::from_ra_dec_roll_deg(b.y.atan2(b.x).to_degrees(), b.z.asin().to_degrees(), 0.0).unwrap()
+        };
+        let mut centres = Vec::new();
+        for sun_edge_dn in [2.0, GlareConfig::default().sun_edge_dn] {
+            let glare = GlareConfig { enabled: true, sun_edge_dn, ..Default::default() };
+            let mut sim = SkySimulator::new(
+                SkySimulatorConfig { environment: environment.clone(), glare, ..Default::default() },
+                cat.clone(),
+            )
+            .unwrap();
+            let mut est = Estimator::new(
+                EstimatorConfig { environment: environment.clone(), max_track_gap_s: 0.0, ..Default::default() },
+                cat.clone(),
+            )
+            .unwrap();
+            for (off_deg, excluded) in [(20.0f64, true), (60.0, false)] {
+                let att = pointing(off_deg);
+                let f = sim.render(t, &att, [0.0; 3]).unwrap();
+                assert!((f.truth.sun_angle_deg - off_deg).abs() < 1e-6, "{}", f.truth.sun_angle_deg);
+                assert_eq!(f.truth.excluded_by, if excluded { "sun" } else { "" });
+                let frame = crate::convert::frame_from_image(&f.image).unwrap();
+                centres.push(f64::from(frame.at(512, 512)));
+                let sol = est.process(&cen.process(&f.image).unwrap());
+                if !excluded {
+                    assert!(sol.valid && sol.invalid_reason.is_empty(), "{}", sol.invalid_reason);
+                    let (xb, _) = attitude_error_arcsec(&attitude_from_msg(&sol.inertial_from_sensor).unwrap(), &att);
+                    assert!(xb < 5.0, "{xb}\"");
+                    continue;
+                }
+                assert!(!sol.valid && sol.mode == AttitudeSolution::MODE_NONE, "{sol:?}");
+                if sun_edge_dn < 10.0 {
+                    assert!(
+                        sol.invalid_reason.starts_with("the Sun 20.0° from the boresight"),
+                        "{}",
+                        sol.invalid_reason
+                    );
+                }
+            }
+        }
+        // The default stray light: 100 DN at the cone's edge, (30/20)^3 cos 20° / cos 30° = 3.66x
+        // that at 20° from the Sun, 0.07x at 60°.
+        assert!(centres[2] > centres[3] + 300.0, "{centres:?}");
     }
 
     #[test]

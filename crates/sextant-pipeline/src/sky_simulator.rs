@@ -12,6 +12,7 @@ use serde::{Deserialize, Serialize};
 use sextant_core::attitude::Attitude;
 use sextant_core::catalog::Catalog;
 use sextant_core::sim::frame::{FixedPattern, FrameModel};
+use sextant_core::sim::glare::{glare_dn, GlareConfig, GlareSources};
 use sextant_core::sim::sky::{stars_seen_from, Vantage};
 use sextant_msgs::builtin_interfaces::Time;
 use sextant_msgs::sensor_msgs::{CameraInfo, Image};
@@ -82,6 +83,9 @@ pub struct SkySimulatorConfig {
     /// The spacecraft's world: epoch, orbit, ephemeris, aberration, the Earth hiding stars
     /// (`crate::environment`). Off by default.
     pub environment: EnvironmentConfig,
+    /// Stray light and blinding from the Sun, the Moon and the Earth
+    /// (`sextant_core::sim::glare`; needs `environment`). Off by default.
+    pub glare: GlareConfig,
 }
 
 impl Default for SkySimulatorConfig {
@@ -103,6 +107,7 @@ impl Default for SkySimulatorConfig {
             publish_compressed: false,
             scenario: Scenario::default(),
             environment: EnvironmentConfig::default(),
+            glare: GlareConfig::default(),
         }
     }
 }
@@ -121,6 +126,11 @@ impl SkySimulatorConfig {
         ensure!(
             self.wait_timeout_s.is_finite() && self.wait_timeout_s >= 0.0,
             "wait_timeout_s must be finite and >= 0"
+        );
+        self.glare.validate()?;
+        ensure!(
+            !self.glare.enabled || self.environment.enabled,
+            "glare.enabled needs environment.enabled (the bodies come from the orbit and the ephemeris)"
         );
         Ok(())
     }
@@ -184,7 +194,29 @@ impl SkySimulator {
         )?;
         let truth_stars = view.stars;
         let pixel: Vec<_> = truth_stars.iter().map(|t| t.pixel_star()).collect();
-        let frame = model.render(&pixel, &self.pattern, self.cfg.seed, stamp.as_nanos() as u64)?;
+        let glare = match &moment {
+            Some(m) if self.cfg.glare.enabled => {
+                let to_sensor = attitude.sensor_from_inertial();
+                let b = &m.bodies;
+                let eclipsed = b.occulted(&b.sun_m.normalize(), 0.0);
+                let atmosphere_m = self.environment.as_ref().map_or(0.0, |e| e.atmosphere_m());
+                let cones = self.cfg.environment.exclusion;
+                let sources = GlareSources {
+                    sun_sensor: (!eclipsed).then(|| to_sensor * b.sun_m.normalize()),
+                    moon_sensor: to_sensor * b.moon_m.normalize(),
+                    earth_sensor: (to_sensor * b.earth_m.normalize(), b.earth_angular_radius_rad(atmosphere_m)),
+                };
+                glare_dn(&model.camera, &self.cfg.glare, &cones, &sources, model.sensor.adc_max_dn())?
+            }
+            _ => None,
+        };
+        let frame = model.render_with_background(
+            &pixel,
+            &self.pattern,
+            self.cfg.seed,
+            stamp.as_nanos() as u64,
+            glare.as_deref(),
+        )?;
         let (w, h) = (f64::from(model.camera.width_px), f64::from(model.camera.height_px));
         let hdr = header(stamp, &self.cfg.frame_id);
         let mut truth = SkyTruth {
@@ -221,6 +253,8 @@ impl SkySimulator {
             truth.earth_limb_angle_deg = angles.earth_limb_deg;
             truth.sun_eclipsed = angles.sun_eclipsed;
             truth.stars_occulted = view.occulted as u32;
+            truth.excluded_by =
+                env.exclusion().excluded_by(&angles).map(|e| e.body.name().to_string()).unwrap_or_default();
         }
         self.frame_index += 1;
         Ok(SimFrame {

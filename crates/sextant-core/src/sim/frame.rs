@@ -281,8 +281,27 @@ impl FrameModel {
     /// Render frame `frame_index` of the stars, with `pattern` (from [`FixedPattern::new`] of
     /// this model) and the seed. Stars off the image contribute what falls on it.
     pub fn render(&self, stars: &[PixelStar], pattern: &FixedPattern, seed: u64, frame_index: u64) -> Result<Frame> {
+        self.render_with_background(stars, pattern, seed, frame_index, None)
+    }
+
+    /// [`FrameModel::render`] with extra light on every pixel (row-major, mean DN; stray light
+    /// from [`crate::sim::glare`]), added to the background with its shot noise (always: it is
+    /// light, whatever `sensor.background_shot_noise` says of the background; the pixels' PRNU
+    /// is not applied to it). `None` is `render`, byte for byte. Errors for a map of the wrong
+    /// size.
+    pub fn render_with_background(
+        &self,
+        stars: &[PixelStar],
+        pattern: &FixedPattern,
+        seed: u64,
+        frame_index: u64,
+        extra_dn: Option<&[f32]>,
+    ) -> Result<Frame> {
         self.validate()?;
         let (w, h) = (self.camera.width_px as usize, self.camera.height_px as usize);
+        if let Some(extra) = extra_dn {
+            check(extra.len() == w * h, "background map", extra.len(), "one value per pixel")?;
+        }
         let mut star_e = vec![0.0f32; w * h];
         let disk = self.defocus_points();
         for s in stars {
@@ -312,7 +331,21 @@ impl FrameModel {
                 } else {
                     0.0
                 };
-                e += if shot_floor { sample_poisson(&mut rng, floor_e) } else { floor_e };
+                e += match extra_dn {
+                    None => {
+                        if shot_floor {
+                            sample_poisson(&mut rng, floor_e)
+                        } else {
+                            floor_e
+                        }
+                    }
+                    // Extra light is photons: shot noise always, with the background's if on.
+                    Some(extra) => {
+                        let light_e = f64::from(extra[p]).max(0.0) * sensor.gain_e_per_dn;
+                        let (mean, base) = if shot_floor { (floor_e + light_e, 0.0) } else { (light_e, floor_e) };
+                        base + shot(&mut rng, mean)
+                    }
+                };
                 if let Some(o) = &pattern.offset_e {
                     e += f64::from(o[p]);
                 }
@@ -327,6 +360,21 @@ impl FrameModel {
     }
 }
 
+/// Shot noise on `mean_e` electrons: Poisson, by its normal limit from [`SHOT_NORMAL_FROM_E`]
+/// (a skewness of 1/√1000 = 3 %, invisible under read noise and the ADC; 6x faster per pixel,
+/// which a glared frame needs for its million draws).
+fn shot<R: Rng>(rng: &mut R, mean_e: f64) -> f64 {
+    if mean_e >= SHOT_NORMAL_FROM_E {
+        let z: f64 = rng.sample(StandardNormal);
+        (mean_e + mean_e.sqrt() * z).max(0.0)
+    } else {
+        sample_poisson(rng, mean_e)
+    }
+}
+
+/// The mean above which [`shot`] draws from the normal limit, electrons.
+const SHOT_NORMAL_FROM_E: f64 = 1000.0;
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -337,6 +385,29 @@ mod tests {
     fn quiet(model: &mut FrameModel) {
         model.sensor.star_shot_noise = false;
         model.sensor.read_noise_e = 0.0;
+    }
+
+    /// A map of zeros changes no byte; a map adds its level to the background, with its shot
+    /// noise; a map of the wrong size is an error.
+    #[test]
+    fn an_extra_background_adds_its_level_and_its_noise() {
+        let fm = FrameModel::default();
+        let pattern = FixedPattern::new(&fm);
+        let n = 1024 * 1024;
+        let plain = fm.render(&[], &pattern, 3, 7).unwrap();
+        let zeros = fm.render_with_background(&[], &pattern, 3, 7, Some(&vec![0.0; n])).unwrap();
+        assert_eq!(plain.dn, zeros.dn);
+        let lifted = fm.render_with_background(&[], &pattern, 3, 7, Some(&vec![200.0; n])).unwrap();
+        let stats = |f: &Frame| {
+            let m = f.dn.iter().map(|&d| f64::from(d)).sum::<f64>() / n as f64;
+            let var = f.dn.iter().map(|&d| (f64::from(d) - m).powi(2)).sum::<f64>() / n as f64;
+            (m, var)
+        };
+        let ((m0, v0), (m1, v1)) = (stats(&plain), stats(&lifted));
+        // +200 DN; the variance grows by the shot noise of 200 DN x 100 e/DN: 200 / 100 DN².
+        assert!((m1 - m0 - 200.0).abs() < 0.05, "{m0} -> {m1}");
+        assert!((v1 - v0 - 2.0).abs() < 0.1, "{v0} -> {v1}");
+        assert!(fm.render_with_background(&[], &pattern, 3, 7, Some(&[1.0; 10])).is_err());
     }
 
     /// With the frame-only effects off, a star's pixels are the window model's.

@@ -7,8 +7,10 @@
 //! | full frames: stars through PSF, sampling, noise and detector effects (dark, PRNU, DSNU, hot pixels, smear, defocus) | [`frame`] |
 //! | which catalog stars are in view of an attitude, where on the detector, how bright | [`sky`] |
 //! | Poisson sampling (shot noise) | [`poisson`] |
+//! | stray light and blinding from the Sun, the Moon and the Earth | [`glare`] |
 
 pub mod frame;
+pub mod glare;
 pub mod poisson;
 pub mod sky;
 pub mod window;
