@@ -74,6 +74,11 @@ pub struct EvalArgs {
     /// In the Rerun recording, how the stretched view is stored: raw, png (lossless) or jpeg:Q.
     #[arg(long, value_name = "ENCODING", default_value = "raw")]
     pub rerun_stretched: String,
+    /// The spacecraft's environment for the estimator (a TOML file with an `[environment]`
+    /// table, the nodes' format, or that table's fields at the top level): its aberration
+    /// correction and exclusion cones, as the live estimator had them.
+    #[arg(long, value_name = "FILE.toml")]
+    pub environment: Option<PathBuf>,
 }
 
 /// `sextant record`.

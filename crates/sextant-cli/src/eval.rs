@@ -84,6 +84,10 @@ pub fn run(a: &EvalArgs) -> Result<()> {
     }
     let has_truth = bag.has_truth();
     let catalog = sextant_pipeline::CatalogConfig { path: a.catalog.clone(), ..Default::default() }.load()?;
+    let environment = match &a.environment {
+        Some(path) => load_environment(path)?,
+        None => sextant_pipeline::environment::EnvironmentConfig::default(),
+    };
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let threads = a.threads.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
     let n = bag.images.len();
@@ -98,7 +102,7 @@ pub fn run(a: &EvalArgs) -> Result<()> {
         ProgressStyle::with_template("{bar:40} {pos}/{len} frames ({per_sec}, {eta} left)")
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
-    let replay = replay::run(&bag, &algorithms, &instrument, &catalog, threads, &|| bar.inc(1))?;
+    let replay = replay::run(&bag, &algorithms, &instrument, &catalog, &environment, threads, &|| bar.inc(1))?;
     bar.finish_and_clear();
     for (fi, alg, reason) in &replay.first_refusals {
         eprintln!("warning: frame {fi} ({}): {reason}", alg.name());
@@ -113,6 +117,66 @@ pub fn run(a: &EvalArgs) -> Result<()> {
     let wm = instrument.window_model(7);
     let stats = statistics(&algorithms, &bag, &replay.results);
     write_outputs(a, &algorithms, &bag, &wm, &replay.results, stats, has_truth)
+}
+
+/// `--environment FILE.toml`: an `[environment]` table or its fields at the top level. Errors
+/// name the file; the environment is built once here so a bad orbit or ephemeris fails early.
+fn load_environment(path: &std::path::Path) -> Result<sextant_pipeline::environment::EnvironmentConfig> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("reading --environment {}", path.display()))?;
+    let mut table: toml::Table = toml::from_str(&text).with_context(|| format!("parsing {}", path.display()))?;
+    let inner = match table.remove("environment") {
+        Some(toml::Value::Table(t)) => t,
+        Some(_) => anyhow::bail!("{}: `environment` is not a table", path.display()),
+        None => table,
+    };
+    let cfg: sextant_pipeline::environment::EnvironmentConfig =
+        inner.try_into().with_context(|| format!("{}: the [environment] table", path.display()))?;
+    cfg.build().with_context(|| format!("--environment {}", path.display()))?;
+    Ok(cfg)
+}
+
+/// The blind intervals of the recording and what each algorithm answered inside and outside
+/// them: a report section and the printed lines.
+fn blind_report(algorithms: &[AlgorithmId], bag: &Recording, results: &[Vec<Option<FrameResult>>]) -> Option<String> {
+    let intervals = bag.blind_intervals();
+    if !bag.truth.values().any(|t| t.environment) {
+        return None;
+    }
+    let mut out = String::new();
+    let blind_frames: usize = intervals.iter().map(|b| b.frames).sum();
+    let _ = writeln!(
+        out,
+        "blind intervals (the boresight inside an exclusion cone, from the truth): {} intervals, {blind_frames} of {} frames",
+        intervals.len(),
+        bag.truth.len()
+    );
+    for b in &intervals {
+        let _ = writeln!(out, "  {:.1}-{:.1} s: {} frames, {}", b.from_s, b.to_s, b.frames, b.bodies.join(", "));
+    }
+    for (alg, per_frame) in algorithms.iter().zip(results) {
+        let (mut inside_valid, mut outside, mut outside_solved, mut wrong, mut sq) = (0u32, 0u32, 0u32, 0u32, 0.0f64);
+        for r in per_frame.iter().flatten() {
+            let Some(t) = bag.truth_at(&r.stars) else { continue };
+            if !t.excluded_by.is_empty() {
+                inside_valid += u32::from(r.valid());
+                continue;
+            }
+            outside += 1;
+            if let Some(e) = r.attitude.as_ref().filter(|e| e.valid) {
+                outside_solved += 1;
+                wrong += u32::from(e.wrong_identification);
+                sq += e.cross_boresight_arcsec * e.cross_boresight_arcsec;
+            }
+        }
+        let rms = if outside_solved > 0 { (sq / f64::from(outside_solved)).sqrt() } else { f64::NAN };
+        let _ = writeln!(
+            out,
+            "{}: inside the blind intervals {inside_valid} attitudes answered; outside, {outside_solved} of {outside} frames solved \
+             ({wrong} with a wrong id), cross-boresight RMS {rms:.2}\"",
+            alg.name()
+        );
+    }
+    Some(out)
 }
 
 /// The evaluation as a Rerun recording (crates/sextant-rerun documents the entities).
@@ -618,6 +682,11 @@ fn write_outputs(
     } else {
         table = consistency_table(algorithms, &mut stats, results);
         let _ = writeln!(report, "## Consistency between algorithms\n\n{table}\nPer frame: `frames.csv`.\n");
+    }
+    if let Some(blind) = blind_report(algorithms, bag, results) {
+        let _ = writeln!(report, "## Blind intervals\n\n```\n{blind}```\n");
+        table.push('\n');
+        table.push_str(&blind);
     }
     std::fs::write(a.out.join("report.md"), &report)?;
     println!("{table}");

@@ -552,3 +552,97 @@ fn calibrate_recovers_a_known_distortion_from_rendered_frames() {
     let [ra, dec, _] = boresight(&String::from_utf8_lossy(&o.stdout));
     assert!((ra - 150.0).abs() < 0.01 && (dec - 40.0).abs() < 0.01, "{ra} {dec}");
 }
+
+/// `sextant eval --environment`: a bag of one orbit of the LEO preset (an inertial pointing at
+/// RA 83.8° Dec −1.2°, a frame every 90 s, glare on, synthetic sky) written by the pipeline's
+/// simulator, evaluated with and without the estimator's environment (the documented
+/// `[environment]` table). With it: the blind intervals come from the truth, no attitude is
+/// answered inside them and the attitudes outside are at the noise level; without it the
+/// aberration bias shows.
+#[test]
+fn eval_reports_the_blind_intervals_and_answers_no_attitude_inside_them() {
+    use sextant_bag::{BagWriter, Qos, WriterOptions};
+    use sextant_core::attitude::Attitude;
+    use sextant_core::sim::glare::GlareConfig;
+    use sextant_msgs::builtin_interfaces::Time;
+    use sextant_pipeline::environment::EnvironmentConfig;
+    use sextant_pipeline::sky_simulator::{SkySimulator, SkySimulatorConfig};
+    let dir = tempfile::tempdir().expect("tempdir");
+    let cfg = SkySimulatorConfig {
+        environment: EnvironmentConfig { enabled: true, ..Default::default() },
+        glare: GlareConfig { enabled: true, ..Default::default() },
+        ..Default::default()
+    };
+    let catalog = sextant_core::catalog::default_synthetic_catalog().expect("catalog");
+    let mut sim = SkySimulator::new(cfg, catalog).expect("simulator");
+    let att = Attitude::from_ra_dec_roll_deg(83.8, -1.2, 0.0).expect("attitude");
+    let bag = dir.path().join("orbit.mcap");
+    let mut w = BagWriter::create(&bag, &WriterOptions::default()).expect("bag");
+    let qos = Qos { reliable: true, transient_local: false, depth: 10 };
+    for k in 0..64u32 {
+        let t_s = f64::from(k) * 90.0;
+        let f = sim.render(Time::from_secs_f64(t_s).expect("stamp"), &att, [0.0; 3]).expect("render");
+        let ns = (t_s * 1e9) as u64;
+        w.write("/star_tracker/truth", qos, ns, &f.truth).expect("truth");
+        w.write("/star_tracker/camera_info", qos, ns, &f.camera_info).expect("camera info");
+        w.write("/star_tracker/image", qos, ns + 1, &f.image).expect("image");
+    }
+    w.finish().expect("finish");
+    let env_file = dir.path().join("environment.toml");
+    std::fs::write(&env_file, "[environment]\nenabled = true\n").expect("env file");
+    let eval = |extra: &[&str], out: &str| {
+        let out_dir = dir.path().join(out);
+        let mut args = vec![
+            "eval",
+            bag.to_str().expect("utf-8"),
+            "--algorithms",
+            "gauss_fit",
+            "--catalog",
+            "synthetic",
+            "--out",
+            out_dir.to_str().expect("utf-8"),
+        ];
+        args.extend_from_slice(extra);
+        let o = sextant(&args);
+        assert!(o.status.success(), "{}", stderr(&o));
+        String::from_utf8_lossy(&o.stdout).into_owned()
+    };
+    let with = eval(&["--environment", env_file.to_str().expect("utf-8")], "with");
+    let line = with.lines().find(|l| l.starts_with("gauss_fit: inside the blind intervals")).expect(&with);
+    let numbers: Vec<f64> =
+        line.split(|c: char| !(c.is_ascii_digit() || c == '.')).filter_map(|t| t.parse().ok()).collect();
+    // [answered inside, solved outside, outside, wrong, RMS]
+    let (inside, solved, outside, wrong, rms) = (numbers[0], numbers[1], numbers[2], numbers[3], numbers[4]);
+    assert!(with.contains("blind intervals (the boresight inside an exclusion cone"), "{with}");
+    assert!(with.lines().any(|l| l.contains(" s: ") && l.contains("earth")), "an Earth interval: {with}");
+    assert_eq!(inside, 0.0, "{line}");
+    assert_eq!(wrong, 0.0, "{line}");
+    assert!(outside >= 20.0 && solved >= 0.9 * outside, "{line}");
+    assert!(rms < 2.0, "{line}");
+    // Without the environment: the same frames, the attitudes biased by aberration.
+    let without = eval(&[], "without");
+    let line = without.lines().find(|l| l.starts_with("gauss_fit: inside the blind intervals")).expect(&without);
+    let rms_raw: f64 = line.rsplit("RMS ").next().and_then(|t| t.trim_end_matches('"').parse().ok()).expect(line);
+    assert!(rms_raw > 5.0, "uncorrected: {line}");
+    eprintln!(
+        "with the environment: {}\nwithout: {line}",
+        with.lines()
+            .filter(|l| l.contains("blind") || l.contains(" s: ") || l.starts_with("gauss_fit: inside"))
+            .collect::<Vec<_>>()
+            .join("\n")
+    );
+    // A bad environment file is a clear error naming it.
+    std::fs::write(&env_file, "[environment]\nenabled = true\nepoch_utc = \"soon\"\n").expect("env file");
+    let bad_out = dir.path().join("bad");
+    let o = sextant(&[
+        "eval",
+        bag.to_str().expect("utf-8"),
+        "--environment",
+        env_file.to_str().expect("utf-8"),
+        "--catalog",
+        "synthetic",
+        "--out",
+        bad_out.to_str().expect("utf-8"),
+    ]);
+    assert!(!o.status.success() && stderr(&o).contains("environment.epoch_utc"), "{}", stderr(&o));
+}

@@ -179,13 +179,15 @@ pub struct Replay {
 const REFUSALS_KEPT: usize = 5;
 
 /// Run every algorithm of `algorithms` over the recording's frames on `threads` threads,
-/// identifying with `catalog` and scoring against the truth. `frame_done` is called once per
+/// identifying with `catalog` (the estimator given `environment`: its aberration correction and
+/// exclusion cones, as live) and scoring against the truth. `frame_done` is called once per
 /// centroided frame (from the worker threads).
 pub fn run(
     rec: &Recording,
     algorithms: &[AlgorithmId],
     instrument: &InstrumentModel,
     catalog: &Catalog,
+    environment: &crate::environment::EnvironmentConfig,
     threads: usize,
     frame_done: &(dyn Fn() + Sync),
 ) -> Result<Replay> {
@@ -206,7 +208,12 @@ pub fn run(
     let mut out = Replay { results: vec![Vec::with_capacity(n); algorithms.len()], ..Default::default() };
     for (ai, alg) in algorithms.iter().enumerate() {
         let mut est = Estimator::new(
-            EstimatorConfig { camera: instrument.camera, use_camera_info: false, ..Default::default() },
+            EstimatorConfig {
+                camera: instrument.camera,
+                use_camera_info: false,
+                environment: environment.clone(),
+                ..Default::default()
+            },
             catalog.clone(),
         )?;
         for (fi, per_alg) in raw.iter().enumerate() {
@@ -264,4 +271,49 @@ fn centroid_frames(
         }
     });
     out
+}
+
+/// A run of consecutive frames (in stamp order) whose truth puts the boresight inside an
+/// exclusion cone: `SkyTruth.excluded_by`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BlindInterval {
+    /// First and last frame's stamp, s.
+    pub from_s: f64,
+    /// Last frame's stamp, s.
+    pub to_s: f64,
+    /// Frames in it.
+    pub frames: usize,
+    /// The bodies named, in order of first appearance (`sun`, `earth`, `moon`).
+    pub bodies: Vec<String>,
+}
+
+impl Recording {
+    /// The recording's blind intervals, from the truth of its frames (empty without truth or
+    /// without an environment in the simulator).
+    pub fn blind_intervals(&self) -> Vec<BlindInterval> {
+        let mut stamps: Vec<i64> = self.truth.keys().copied().collect();
+        stamps.sort_unstable();
+        let mut out: Vec<BlindInterval> = Vec::new();
+        let mut open = false;
+        for ns in stamps {
+            let t = &self.truth[&ns];
+            let s = ns as f64 * 1e-9;
+            if t.excluded_by.is_empty() {
+                open = false;
+                continue;
+            }
+            match out.last_mut() {
+                Some(b) if open => {
+                    b.to_s = s;
+                    b.frames += 1;
+                    if !b.bodies.contains(&t.excluded_by) {
+                        b.bodies.push(t.excluded_by.clone());
+                    }
+                }
+                _ => out.push(BlindInterval { from_s: s, to_s: s, frames: 1, bodies: vec![t.excluded_by.clone()] }),
+            }
+            open = true;
+        }
+        out
+    }
 }
