@@ -56,8 +56,9 @@ impl EarthState {
     }
 }
 
-/// The Earth (the Earth–Moon barycentre) at `tdb_jd`, a Julian date in TDB within 1800–2050 AD.
-pub fn earth_heliocentric(tdb_jd: f64) -> Result<EarthState> {
+/// Julian centuries of TDB from J2000 to `tdb_jd`, which must be within the analytic theories'
+/// range (1800–2050 AD).
+fn julian_centuries(tdb_jd: f64) -> Result<f64> {
     if !tdb_jd.is_finite() || !VALID_JD.contains(&tdb_jd) {
         return Err(Error::InvalidConfig {
             field: "ephemeris.tdb_jd",
@@ -65,7 +66,12 @@ pub fn earth_heliocentric(tdb_jd: f64) -> Result<EarthState> {
             expected: "a Julian date (TDB) between 2378496.5 and 2470172.5 (1800-2050 AD, the elements' range)",
         });
     }
-    let t = (tdb_jd - J2000_JD) / 36_525.0;
+    Ok((tdb_jd - J2000_JD) / 36_525.0)
+}
+
+/// The Earth (the Earth–Moon barycentre) at `tdb_jd`, a Julian date in TDB within 1800–2050 AD.
+pub fn earth_heliocentric(tdb_jd: f64) -> Result<EarthState> {
+    let t = julian_centuries(tdb_jd)?;
     let deg = std::f64::consts::PI / 180.0;
     // Standish Table 1, EM Bary: value at J2000 and rate per Julian century.
     let a_au = 1.000_002_61 + 0.000_005_62 * t;
@@ -102,16 +108,9 @@ pub fn earth_heliocentric(tdb_jd: f64) -> Result<EarthState> {
 /// precession (`crate::orbit::gcrf_from_mean_of_date`).
 ///
 /// Good enough for an exclusion cone of several degrees; a JPL file (`crate::spk`, DE421) is
-/// the accurate source. `tests/integration/ephemeris.rs` measures this model against DE421.
+/// the accurate source. `tests/integration/solar_system.rs` measures this model against DE421.
 pub fn moon_geocentric_low_precision(tdb_jd: f64) -> Result<Vector3<f64>> {
-    if !tdb_jd.is_finite() || !VALID_JD.contains(&tdb_jd) {
-        return Err(Error::InvalidConfig {
-            field: "ephemeris.tdb_jd",
-            value: format!("{tdb_jd}"),
-            expected: "a Julian date (TDB) between 2378496.5 and 2470172.5 (1800-2050 AD, the elements' range)",
-        });
-    }
-    let t = (tdb_jd - J2000_JD) / 36_525.0;
+    let t = julian_centuries(tdb_jd)?;
     let s = |a: f64, b: f64| (a + b * t).to_radians().sin();
     let c = |a: f64, b: f64| (a + b * t).to_radians().cos();
     let lon_deg = 218.32 + 481_267.881 * t + 6.29 * s(135.0, 477_198.87) - 1.27 * s(259.3, -413_335.36)

@@ -11,7 +11,7 @@
 //! - With [`Ephemeris::Analytic`] (no file needed) they are geometric, from the Earth–Moon
 //!   barycentre's Keplerian orbit and the Almanac's low-precision Moon
 //!   ([`crate::ephemeris`]), and the velocity is relative to the Sun. Accuracy, measured against
-//!   DE421 in `tests/integration/ephemeris.rs`: the Sun to ~30″, the Moon to ~0.3°, the
+//!   DE421 in `tests/integration/solar_system.rs`: the Sun to ~30″, the Moon to ~0.3°, the
 //!   velocity to ~30 m/s (0.02″ of aberration).
 //! - The Earth is a sphere of the equatorial radius (6378.137 km; the polar radius is 21 km
 //!   less, at most 0.2° of limb seen from 550 km) plus an atmosphere margin a caller chooses

@@ -15,7 +15,7 @@
 //!
 //! The core does no IO: [`Spk::parse`] takes the bytes, the caller reads the file
 //! (`sextant_core::ephemeris` documents where DE421 comes from). Both byte orders
-//! (`LTL-IEEE`, `BIG-IEEE`) are read. `tests/integration/ephemeris.rs` compares positions with
+//! (`LTL-IEEE`, `BIG-IEEE`) are read. `tests/integration/solar_system.rs` compares positions with
 //! skyfield reading the same file.
 
 use crate::error::{Error, Result};
