@@ -8,8 +8,11 @@
 //!    drawn Poisson (star shot noise).
 //! 2. Background electrons (`background_dn · gain`), constant or Poisson.
 //! 3. Dark current `dark_current_e_per_s · exposure_s`, constant or Poisson (with the background
-//!    shot-noise switch), plus the pixel's DSNU offset.
-//! 4. Hot pixels: a fixed random set of pixels gets `hot_pixel_e` extra electrons.
+//!    shot-noise switch), plus the pixel's DSNU offset. The rate doubles every `dark_doubling_c`
+//!    of sensor temperature above `dark_reference_c` ([`SensorEffects::dark_current_now_e_per_s`]).
+//! 4. Hot pixels: a fixed random set of pixels gets `hot_pixel_e` extra electrons; the set grows
+//!    with the radiation dose, keeping the pixels already hot
+//!    ([`SensorEffects::hot_pixel_fraction_now`]).
 //! 5. Gaussian read noise, then the ADC (floor, clamp to `2^bits − 1`).
 //!
 //! With every frame-only effect off, a star's pixels are exactly the window model's
@@ -51,6 +54,33 @@ pub struct SensorEffects {
     pub hot_pixel_e: f64,
     /// Seed of the fixed pattern (PRNU, DSNU, hot pixels): the same detector in every frame.
     pub fixed_pattern_seed: u64,
+    /// The sensor's temperature, °C: dark current is `dark_current_e_per_s` at
+    /// `dark_reference_c` and doubles every `dark_doubling_c` above it (halves below). Default
+    /// 20, the reference: no change.
+    pub sensor_temperature_c: f64,
+    /// The temperature `dark_current_e_per_s` is given at, °C. Default 20.
+    pub dark_reference_c: f64,
+    /// Dark current doubles every this many °C (silicon: 5–9). Default 6.
+    pub dark_doubling_c: f64,
+    /// Total ionising dose the detector has taken, krad(Si). Hot pixels grow with it: the
+    /// fraction is `hot_pixel_fraction + dose_krad · hot_pixel_fraction_per_krad`, and a pixel
+    /// hot at a lower dose stays hot at a higher one. Default 0.
+    pub dose_krad: f64,
+    /// New hot pixels per krad, fraction of the pixels (a model parameter to set from a
+    /// detector's irradiation data). Default 2e-5 (21 pixels of 1024x1024 per krad).
+    pub hot_pixel_fraction_per_krad: f64,
+}
+
+impl SensorEffects {
+    /// Dark current at the sensor's temperature, e⁻/s per pixel.
+    pub fn dark_current_now_e_per_s(&self) -> f64 {
+        self.dark_current_e_per_s * ((self.sensor_temperature_c - self.dark_reference_c) / self.dark_doubling_c).exp2()
+    }
+
+    /// The fraction of hot pixels at the detector's dose.
+    pub fn hot_pixel_fraction_now(&self) -> f64 {
+        (self.hot_pixel_fraction + self.dose_krad * self.hot_pixel_fraction_per_krad).min(1.0)
+    }
 }
 
 impl Default for SensorEffects {
@@ -62,6 +92,11 @@ impl Default for SensorEffects {
             hot_pixel_fraction: 0.0,
             hot_pixel_e: 20_000.0,
             fixed_pattern_seed: 0x5e17_a400,
+            sensor_temperature_c: 20.0,
+            dark_reference_c: 20.0,
+            dark_doubling_c: 6.0,
+            dose_krad: 0.0,
+            hot_pixel_fraction_per_krad: 2e-5,
         }
     }
 }
@@ -144,13 +179,14 @@ impl FixedPattern {
             }
             g
         });
-        let offset_e = (fx.dsnu_sigma_e > 0.0 || fx.hot_pixel_fraction > 0.0).then(|| {
+        let hot_fraction = fx.hot_pixel_fraction_now();
+        let offset_e = (fx.dsnu_sigma_e > 0.0 || hot_fraction > 0.0).then(|| {
             let mut o = Vec::with_capacity(w * h);
             for v in 0..h {
                 let mut rng = stream(fx.fixed_pattern_seed, &[1, v as u64]);
                 for _ in 0..w {
                     let z: f64 = rng.sample(StandardNormal);
-                    let hot = rng.random::<f64>() < fx.hot_pixel_fraction;
+                    let hot = rng.random::<f64>() < hot_fraction;
                     o.push((fx.dsnu_sigma_e * z + if hot { fx.hot_pixel_e } else { 0.0 }) as f32);
                 }
             }
@@ -163,7 +199,7 @@ impl FixedPattern {
     pub fn hot_pixels(&self, model: &FrameModel) -> Vec<(usize, usize)> {
         let w = model.camera.width_px as usize;
         match &self.offset_e {
-            Some(o) if model.effects.hot_pixel_fraction > 0.0 => o
+            Some(o) if model.effects.hot_pixel_fraction_now() > 0.0 => o
                 .iter()
                 .enumerate()
                 .filter(|(_, &e)| f64::from(e) > 0.5 * model.effects.hot_pixel_e)
@@ -210,6 +246,19 @@ impl FrameModel {
             (fx.dsnu_sigma_e >= 0.0, "frame.effects.dsnu_sigma_e", fx.dsnu_sigma_e),
             ((0.0..=1.0).contains(&fx.hot_pixel_fraction), "frame.effects.hot_pixel_fraction", fx.hot_pixel_fraction),
             (fx.hot_pixel_e >= 0.0, "frame.effects.hot_pixel_e", fx.hot_pixel_e),
+            (
+                (-100.0..=150.0).contains(&fx.sensor_temperature_c),
+                "frame.effects.sensor_temperature_c",
+                fx.sensor_temperature_c,
+            ),
+            ((-100.0..=150.0).contains(&fx.dark_reference_c), "frame.effects.dark_reference_c", fx.dark_reference_c),
+            ((0.5..=50.0).contains(&fx.dark_doubling_c), "frame.effects.dark_doubling_c", fx.dark_doubling_c),
+            (fx.dose_krad >= 0.0, "frame.effects.dose_krad", fx.dose_krad),
+            (
+                (0.0..=1.0).contains(&fx.hot_pixel_fraction_per_krad),
+                "frame.effects.hot_pixel_fraction_per_krad",
+                fx.hot_pixel_fraction_per_krad,
+            ),
         ] {
             check(ok && value.is_finite(), field, value, "finite and in range (see SensorEffects)")?;
         }
@@ -311,7 +360,7 @@ impl FrameModel {
         }
         let sensor = &self.sensor;
         let bkg_e = sensor.background_dn * sensor.gain_e_per_dn;
-        let dark_e = self.effects.dark_current_e_per_s * self.exposure_s;
+        let dark_e = self.effects.dark_current_now_e_per_s() * self.exposure_s;
         let floor_e = bkg_e + dark_e;
         let shot_floor = sensor.background_shot_noise;
         let mut dn = vec![0u16; w * h];
@@ -385,6 +434,38 @@ mod tests {
     fn quiet(model: &mut FrameModel) {
         model.sensor.star_shot_noise = false;
         model.sensor.read_noise_e = 0.0;
+    }
+
+    /// Dark current doubles every `dark_doubling_c`; hot pixels grow with dose and keep the
+    /// ones already hot; the defaults change nothing.
+    #[test]
+    fn dark_current_follows_temperature_and_hot_pixels_grow_with_dose() {
+        let fx = SensorEffects { dark_current_e_per_s: 50.0, ..Default::default() };
+        assert_eq!(fx.dark_current_now_e_per_s(), 50.0);
+        let warm = SensorEffects { sensor_temperature_c: 32.0, ..fx };
+        assert!((warm.dark_current_now_e_per_s() - 200.0).abs() < 1e-9);
+        let cold = SensorEffects { sensor_temperature_c: 14.0, ..fx };
+        assert!((cold.dark_current_now_e_per_s() - 25.0).abs() < 1e-9);
+        // A 10 s exposure: 500 e- of dark at 20 °C, 2000 e- at 32 °C: 15 DN more.
+        let mut fm = FrameModel { exposure_s: 10.0, effects: fx, ..Default::default() };
+        quiet(&mut fm);
+        let base = fm.render(&[], &FixedPattern::new(&fm), 1, 0).unwrap().dn[0];
+        fm.effects = warm;
+        let hot = fm.render(&[], &FixedPattern::new(&fm), 1, 0).unwrap().dn[0];
+        assert_eq!(hot - base, 15, "{base} -> {hot}");
+        // Dose: 1e-4 + 50 krad x 2e-5 = 1.1e-3 of 1,048,576 pixels, ~1153 (binomial sigma 34).
+        let fresh = FrameModel {
+            effects: SensorEffects { hot_pixel_fraction: 1e-4, ..Default::default() },
+            ..Default::default()
+        };
+        let dosed = FrameModel { effects: SensorEffects { dose_krad: 50.0, ..fresh.effects }, ..fresh };
+        let (a, b) = (FixedPattern::new(&fresh).hot_pixels(&fresh), FixedPattern::new(&dosed).hot_pixels(&dosed));
+        let expected = 1.1e-3 * 1_048_576.0;
+        assert!((b.len() as f64 - expected).abs() < 5.0 * expected.sqrt(), "{} hot pixels vs {expected}", b.len());
+        assert!(a.iter().all(|p| b.contains(p)), "the pixels hot before stay hot");
+        let bad =
+            FrameModel { effects: SensorEffects { dark_doubling_c: 0.0, ..Default::default() }, ..Default::default() };
+        assert!(bad.validate().unwrap_err().to_string().contains("dark_doubling_c"));
     }
 
     /// A map of zeros changes no byte; a map adds its level to the background, with its shot
