@@ -138,10 +138,10 @@ fn load_environment(path: &std::path::Path) -> Result<sextant_pipeline::environm
 /// The blind intervals of the recording and what each algorithm answered inside and outside
 /// them: a report section and the printed lines.
 fn blind_report(algorithms: &[AlgorithmId], bag: &Recording, results: &[Vec<Option<FrameResult>>]) -> Option<String> {
-    let intervals = bag.blind_intervals();
     if !bag.truth.values().any(|t| t.environment) {
         return None;
     }
+    let intervals = bag.blind_intervals();
     let mut out = String::new();
     let blind_frames: usize = intervals.iter().map(|b| b.frames).sum();
     let _ = writeln!(

@@ -86,6 +86,18 @@ pub struct KeplerElements {
     pub mean_anomaly_rad: f64,
 }
 
+/// Two-body mean motion at semi-major axis `a_m`, rad/s.
+fn mean_motion_rad_s(a_m: f64) -> f64 {
+    (EARTH_MU_M3_S2 / (a_m * a_m * a_m)).sqrt()
+}
+
+/// `k = 1.5 J2 (R / p)² n`, the scale of J2's secular rates for semi-major axis `a_m` and
+/// eccentricity `e` (p the semi-latus rectum), rad/s: the node turns at `-k cos i`.
+fn j2_rate_rad_s(a_m: f64, e: f64) -> f64 {
+    let p = a_m * (1.0 - e * e);
+    1.5 * EARTH_J2 * (EARTH_EQUATORIAL_RADIUS_M / p).powi(2) * mean_motion_rad_s(a_m)
+}
+
 /// A Keplerian orbit with optional J2 secular drift (module documentation).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct KeplerOrbit {
@@ -115,10 +127,9 @@ impl KeplerOrbit {
             a / 1e3,
             "a perigee a(1 - e) above the Earth's equatorial radius, 6378.137 km",
         )?;
-        let n = (EARTH_MU_M3_S2 / (a * a * a)).sqrt();
+        let n = mean_motion_rad_s(a);
         let (raan_rate, argp_rate, m_rate) = if j2 {
-            let p = a * (1.0 - e * e);
-            let k = 1.5 * EARTH_J2 * (EARTH_EQUATORIAL_RADIUS_M / p).powi(2) * n;
+            let k = j2_rate_rad_s(a, e);
             let s2 = i.sin().powi(2);
             (-k * i.cos(), k * (2.0 - 2.5 * s2), n + k * (1.0 - e * e).sqrt() * (1.0 - 1.5 * s2))
         } else {
@@ -367,9 +378,8 @@ pub fn sun_synchronous(epoch: Epoch, altitude_km: f64, ltan_hours: f64) -> Resul
     )?;
     check(ltan_hours.is_finite() && (0.0..24.0).contains(&ltan_hours), "orbit.ltan_hours", ltan_hours, "0 <= h < 24")?;
     let a = EARTH_EQUATORIAL_RADIUS_M + altitude_km * 1e3;
-    let n = (EARTH_MU_M3_S2 / (a * a * a)).sqrt();
-    let k = 1.5 * EARTH_J2 * (EARTH_EQUATORIAL_RADIUS_M / a).powi(2) * n;
-    let inclination_rad = (-SUN_SYNCHRONOUS_NODE_RATE_RAD_S / k).acos();
+    // The node turns at -k cos i ([`KeplerOrbit::new`]): the inclination that makes it the Sun's rate.
+    let inclination_rad = (-SUN_SYNCHRONOUS_NODE_RATE_RAD_S / j2_rate_rad_s(a, 0.0)).acos();
     // The mean Sun's right ascension at the epoch: the Sun's direction from the analytic ephemeris.
     let sun = crate::ephemeris::earth_heliocentric(crate::time::tdb_jd(epoch))?.sun_direction();
     let sun_ra = sun.y.atan2(sun.x);

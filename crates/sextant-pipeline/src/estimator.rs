@@ -13,6 +13,7 @@ use sextant_core::camera::Camera;
 use sextant_core::catalog::Catalog;
 use sextant_core::measure::identify::{
     correct_aberration, identify, propagate, rate_between, Database, IdentifyConfig, Mode, Observed,
+    LOST_IN_SPACE_MIN_STARS,
 };
 use sextant_msgs::builtin_interfaces::Time;
 use sextant_msgs::sensor_msgs::{CameraInfo, Imu};
@@ -96,7 +97,7 @@ pub struct Estimator {
     gyro: Gyro,
     /// Frames whose tracking prior was propagated by the gyro.
     gyro_propagations: u64,
-    /// The orbit the aberration correction takes its velocity from.
+    /// The orbit the aberration correction takes its velocity from, and the exclusion cones.
     environment: Option<Environment>,
 }
 
@@ -232,7 +233,9 @@ impl Estimator {
         let mut found = identify(&self.db, &self.catalog, &obs, prior.as_ref());
         let mut invalid_reason = match &found {
             Some(_) => String::new(),
-            None if obs.len() < 4 => format!("{} clean stars: too few to identify (4 needed)", obs.len()),
+            None if obs.len() < LOST_IN_SPACE_MIN_STARS => {
+                format!("{} clean stars: too few to identify ({LOST_IN_SPACE_MIN_STARS} needed)", obs.len())
+            }
             None => format!("no identification among {} clean stars", obs.len()),
         };
         let mut aberration_velocity = None;

@@ -178,11 +178,17 @@ impl SkySimulator {
     /// Render the frame at `stamp` (mid-exposure) for `attitude` turning at `rate_sensor_rad_s`.
     pub fn render(&mut self, stamp: Time, attitude: &Attitude, rate_sensor_rad_s: [f64; 3]) -> Result<SimFrame> {
         let model = &self.cfg.model;
-        let moment = self.environment.as_ref().map(|env| env.at(stamp)).transpose()?;
-        let vantage = match (&self.environment, &moment) {
-            (Some(env), Some(m)) => env.vantage(m),
-            _ => Vantage::default(),
+        // The environment at this frame: the moment and the bodies' angles from the boresight,
+        // once for the vantage, the glare and the truth.
+        let scene = match &self.environment {
+            Some(env) => {
+                let m = env.at(stamp)?;
+                let angles = env.angles(&m, &attitude.boresight_icrf().into_inner());
+                Some((env, m, angles))
+            }
+            None => None,
         };
+        let vantage = scene.as_ref().map_or_else(Vantage::default, |(env, m, _)| env.vantage(m));
         let view = stars_seen_from(
             &self.catalog,
             model,
@@ -194,19 +200,16 @@ impl SkySimulator {
         )?;
         let truth_stars = view.stars;
         let pixel: Vec<_> = truth_stars.iter().map(|t| t.pixel_star()).collect();
-        let glare = match &moment {
-            Some(m) if self.cfg.glare.enabled => {
+        let glare = match &scene {
+            Some((env, m, angles)) if self.cfg.glare.enabled => {
                 let to_sensor = attitude.sensor_from_inertial();
                 let b = &m.bodies;
-                let eclipsed = b.occulted(&b.sun_m.normalize(), 0.0);
-                let atmosphere_m = self.environment.as_ref().map_or(0.0, |e| e.atmosphere_m());
-                let cones = self.cfg.environment.exclusion;
                 let sources = GlareSources {
-                    sun_sensor: (!eclipsed).then(|| to_sensor * b.sun_m.normalize()),
+                    sun_sensor: (!angles.sun_eclipsed).then(|| to_sensor * b.sun_m.normalize()),
                     moon_sensor: to_sensor * b.moon_m.normalize(),
-                    earth_sensor: (to_sensor * b.earth_m.normalize(), b.earth_angular_radius_rad(atmosphere_m)),
+                    earth_sensor: (to_sensor * b.earth_m.normalize(), b.earth_angular_radius_rad(env.atmosphere_m())),
                 };
-                glare_dn(&model.camera, &self.cfg.glare, &cones, &sources, model.sensor.adc_max_dn())?
+                glare_dn(&model.camera, &self.cfg.glare, env.exclusion(), &sources, model.sensor.adc_max_dn())?
             }
             _ => None,
         };
@@ -240,8 +243,7 @@ impl SkySimulator {
                 .collect(),
             ..Default::default()
         };
-        if let (Some(env), Some(m)) = (&self.environment, &moment) {
-            let angles = env.angles(m, &attitude.boresight_icrf().into_inner());
+        if let Some((env, m, angles)) = &scene {
             truth.environment = true;
             truth.epoch_utc = m.epoch.to_string();
             truth.position_gcrf_m = <[f64; 3]>::from(m.state.position_m).into();
@@ -254,7 +256,7 @@ impl SkySimulator {
             truth.sun_eclipsed = angles.sun_eclipsed;
             truth.stars_occulted = view.occulted as u32;
             truth.excluded_by =
-                env.exclusion().excluded_by(&angles).map(|e| e.body.name().to_string()).unwrap_or_default();
+                env.exclusion().excluded_by(angles).map(|e| e.body.name().to_string()).unwrap_or_default();
         }
         self.frame_index += 1;
         Ok(SimFrame {

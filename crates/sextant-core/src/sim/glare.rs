@@ -160,7 +160,7 @@ pub fn glare_dn(
         }
     }
     let (earth, earth_radius) = src.earth_sensor;
-    let earth_in_field = earth.z > -1.0 && earth.angle(&Vector3::z()) - earth_radius < camera.half_diagonal_fov_rad();
+    let earth_in_field = earth.angle(&Vector3::z()) - earth_radius < camera.half_diagonal_fov_rad();
     if peak < 0.01 && discs.is_empty() && !earth_in_field {
         return Ok(None);
     }

@@ -601,10 +601,13 @@ fn residuals(obs: &[Observed], sol: &AttitudeSolution, used: &[Match]) -> Vec<f6
     used.iter().map(|&(i, _, r)| (a * obs[i].direction_sensor).angle(&r) * crate::units::ARCSEC_PER_RAD).collect()
 }
 
+/// Fewest clean stars lost in space works with: one pattern of four.
+pub const LOST_IN_SPACE_MIN_STARS: usize = 4;
+
 /// Lost-in-space identification. `None` when no candidate passes verification.
 pub fn lost_in_space(db: &Database, catalog: &Catalog, obs: &[Observed]) -> Option<Identification> {
     let cfg = &db.cfg;
-    if obs.len() < 4 || obs.iter().any(|o| !o.direction_sensor.iter().all(|c| c.is_finite())) {
+    if obs.len() < LOST_IN_SPACE_MIN_STARS || obs.iter().any(|o| !o.direction_sensor.iter().all(|c| c.is_finite())) {
         return None;
     }
     let mut order: Vec<usize> = (0..obs.len()).collect();
