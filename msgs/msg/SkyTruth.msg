@@ -21,3 +21,9 @@ float64 earth_limb_angle_deg        # boresight to the Earth's limb (with the at
 bool sun_eclipsed                   # the spacecraft is in the Earth's shadow
 uint32 stars_occulted               # stars in the field hidden by the Earth (not rendered)
 string excluded_by                  # "sun", "earth" or "moon": the boresight is inside that exclusion cone; "" otherwise
+
+# Detector effects of the frame (zero when off).
+float64 particle_flux_per_cm2_s     # the particle flux the frame was exposed to ([radiation]; the SAA's inside it)
+bool in_saa                         # the sub-satellite point is inside the South Atlantic Anomaly box
+uint32 particle_hits                # particle tracks drawn on the frame
+float64 row_time_s                  # rolling-shutter row time (0: global shutter); stars are drawn at their row's instant

@@ -6,6 +6,7 @@ uint32 FLAG_MERGED=4
 uint32 FLAG_EDGE=8
 uint32 FLAG_CENTROID_FAILED=16
 uint32 FLAG_FAINT=32
+uint32 FLAG_PARTICLE=64
 
 float64 u_px                        # centroid, column (pixel centre convention)
 float64 v_px                        # centroid, row

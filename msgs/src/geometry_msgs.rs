@@ -229,3 +229,37 @@ crate::ros_message!(
     "../defs/geometry_msgs/PoseWithCovarianceStamped.msg",
     [Header, PoseWithCovariance]
 );
+
+/// `geometry_msgs/msg/Twist`: linear (m/s) and angular (rad/s) velocity.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Twist {
+    /// Linear velocity.
+    pub linear: Vector3,
+    /// Angular velocity.
+    pub angular: Vector3,
+}
+
+/// `geometry_msgs/msg/TwistWithCovariance`: a twist and its 6x6 row-major covariance.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TwistWithCovariance {
+    /// The twist.
+    pub twist: Twist,
+    /// 6x6 row-major covariance over (vx, vy, vz, wx, wy, wz).
+    #[serde(with = "fixed_array_36")]
+    pub covariance: [f64; 36],
+}
+
+impl Default for TwistWithCovariance {
+    fn default() -> Self {
+        TwistWithCovariance { twist: Twist::default(), covariance: [0.0; 36] }
+    }
+}
+
+crate::ros_message!(Twist, "geometry_msgs", "Twist", "../defs/geometry_msgs/Twist.msg", [Vector3]);
+crate::ros_message!(
+    TwistWithCovariance,
+    "geometry_msgs",
+    "TwistWithCovariance",
+    "../defs/geometry_msgs/TwistWithCovariance.msg",
+    [Twist]
+);

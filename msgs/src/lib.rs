@@ -4,7 +4,7 @@
 //! * [`sextant`]: the `sextant_msgs` interface package (`msgs/msg/*.msg`, built by `colcon` for
 //!   ROS 2 users).
 //! * [`builtin_interfaces`], [`std_msgs`], [`sensor_msgs`], [`geometry_msgs`], [`rosgraph_msgs`],
-//!   [`tf2_msgs`], [`diagnostic_msgs`]: the
+//!   [`tf2_msgs`], [`diagnostic_msgs`], [`nav_msgs`]: the
 //!   standard types Sextant uses, with their definitions in `msgs/defs/`.
 //!
 //! Every type implements [`RosMessage`]: its ROS name (`package/msg/Name`, the one place that holds
@@ -17,6 +17,7 @@
 pub mod builtin_interfaces;
 pub mod diagnostic_msgs;
 pub mod geometry_msgs;
+pub mod nav_msgs;
 pub mod rosgraph_msgs;
 pub mod sensor_msgs;
 pub mod sextant;
@@ -121,6 +122,9 @@ pub fn all_definitions() -> Vec<(String, &'static str)> {
         entry::<geometry_msgs::TransformStamped>(),
         entry::<geometry_msgs::PoseWithCovariance>(),
         entry::<geometry_msgs::PoseWithCovarianceStamped>(),
+        entry::<geometry_msgs::Twist>(),
+        entry::<geometry_msgs::TwistWithCovariance>(),
+        entry::<nav_msgs::Odometry>(),
         entry::<tf2_msgs::TFMessage>(),
         entry::<diagnostic_msgs::KeyValue>(),
         entry::<diagnostic_msgs::DiagnosticStatus>(),

@@ -60,6 +60,14 @@ pub struct SkyTruth {
     pub stars_occulted: u32,
     /// `sun`, `earth` or `moon` when the boresight is inside that exclusion cone; empty otherwise.
     pub excluded_by: String,
+    /// The particle flux the frame was exposed to, per cm² per s (0: no radiation).
+    pub particle_flux_per_cm2_s: f64,
+    /// The sub-satellite point is inside the South Atlantic Anomaly box.
+    pub in_saa: bool,
+    /// Particle tracks drawn on the frame.
+    pub particle_hits: u32,
+    /// Rolling-shutter row time, s (0: global shutter).
+    pub row_time_s: f64,
 }
 
 /// `sextant_msgs/msg/StarObservation`: one detected, centroided star.
@@ -98,15 +106,18 @@ impl StarObservation {
     pub const FLAG_CENTROID_FAILED: u32 = 16;
     /// Below the reliable-detection threshold.
     pub const FLAG_FAINT: u32 = 32;
+    /// Narrower than any star: a particle track (cosmic ray, proton).
+    pub const FLAG_PARTICLE: u32 = 64;
     /// Every flag with its `.msg` constant name, in bit order (tied to the detector's own
     /// `sextant_core::measure::detect::flags::ALL` by a test in sextant-pipeline).
-    pub const FLAGS: [(&'static str, u32); 6] = [
+    pub const FLAGS: [(&'static str, u32); 7] = [
         ("FLAG_HOT_PIXEL", Self::FLAG_HOT_PIXEL),
         ("FLAG_SATURATED", Self::FLAG_SATURATED),
         ("FLAG_MERGED", Self::FLAG_MERGED),
         ("FLAG_EDGE", Self::FLAG_EDGE),
         ("FLAG_CENTROID_FAILED", Self::FLAG_CENTROID_FAILED),
         ("FLAG_FAINT", Self::FLAG_FAINT),
+        ("FLAG_PARTICLE", Self::FLAG_PARTICLE),
     ];
 }
 

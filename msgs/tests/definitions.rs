@@ -130,6 +130,9 @@ fn every_struct_matches_its_msg_field_by_field() {
     errors.extend(check::<geometry_msgs::TransformStamped>());
     errors.extend(check::<geometry_msgs::PoseWithCovariance>());
     errors.extend(check::<geometry_msgs::PoseWithCovarianceStamped>());
+    errors.extend(check::<geometry_msgs::Twist>());
+    errors.extend(check::<geometry_msgs::TwistWithCovariance>());
+    errors.extend(check::<nav_msgs::Odometry>());
     errors.extend(check::<tf2_msgs::TFMessage>());
     errors.extend(check::<diagnostic_msgs::KeyValue>());
     errors.extend(check::<diagnostic_msgs::DiagnosticStatus>());
@@ -141,7 +144,7 @@ fn every_struct_matches_its_msg_field_by_field() {
     errors.extend(check::<sextant::AttitudeSolution>());
     errors.extend(check::<sextant::AttitudeError>());
     errors.extend(check::<sextant::CentroidError>());
-    assert_eq!(all_definitions().len(), 29, "a type was added: check it here too");
+    assert_eq!(all_definitions().len(), 32, "a type was added: check it here too");
     assert!(errors.is_empty(), "\n{}", errors.join("\n"));
 }
 
@@ -185,6 +188,7 @@ fn constants_match_the_rust_constants() {
         ("FLAG_EDGE", S::FLAG_EDGE),
         ("FLAG_CENTROID_FAILED", S::FLAG_CENTROID_FAILED),
         ("FLAG_FAINT", S::FLAG_FAINT),
+        ("FLAG_PARTICLE", S::FLAG_PARTICLE),
     ];
     let msg = consts(S::DEFINITION);
     assert_eq!(msg.len(), rust_flags.len());

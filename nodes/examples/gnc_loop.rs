@@ -19,11 +19,24 @@
 //! streaks from it and the estimator tracks by it. Without, both estimate the rate themselves
 //! (from the frame's streaks, from consecutive solutions).
 //!
+//! With `--orbit` the loop flies one orbit of the sun-synchronous LEO preset (550 km, LTAN
+//! 10:30, epoch 2026-03-20T12:00:00 UTC) that it propagates itself and publishes on
+//! `orbit/odometry` (`nav_msgs/Odometry` in `gcrf`; the simulator and the estimator run with
+//! `environment.orbit.kind = "external"`). A frame every 60 s (96 frames: 95.6 min); between
+//! frames the controller runs at 10 Hz on the estimate propagated by the gyro, as an attitude
+//! control system does between star-tracker updates. The spacecraft holds Orion's belt
+//! (RA 83.8°, Dec −1.2°) for the first half of the orbit, where the Earth passes in front, and
+//! slews to RA 25°, Dec 0° (25° from the equinox Sun) for the second, inside the Sun's
+//! exclusion cone: the estimator answers `valid = false` with the reason, the loop flies on
+//! the gyro. Writes `DIR/gnc_orbit.csv` (per frame: the target, the truth's and the estimate's
+//! angles, validity and the estimator's reason) and `DIR/gnc_orbit.png`.
+//!
 //! ```text
-//! launch-scripts/gnc-loop [--isolated] [--steps N] [--gyro] [--out DIR]
+//! launch-scripts/gnc-loop [--isolated] [--steps N] [--gyro] [--orbit] [--out DIR]
 //! ```
-//! (starts the nodes, then this program: `gnc_loop --steps N [--gyro] --out DIR`). Writes `DIR/gnc_loop.csv`
-//! and `DIR/gnc_loop.png` (angle to target, true and estimated; body rate; estimation error).
+//! (starts the nodes, then this program: `gnc_loop --steps N [--gyro] [--orbit] --out DIR`). Writes
+//! `DIR/gnc_loop.csv` and `DIR/gnc_loop.png` (angle to target, true and estimated; body rate;
+//! estimation error).
 
 use anyhow::{bail, Context, Result};
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
@@ -34,6 +47,7 @@ use ros2_client::NodeOptions;
 use sextant_core::attitude::Attitude;
 use sextant_msgs::builtin_interfaces::Time;
 use sextant_msgs::geometry_msgs::QuaternionStamped;
+use sextant_msgs::nav_msgs::Odometry;
 use sextant_msgs::sensor_msgs::Imu;
 use sextant_msgs::sextant::AttitudeSolution;
 use sextant_msgs::std_msgs::Header;
@@ -140,29 +154,38 @@ fn plot(rows: &[Row], path: &std::path::Path) -> Result<()> {
 fn main() -> Result<()> {
     init_logging(Some("warn"));
     let mut args = std::env::args().skip(1);
-    let (mut steps, mut out, mut publish_gyro) = (300u32, PathBuf::from("runs/gnc_loop"), false);
+    let (mut steps, mut out, mut publish_gyro, mut orbit) = (None, PathBuf::from("runs/gnc_loop"), false, false);
     while let Some(a) = args.next() {
         match a.as_str() {
-            "--steps" => steps = args.next().context("--steps N")?.parse().context("--steps")?,
+            "--steps" => steps = Some(args.next().context("--steps N")?.parse::<u32>().context("--steps")?),
             "--out" => out = PathBuf::from(args.next().context("--out DIR")?),
             "--gyro" => publish_gyro = true,
-            other => bail!("unknown argument {other} (--steps N, --gyro, --out DIR)"),
+            "--orbit" => orbit = true,
+            other => bail!("unknown argument {other} (--steps N, --gyro, --orbit, --out DIR)"),
         }
     }
+    let steps = steps.unwrap_or(if orbit { ORBIT_FRAMES } else { 300 });
     std::fs::create_dir_all(&out)?;
     let mut ros = RosNode::start(Names::new("/", "gnc_loop", vec![])?, NodeOptions::new())?;
     let command = ros.publisher_on::<QuaternionStamped>(&graph::ATTITUDE_COMMAND)?;
     let imu = ros.publisher_on::<Imu>(&graph::IMU)?;
     let attitude = ros.subscribe_to::<AttitudeSolution>(&graph::ATTITUDE)?;
-    // Wait for the simulator's command reader, then a moment for the rest of the graph.
+    let odometry = if orbit { Some(ros.publisher_on::<Odometry>(&graph::ODOMETRY)?) } else { None };
+    // Wait for the simulator's command reader (with --orbit, the simulator's and the estimator's
+    // odometry readers too), then a moment for the rest of the graph.
     let t0 = Instant::now();
-    while ros.node.subscription_count("/attitude/command") == 0 {
+    while ros.node.subscription_count("/attitude/command") == 0
+        || (orbit && ros.node.subscription_count("/orbit/odometry") < 2)
+    {
         if t0.elapsed() > Duration::from_secs(20) {
-            bail!("no sky simulator (lockstep) on /attitude/command after 20 s");
+            bail!("no sky simulator (lockstep) on /attitude/command (or no simulator and estimator on /orbit/odometry with --orbit) after 20 s");
         }
         std::thread::sleep(Duration::from_millis(50));
     }
     std::thread::sleep(Duration::from_millis(500));
+    if let Some(odometry) = odometry {
+        return run_orbit(&odometry, &command, &imu, &attitude, steps, publish_gyro, &out);
+    }
 
     let dt = 0.1;
     let j = Matrix3::from_diagonal(&Vector3::new(10.0, 12.0, 8.0)); // kg m²
@@ -261,6 +284,227 @@ fn main() -> Result<()> {
         rms(false),
         rows[0].true_to_target_deg,
         last.true_to_target_deg,
+        out.display()
+    );
+    Ok(())
+}
+
+/// What the estimator said of one `--orbit` frame, for the plot.
+#[derive(Clone, Copy, PartialEq)]
+enum Status {
+    Solved,
+    Earth,
+    Sun,
+    /// Too few stars or no identification (the Earth's disc or the glare took them).
+    NoStars,
+}
+
+impl Status {
+    fn of(sol: &AttitudeSolution) -> Status {
+        match () {
+            _ if sol.valid => Status::Solved,
+            _ if sol.invalid_reason.contains("Earth") => Status::Earth,
+            _ if sol.invalid_reason.contains("Sun") => Status::Sun,
+            _ => Status::NoStars,
+        }
+    }
+}
+
+/// `--orbit`'s plot: the pointing error (truth to target) and Sextant's estimation error over
+/// the orbit, and a strip of what the estimator answered per frame.
+fn plot_orbit(rows: &[(Row, Status)], path: &std::path::Path) -> Result<()> {
+    let font = include_bytes!("../../crates/sextant-cli/assets/DejaVuSans.ttf");
+    plotters::style::register_font("sans-serif", FontStyle::Normal, font).map_err(|_| anyhow::anyhow!("font"))?;
+    let root = BitMapBackend::new(path, (1000, 700)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let (top, bottom) = root.split_vertically(480);
+    let t_max = rows.last().map(|r| r.0.t / 60.0).unwrap_or(1.0) + 1.0;
+    let e_max = rows.iter().map(|(r, _)| (r.true_to_target_deg * 3600.0).max(r.error_arcsec)).fold(1.0, f64::max) * 1.1;
+    let mut c = ChartBuilder::on(&top)
+        .caption("One LEO orbit: pointing and estimation", ("sans-serif", 22))
+        .margin(10)
+        .x_label_area_size(35)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.0..t_max, 0.0..e_max)?;
+    c.configure_mesh().x_desc("time, min").y_desc("arcsec").draw()?;
+    let light_blue = RGBColor(120, 160, 255);
+    c.draw_series(LineSeries::new(
+        rows.iter().map(|(r, _)| (r.t / 60.0, r.true_to_target_deg * 3600.0)),
+        light_blue.stroke_width(3),
+    ))?
+    .label("pointing error (truth to target; the gyro carries the estimate while blind)")
+    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], light_blue.stroke_width(3)));
+    c.draw_series(
+        rows.iter().filter(|(r, _)| r.valid).map(|(r, _)| Circle::new((r.t / 60.0, r.error_arcsec), 3, RED.filled())),
+    )?
+    .label("Sextant's estimation error (solved frames)")
+    .legend(|(x, y)| Circle::new((x + 10, y), 3, RED.filled()));
+    c.configure_series_labels().border_style(BLACK).background_style(WHITE).draw()?;
+    let mut s = ChartBuilder::on(&bottom)
+        .caption("What the estimator answered", ("sans-serif", 20))
+        .margin(10)
+        .x_label_area_size(35)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.0..t_max, 0.0..4.0)?;
+    s.configure_mesh().x_desc("time, min").disable_y_mesh().y_labels(0).draw()?;
+    let colour = |st: Status| match st {
+        Status::Solved => RGBColor(40, 160, 60),
+        Status::Earth => RGBColor(60, 90, 200),
+        Status::Sun => RGBColor(230, 160, 0),
+        Status::NoStars => RGBColor(150, 150, 150),
+    };
+    for (name, st, lane) in [
+        ("solved", Status::Solved, 3.0),
+        ("refused: Earth's cone", Status::Earth, 2.0),
+        ("refused: Sun's cone", Status::Sun, 1.0),
+        ("too few stars (Earth's disc, glare)", Status::NoStars, 0.0),
+    ] {
+        let c = colour(st);
+        s.draw_series(
+            rows.iter()
+                .filter(|(_, x)| *x == st)
+                .map(|(r, _)| Rectangle::new([(r.t / 60.0, lane + 0.15), (r.t / 60.0 + 1.0, lane + 0.85)], c.filled())),
+        )?
+        .label(name)
+        .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 15, y + 5)], c.filled()));
+    }
+    s.configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .border_style(BLACK)
+        .background_style(WHITE)
+        .draw()?;
+    root.present()?;
+    Ok(())
+}
+
+/// Frames of one orbit of the preset (95.6 min at 60 s).
+const ORBIT_FRAMES: u32 = 96;
+/// Seconds between star-tracker frames in `--orbit`.
+const ORBIT_FRAME_INTERVAL_S: f64 = 60.0;
+/// The control step between frames, s.
+const CONTROL_STEP_S: f64 = 0.1;
+
+/// Wait for Sextant's attitude with `stamp` (older ones are skipped).
+fn answer_for(attitude: &ros2_client::Subscription<AttitudeSolution>, stamp: Time) -> Result<AttitudeSolution> {
+    let waited = Instant::now();
+    while waited.elapsed() < Duration::from_secs(10) {
+        match attitude.take() {
+            Ok(Some((a, _))) if a.header.stamp == stamp => return Ok(a),
+            Ok(Some(_)) => {}
+            Ok(None) => std::thread::sleep(Duration::from_micros(200)),
+            Err(e) => bail!("reading the attitude: {e:?}"),
+        }
+    }
+    bail!("no attitude for t = {:.1} s within 10 s (is the graph running?)", stamp.as_secs_f64())
+}
+
+/// `--orbit` (module documentation).
+fn run_orbit(
+    odometry: &ros2_client::Publisher<Odometry>,
+    command: &ros2_client::Publisher<QuaternionStamped>,
+    imu: &ros2_client::Publisher<Imu>,
+    attitude: &ros2_client::Subscription<AttitudeSolution>,
+    frames: u32,
+    publish_gyro: bool,
+    out: &std::path::Path,
+) -> Result<()> {
+    use sextant_core::time::{parse_utc, ScenarioClock};
+    use sextant_pipeline::odometry::odometry_from_state;
+    // The orbit, propagated here: the simulator's and the estimator's preset, given to them as
+    // odometry (they run with an external orbit).
+    let epoch = parse_utc("2026-03-20T12:00:00")?;
+    let clock = ScenarioClock::new(epoch);
+    let orbit = sextant_core::orbit::sun_synchronous(epoch, 550.0, 10.5)?;
+    let j = Matrix3::from_diagonal(&Vector3::new(10.0, 12.0, 8.0));
+    let (kp, kd) = (20.0, 20.0);
+    let max_rate_rad_s = 2f64.to_radians();
+    let targets = [
+        ("orion", Attitude::from_ra_dec_roll_deg(83.8, -1.2, 0.0)?.inertial_from_sensor()),
+        ("near_sun", Attitude::from_ra_dec_roll_deg(25.0, 0.0, 0.0)?.inertial_from_sensor()),
+    ];
+    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(11);
+    let gyro = Normal::new(0.0, 1e-5).context("gyro noise")?;
+    let mut s = State { q: targets[0].1, w: Vector3::zeros() };
+    let mut estimate = s.q;
+    let mut csv = String::from(
+        "t_s,target,true_to_target_deg,estimated_to_target_deg,estimation_error_arcsec,rate_deg_s,valid,invalid_reason\n",
+    );
+    let mut rows = Vec::new();
+    let (mut wrong, mut refused_sun, mut refused_earth) = (0u32, 0u32, 0u32);
+    for k in 0..frames {
+        let t = f64::from(k) * ORBIT_FRAME_INTERVAL_S;
+        let stamp = Time::from_secs_f64(t).context("time")?;
+        let (target_name, target) = targets[usize::from(k >= frames / 2)];
+        let w_meas = s.w + Vector3::from_fn(|_, _| gyro.sample(&mut rng));
+        let state = orbit.state(clock.at(t));
+        odometry.publish(odometry_from_state(stamp, &state, "gcrf")).map_err(|e| anyhow::anyhow!("odometry: {e}"))?;
+        if publish_gyro {
+            let sample = Imu {
+                header: Header { stamp, frame_id: "base_link".into() },
+                angular_velocity: sextant_msgs::geometry_msgs::Vector3 { x: w_meas.x, y: w_meas.y, z: w_meas.z },
+                ..Default::default()
+            };
+            imu.publish(sample).map_err(|e| anyhow::anyhow!("publishing the gyro: {e}"))?;
+        }
+        let msg = QuaternionStamped {
+            header: Header { stamp, frame_id: "icrf".into() },
+            quaternion: msg_from_attitude(&Attitude::from_unit_quaternion(s.q)),
+        };
+        command.publish(msg).map_err(|e| anyhow::anyhow!("publishing the command: {e}"))?;
+        let sol = answer_for(attitude, stamp)?;
+        let error_arcsec = if sol.valid {
+            let e = attitude_from_msg(&sol.inertial_from_sensor)?.inertial_from_sensor();
+            let err = (s.q.inverse() * e).angle() * ARCSEC;
+            if err > 60.0 {
+                wrong += 1;
+            }
+            estimate = e;
+            err
+        } else {
+            refused_sun += u32::from(sol.invalid_reason.contains("Sun"));
+            refused_earth += u32::from(sol.invalid_reason.contains("Earth"));
+            (s.q.inverse() * estimate).angle() * ARCSEC
+        };
+        let row = Row {
+            t,
+            true_to_target_deg: (target.inverse() * s.q).angle().to_degrees(),
+            est_to_target_deg: (target.inverse() * estimate).angle().to_degrees(),
+            error_arcsec,
+            rate_deg_s: s.w.norm().to_degrees(),
+            valid: sol.valid,
+        };
+        csv.push_str(&format!(
+            "{:.1},{target_name},{:.9},{:.9},{:.6},{:.6},{},\"{}\"\n",
+            row.t,
+            row.true_to_target_deg,
+            row.est_to_target_deg,
+            row.error_arcsec,
+            row.rate_deg_s,
+            row.valid,
+            sol.invalid_reason.replace('"', "'")
+        ));
+        rows.push((row, Status::of(&sol)));
+        // Between frames: the controller at 10 Hz on the estimate carried by the gyro.
+        let next_target = targets[usize::from(k + 1 >= frames / 2)].1;
+        let steps = (ORBIT_FRAME_INTERVAL_S / CONTROL_STEP_S).round() as u32;
+        for _ in 0..steps {
+            let w_meas = s.w + Vector3::from_fn(|_, _| gyro.sample(&mut rng));
+            let err = (next_target.inverse() * estimate).scaled_axis();
+            let w_cmd = (-kp / kd * err).cap_magnitude(max_rate_rad_s);
+            let torque = kd * (w_cmd - w_meas);
+            for _ in 0..10 {
+                s = rk4(&s, &j, &torque, CONTROL_STEP_S / 10.0);
+            }
+            estimate *= UnitQuaternion::from_scaled_axis(w_meas * CONTROL_STEP_S);
+        }
+    }
+    std::fs::write(out.join("gnc_orbit.csv"), csv)?;
+    plot_orbit(&rows, &out.join("gnc_orbit.png"))?;
+    let solved: Vec<&Row> = rows.iter().map(|(r, _)| r).filter(|r| r.valid).collect();
+    let rms = (solved.iter().map(|r| r.error_arcsec.powi(2)).sum::<f64>() / solved.len().max(1) as f64).sqrt();
+    println!(
+        "one orbit, {frames} frames: {} solved (estimation error RMS {rms:.2}\"), {refused_earth} refused for the Earth, {refused_sun} for the Sun, {wrong} wrong; {}/gnc_orbit.{{csv,png}}",
+        solved.len(),
         out.display()
     );
     Ok(())

@@ -51,6 +51,8 @@ pub enum MsgType {
     DiagnosticArray,
     /// sensor_msgs/msg/Imu
     Imu,
+    /// nav_msgs/msg/Odometry
+    Odometry,
 }
 
 /// Expand `$body` with `$t` bound to the Rust type of `$ty`.
@@ -58,7 +60,8 @@ pub enum MsgType {
 macro_rules! with_msg_type {
     ($ty:expr, $t:ident => $body:expr) => {{
         use sextant_msgs::{
-            diagnostic_msgs as d, geometry_msgs as g, rosgraph_msgs as r, sensor_msgs as s, sextant as x, tf2_msgs as t,
+            diagnostic_msgs as d, geometry_msgs as g, nav_msgs as n, rosgraph_msgs as r, sensor_msgs as s,
+            sextant as x, tf2_msgs as t,
         };
         match $ty {
             $crate::graph::MsgType::Image => {
@@ -121,13 +124,17 @@ macro_rules! with_msg_type {
                 type $t = s::Imu;
                 $body
             }
+            $crate::graph::MsgType::Odometry => {
+                type $t = n::Odometry;
+                $body
+            }
         }
     }};
 }
 
 impl MsgType {
     /// Every known type.
-    pub const ALL: [MsgType; 15] = [
+    pub const ALL: [MsgType; 16] = [
         MsgType::Image,
         MsgType::CameraInfo,
         MsgType::SkyTruth,
@@ -143,6 +150,7 @@ impl MsgType {
         MsgType::TfMessage,
         MsgType::DiagnosticArray,
         MsgType::Imu,
+        MsgType::Odometry,
     ];
 
     /// `package/msg/Name`.
@@ -323,6 +331,14 @@ pub const IMU: Topic = Topic {
     publishers: &["gnc_loop"],
     subscribers: &["centroider", "attitude_estimator", "recorder"],
 };
+/// The spacecraft's orbit state from a GNC simulator that propagates it (`nav_msgs/Odometry`:
+/// position and velocity in `gcrf`), with `environment.orbit.kind = "external"`; optional.
+pub const ODOMETRY: Topic = Topic {
+    name: "orbit/odometry",
+    ty: MsgType::Odometry,
+    publishers: &["gnc_loop"],
+    subscribers: &["sky_simulator", "attitude_estimator", "recorder"],
+};
 /// The simulator's truth per frame.
 pub const TRUTH: Topic = Topic {
     name: "star_tracker/truth",
@@ -401,9 +417,10 @@ pub const CENTROID_ERROR: Topic = Topic {
 };
 
 /// Every topic of the graph.
-pub const GRAPH: [Topic; 16] = [
+pub const GRAPH: [Topic; 17] = [
     ATTITUDE_COMMAND,
     IMU,
+    ODOMETRY,
     IMAGE,
     IMAGE_COMPRESSED,
     CAMERA_INFO,

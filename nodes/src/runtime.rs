@@ -453,28 +453,39 @@ pub fn publish_or_log<M: Message + RosMessage>(publisher: &Publisher<M>, msg: M,
     }
 }
 
-/// Feed every queued gyro sample (`imu`) to `take` (a centroider's or estimator's `set_gyro`).
-/// Refused samples are counted in `refused` and logged with their reason: the first, then every
-/// 100th, so a gyro publishing in the wrong frame at 100 Hz does not flood the log.
+/// Feed every queued gyro sample (`imu`) to `take` (a centroider's or estimator's `set_gyro`):
+/// [`drain_samples`].
 pub fn drain_gyro(
     sub: &Subscription<sextant_msgs::sensor_msgs::Imu>,
     refused: &mut u64,
-    mut take: impl FnMut(&sextant_msgs::sensor_msgs::Imu) -> Result<bool>,
+    take: impl FnMut(&sextant_msgs::sensor_msgs::Imu) -> Result<bool>,
+) {
+    drain_samples(sub, "imu sample", refused, take)
+}
+
+/// Feed every queued sample of `sub` (gyro rates, orbit states) to `take`. Refused samples are
+/// counted in `refused` and logged with their reason: the first, then every 100th, so a source
+/// publishing in the wrong frame at 100 Hz does not flood the log.
+pub fn drain_samples<M: Message + RosMessage, T>(
+    sub: &Subscription<M>,
+    what: &str,
+    refused: &mut u64,
+    mut take: impl FnMut(&M) -> Result<T>,
 ) {
     loop {
         match sub.take() {
-            Ok(Some((imu, _))) => {
-                if let Err(e) = take(&imu) {
+            Ok(Some((m, _))) => {
+                if let Err(e) = take(&m) {
                     *refused += 1;
                     if *refused == 1 || *refused % 100 == 0 {
-                        log::warn!("imu sample refused ({refused} so far): {e:#}");
+                        log::warn!("{what} refused ({refused} so far): {e:#}");
                     }
                 }
             }
             Ok(None) => break,
             Err(e) => {
                 *refused += 1;
-                log::warn!("skipping an unreadable imu sample: {e:?}");
+                log::warn!("skipping an unreadable {what}: {e:?}");
             }
         }
     }

@@ -692,3 +692,103 @@ fn a_geostationary_tracker_sees_the_aberrated_sky_and_the_estimator_corrects_it(
     assert!(expected_bias > 15.0, "the hold is at right angles to the motion: {expected_bias}\"");
     assert!(mean_error < 2.0, "corrected mean cross-boresight error {mean_error}\"");
 }
+
+/// One orbit of the LEO preset through the node graph (issue 15), recorded and evaluated:
+/// `gnc_loop --orbit` propagates the orbit itself and publishes it on `orbit/odometry`; the
+/// simulator (glare on) and the estimator take it (`environment.orbit.kind:=external`); the
+/// recorder records the run; `sextant eval --environment` (external orbit: the bag's odometry)
+/// reports the blind intervals and the attitude error outside them. No attitude is wrong, none is
+/// answered inside a cone, and the Earth and the Sun both blind the tracker.
+#[test]
+fn one_leo_orbit_runs_through_the_graph_and_its_bag_is_evaluated() {
+    let _one_graph_at_a_time = serial();
+    if !isolated("one_leo_orbit_runs_through_the_graph_and_its_bag_is_evaluated") {
+        return;
+    }
+    let domain = 44;
+    let dir = tempfile::tempdir().unwrap();
+    let bin_dir = std::path::Path::new(env!("CARGO_BIN_EXE_centroider")).parent().unwrap().to_path_buf();
+    let example = bin_dir.join("examples/gnc_loop");
+    let sextant = bin_dir.join("sextant");
+    for b in [&example, &sextant] {
+        assert!(b.exists(), "{} is missing: cargo build --release --workspace --all-targets", b.display());
+    }
+    let env = ["-p", "environment.enabled:=true", "-p", "environment.orbit.kind:=external"];
+    let with_env = |first: &[&str]| {
+        let mut a = strings(&["--ros-args"]);
+        a.extend(strings(first));
+        a.extend(strings(&env));
+        a
+    };
+    let bag = dir.path().join("orbit.mcap");
+    let rec_args = strings(&["--ros-args", "-p", &format!("output:={}", bag.display())]);
+    let mut nodes = vec![
+        NodeProcess::start("recorder", "recorder", &rec_args, domain, dir.path()),
+        NodeProcess::start(
+            "centroider",
+            "centroider",
+            &strings(&["--ros-args", "-p", "when_behind:=process_all"]),
+            domain,
+            dir.path(),
+        ),
+        NodeProcess::start("attitude_estimator", "attitude_estimator", &with_env(&[]), domain, dir.path()),
+        NodeProcess::start(
+            "sky_simulator",
+            "sky_simulator",
+            &with_env(&["-p", "mode:=lockstep", "-p", "glare.enabled:=true"]),
+            domain,
+            dir.path(),
+        ),
+    ];
+    let up = wait_until(Duration::from_secs(30), || nodes.iter().all(|n| n.log_text().contains("up on DDS domain")));
+    assert!(up, "{}", logs(&nodes));
+    std::thread::sleep(Duration::from_secs(1));
+    let out = std::process::Command::new(&example)
+        .args(["--orbit", "--out"])
+        .arg(dir.path())
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
+    assert!(out.status.success(), "{}\n{}", String::from_utf8_lossy(&out.stderr), logs(&nodes));
+    std::thread::sleep(Duration::from_millis(500));
+    for n in &mut nodes {
+        assert!(n.stop(), "{} did not stop\n{}", n.name, n.log_text());
+    }
+    eprintln!("{stdout}");
+    // The loop's own account, frame by frame.
+    let csv = std::fs::read_to_string(dir.path().join("gnc_orbit.csv")).unwrap();
+    let rows: Vec<Vec<&str>> = csv.lines().skip(1).map(|l| l.splitn(8, ',').collect()).collect();
+    assert_eq!(rows.len(), 96, "one orbit at a frame a minute");
+    let valid: Vec<&Vec<&str>> = rows.iter().filter(|r| r[6] == "true").collect();
+    let refused = |body: &str| rows.iter().filter(|r| r[6] == "false" && r[7].contains(body)).count();
+    assert!(refused("Earth") >= 5 && refused("Sun") >= 20, "Earth {} Sun {}\n{csv}", refused("Earth"), refused("Sun"));
+    assert!(valid.len() >= 20, "{} solved\n{csv}", valid.len());
+    let worst = valid.iter().map(|r| r[4].parse::<f64>().unwrap()).fold(0.0, f64::max);
+    assert!(worst < 30.0, "worst solved attitude {worst}\" off\n{csv}");
+    assert!(dir.path().join("gnc_orbit.png").exists());
+    // The bag, evaluated offline with the same external orbit (the recorded odometry).
+    let env_file = dir.path().join("environment.toml");
+    std::fs::write(&env_file, "[environment]\nenabled = true\norbit = { kind = \"external\" }\n").unwrap();
+    let o = std::process::Command::new(&sextant)
+        .arg("eval")
+        .arg(&bag)
+        .args(["--algorithms", "gauss_fit", "--environment"])
+        .arg(&env_file)
+        .arg("--out")
+        .arg(dir.path().join("eval"))
+        .output()
+        .unwrap();
+    let report = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert!(o.status.success(), "{}\n{report}", String::from_utf8_lossy(&o.stderr));
+    eprintln!("{report}");
+    assert!(report.lines().any(|l| l.contains(" s: ") && l.contains("earth")), "an Earth interval: {report}");
+    assert!(report.lines().any(|l| l.contains(" s: ") && l.contains("sun")), "a Sun interval: {report}");
+    let line = report.lines().find(|l| l.starts_with("gauss_fit: inside the blind intervals")).expect(&report);
+    let numbers: Vec<f64> =
+        line.split(|c: char| !(c.is_ascii_digit() || c == '.')).filter_map(|t| t.parse().ok()).collect();
+    let (inside, solved, outside, wrong) = (numbers[0], numbers[1], numbers[2], numbers[3]);
+    assert_eq!(inside, 0.0, "{line}");
+    assert_eq!(wrong, 0.0, "{line}");
+    assert!(outside >= 20.0 && solved >= 0.9 * outside, "{line}");
+}

@@ -446,3 +446,89 @@ fn the_shipped_fast_dds_profile_receives_unpaced_images() {
         assert!(got >= 297, "with the profile, unpaced, 30 Hz (best effort {best_effort}): {got} of 300\n{log}");
     }
 }
+
+/// A GNC simulator in rclpy drives the orbit (issue 15): `nav_msgs/Odometry` from rclpy on
+/// `/orbit/odometry`, in `gcrf` with the twist in the body frame `base_link` (REP 105), reaches the
+/// simulator and the estimator (`environment.orbit.kind:=external`). The truth's state is the
+/// one sent, carried under gravity to each frame; the estimator corrects aberration by the same
+/// velocity as the simulator drew the frame with.
+#[test]
+fn an_rclpy_odometry_drives_the_orbit_of_the_simulator_and_the_estimator() {
+    use sextant_msgs::sextant::{AttitudeSolution, SkyTruth};
+    use sextant_nodes::graph::QosClass;
+    let _one_graph_at_a_time = serial();
+    if !isolated("an_rclpy_odometry_drives_the_orbit_of_the_simulator_and_the_estimator") {
+        return;
+    }
+    let domain = 63;
+    let dir = tempfile::tempdir().unwrap();
+    let (p, v): (nalgebra::Vector3<f64>, nalgebra::Vector3<f64>) =
+        (nalgebra::Vector3::new(7.0e6, 0.0, 0.0), nalgebra::Vector3::new(0.0, 5_400.0, 5_400.0));
+    let args = ["odometry", "--position", "7000000,0,0", "--velocity", "0,5400,5400", "--solutions", "8"];
+    let (child, rx) = peer(domain, &args);
+    wait_ready(&rx);
+    let mut me = listener("odometry_test", domain);
+    let truth_sub = me.subscription::<SkyTruth>("/star_tracker/truth", QosClass::Results.profile()).unwrap();
+    let env = [
+        "-p",
+        "environment.enabled:=true",
+        "-p",
+        "environment.orbit.kind:=external",
+        "-p",
+        "environment.orbit.max_age_s:=100.0",
+    ];
+    let with_env = |first: &[&str]| {
+        let mut a = strings(&["--ros-args"]);
+        a.extend(strings(first));
+        a.extend(strings(&env));
+        a
+    };
+    let mut nodes = vec![
+        NodeProcess::start(
+            "centroider",
+            "centroider",
+            &strings(&["--ros-args", "-p", "when_behind:=process_all"]),
+            domain,
+            dir.path(),
+        ),
+        NodeProcess::start("attitude_estimator", "attitude_estimator", &with_env(&[]), domain, dir.path()),
+    ];
+    std::thread::sleep(Duration::from_secs(2));
+    nodes.push(NodeProcess::start(
+        "sky_simulator",
+        "sky_simulator",
+        &with_env(&["-p", "frames:=20", "-p", "rate_hz:=10.0", "-p", "wait_for_subscribers:=1"]),
+        domain,
+        dir.path(),
+    ));
+    let (json, stderr) = finish(child, &rx, Duration::from_secs(90));
+    std::thread::sleep(Duration::from_millis(300));
+    let mut truths = Vec::new();
+    drain(&truth_sub, &mut truths);
+    let logs = logs(&nodes);
+    for n in &mut nodes {
+        let _ = n.stop();
+    }
+    let solutions = json["solutions"].as_array().cloned().unwrap_or_default();
+    assert!(solutions.len() >= 8, "{json}\n{stderr}\n{logs}");
+    assert!(!truths.is_empty(), "{logs}");
+    let accel = -p * (sextant_core::orbit::EARTH_MU_M3_S2 / p.norm().powi(3));
+    for t in &truths {
+        let dt = t.header.stamp.as_secs_f64();
+        let (want_p, want_v) = (p + v * dt + accel * (0.5 * dt * dt), v + accel * dt);
+        let got_p = nalgebra::Vector3::new(t.position_gcrf_m.x, t.position_gcrf_m.y, t.position_gcrf_m.z);
+        let got_v = nalgebra::Vector3::new(t.velocity_gcrf_m_s.x, t.velocity_gcrf_m_s.y, t.velocity_gcrf_m_s.z);
+        assert!((got_p - want_p).norm() < 1e-3 && (got_v - want_v).norm() < 1e-6, "frame at {dt} s: {t:?}");
+    }
+    for s in &solutions {
+        assert_eq!(s["valid"], true, "{s}");
+        assert_eq!(s["correction"].as_u64(), Some(u64::from(AttitudeSolution::ABERRATION_ORBIT)), "{s}");
+        let stamp = s["stamp"].as_f64().unwrap();
+        let t =
+            truths.iter().find(|t| (t.header.stamp.as_secs_f64() - stamp).abs() < 1e-6).expect("truth of the frame");
+        let sv: Vec<f64> = s["velocity"].as_array().unwrap().iter().map(|c| c.as_f64().unwrap()).collect();
+        let tv = &t.aberration_velocity_icrf_m_s;
+        let d = ((sv[0] - tv.x).powi(2) + (sv[1] - tv.y).powi(2) + (sv[2] - tv.z).powi(2)).sqrt();
+        assert!(d < 1e-6, "the estimator's velocity is {d} m/s from the simulator's");
+    }
+}

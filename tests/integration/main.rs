@@ -8,5 +8,7 @@ mod ephemeris;
 mod frames;
 mod identification;
 mod paper_findings;
+mod radiation;
 mod regress_montecarlo;
+mod rolling_shutter;
 mod solar_system;

@@ -69,7 +69,9 @@ pub fn searches(fov_hint_deg: Option<f64>) -> Result<Vec<(f64, [f64; 2])>> {
 pub fn pixel_observations(dets: &[Detection]) -> (Vec<[f64; 2]>, Vec<f64>, Vec<f64>) {
     let kept: Vec<_> = dets
         .iter()
-        .filter(|d| d.flags & (flags::HOT_PIXEL | flags::FAINT | flags::EDGE | flags::CENTROID_FAILED) == 0)
+        .filter(|d| {
+            d.flags & (flags::HOT_PIXEL | flags::FAINT | flags::PARTICLE | flags::EDGE | flags::CENTROID_FAILED) == 0
+        })
         .filter_map(|d| d.measured())
         .collect();
     (

@@ -102,6 +102,34 @@ fn render_glare(c: &mut Criterion) {
     });
 }
 
+/// Particle hits at the South Atlantic Anomaly's default flux (300 /cm²/s, ~9.5 tracks a
+/// frame): drawing them with their charge map, and the frame rendered with them.
+fn render_radiation(c: &mut Criterion) {
+    use sextant_core::sim::frame::Extras;
+    use sextant_core::sim::radiation::{charge_map, draw_hits, RadiationConfig};
+    let model = FrameModel::default();
+    let pattern = FixedPattern::new(&model);
+    let stars = sixty_stars(&model, 14);
+    let cfg = RadiationConfig { enabled: true, ..Default::default() };
+    let mut frame_index = 0;
+    c.bench_function("radiation_hits_and_charge_map_300_per_cm2_s", |b| {
+        b.iter(|| {
+            frame_index += 1;
+            let hits = draw_hits(&cfg, &model.camera, model.exposure_s, 300.0, 1, frame_index).expect("hits");
+            black_box(charge_map(&hits, &model.camera, cfg.diffusion_sigma_px))
+        })
+    });
+    c.bench_function("render_1024x1024_60_stars_radiation", |b| {
+        b.iter(|| {
+            frame_index += 1;
+            let hits = draw_hits(&cfg, &model.camera, model.exposure_s, 300.0, 1, frame_index).expect("hits");
+            let charge = charge_map(&hits, &model.camera, cfg.diffusion_sigma_px);
+            let extras = Extras { light_dn: None, charge_e: charge.as_deref() };
+            black_box(model.render_with(black_box(&stars), &pattern, 1, frame_index, extras).expect("render"))
+        })
+    });
+}
+
 fn detection(c: &mut Criterion) {
     let model = FrameModel::default();
     let pattern = FixedPattern::new(&model);
@@ -185,5 +213,15 @@ fn detection_orion(c: &mut Criterion) {
     }
 }
 
-criterion_group!(benches, cone, render, render_glare, detection, detection_streaks, catalog_load, detection_orion);
+criterion_group!(
+    benches,
+    cone,
+    render,
+    render_glare,
+    render_radiation,
+    detection,
+    detection_streaks,
+    catalog_load,
+    detection_orion
+);
 criterion_main!(benches);

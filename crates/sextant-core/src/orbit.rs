@@ -246,6 +246,18 @@ pub fn gcrf_from_mean_of_date(tt_jd: f64) -> Rotation3<f64> {
     date_from_j2000.inverse()
 }
 
+/// The sub-satellite point of a GCRF position at `at`: (geocentric latitude, longitude east of
+/// Greenwich), degrees, longitude in [−180, 180). The Earth turns by the GMST about the GCRF's z
+/// axis (precession, nutation and polar motion neglected: ≤ 0.4° in the 2020s, for boxes such as
+/// the South Atlantic Anomaly's, not for geodesy).
+pub fn sub_satellite_point_deg(position_gcrf_m: &Vector3<f64>, at: Epoch) -> (f64, f64) {
+    let theta = gmst_rad(at);
+    let (x, y, z) = (position_gcrf_m.x, position_gcrf_m.y, position_gcrf_m.z);
+    let lon = (y.atan2(x) - theta).to_degrees();
+    let lon = (lon + 180.0).rem_euclid(360.0) - 180.0;
+    (z.atan2(x.hypot(y)).to_degrees(), lon)
+}
+
 /// A spacecraft orbit of any source but the external one.
 #[derive(Clone, Debug)]
 pub enum Orbit {
@@ -253,6 +265,8 @@ pub enum Orbit {
     Kepler(KeplerOrbit),
     /// A TLE through SGP4.
     Sgp4(Box<Sgp4Orbit>),
+    /// States given from outside (a GNC simulator's odometry).
+    External(ExternalOrbit),
 }
 
 impl Orbit {
@@ -261,7 +275,71 @@ impl Orbit {
         match self {
             Orbit::Kepler(k) => Ok(k.state(at)),
             Orbit::Sgp4(s) => s.state(at),
+            Orbit::External(e) => e.state(at),
         }
+    }
+}
+
+/// The orbit as an outside source gives it: the latest state with its instant, carried to a
+/// nearby instant under the Earth's point-mass gravity (`r + v·dt + a·dt²/2`, `v + a·dt`), never
+/// beyond `max_age_s`. Over 1 s in LEO this is within 1.1 cm and 2.2 cm/s of the J2-drifting
+/// preset (J2's ~0.01 m/s² and the jerk are left out); aberration needs the velocity to ~100 m/s.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ExternalOrbit {
+    max_age_s: f64,
+    latest: Option<(Epoch, OrbitState)>,
+}
+
+impl ExternalOrbit {
+    /// An external orbit that answers within `max_age_s` of its latest state (none yet).
+    pub fn new(max_age_s: f64) -> Result<Self> {
+        check(max_age_s.is_finite() && max_age_s > 0.0, "orbit.max_age_s", max_age_s, "finite, > 0")?;
+        Ok(ExternalOrbit { max_age_s, latest: None })
+    }
+
+    /// Take the state at `at` (it replaces the previous one). Errors for a non-finite state or
+    /// one inside the Earth.
+    pub fn set(&mut self, at: Epoch, state: OrbitState) -> Result<()> {
+        let finite = state.position_m.iter().chain(state.velocity_m_s.iter()).all(|c| c.is_finite());
+        if !finite || state.position_m.norm() < 0.9 * EARTH_EQUATORIAL_RADIUS_M {
+            return Err(Error::Orbit {
+                reason: format!(
+                    "external state {:?} m, {:?} m/s is not finite or is inside the Earth",
+                    state.position_m.as_slice(),
+                    state.velocity_m_s.as_slice()
+                ),
+            });
+        }
+        self.latest = Some((at, state));
+        Ok(())
+    }
+
+    /// The latest state and its instant.
+    pub fn latest(&self) -> Option<(Epoch, OrbitState)> {
+        self.latest
+    }
+
+    /// The state at `at`, from the latest one. Errors when there is none or it is more than
+    /// `max_age_s` away.
+    pub fn state(&self, at: Epoch) -> Result<OrbitState> {
+        let Some((t0, s)) = self.latest else {
+            return Err(Error::Orbit { reason: "no external orbit state yet (orbit/odometry)".into() });
+        };
+        let dt = crate::time::seconds_between(t0, at);
+        if dt.abs() > self.max_age_s {
+            return Err(Error::Orbit {
+                reason: format!(
+                    "the latest external orbit state is {dt:.3} s from the frame (orbit.max_age_s = {})",
+                    self.max_age_s
+                ),
+            });
+        }
+        let r = s.position_m.norm();
+        let accel = -s.position_m * (EARTH_MU_M3_S2 / (r * r * r));
+        Ok(OrbitState {
+            position_m: s.position_m + s.velocity_m_s * dt + accel * (0.5 * dt * dt),
+            velocity_m_s: s.velocity_m_s + accel * dt,
+        })
     }
 }
 
@@ -324,6 +402,18 @@ pub enum OrbitConfig {
         /// Line 2 (starts with "2 ").
         line2: String,
     },
+    /// States from outside: the nodes read `nav_msgs/Odometry` on `orbit/odometry`
+    /// (`sextant_pipeline::odometry`); a frame more than `max_age_s` from the latest state has
+    /// no environment (the simulator skips it, the estimator answers `valid = false`).
+    External {
+        /// How far a state is carried, s. Default 1.
+        #[serde(default = "default_external_max_age_s")]
+        max_age_s: f64,
+    },
+}
+
+fn default_external_max_age_s() -> f64 {
+    1.0
 }
 
 fn default_sso_altitude_km() -> f64 {
@@ -362,6 +452,7 @@ impl OrbitConfig {
                 Ok(Orbit::Kepler(KeplerOrbit::new(elements, epoch, *j2)?))
             }
             OrbitConfig::Tle { line1, line2 } => Ok(Orbit::Sgp4(Box::new(Sgp4Orbit::from_tle(line1, line2)?))),
+            OrbitConfig::External { max_age_s } => Ok(Orbit::External(ExternalOrbit::new(*max_age_s)?)),
         }
     }
 }
@@ -485,9 +576,8 @@ mod tests {
         let clock = crate::time::ScenarioClock::new(e);
         for t in [0.0, 21_600.0, 86_164.0] {
             let s = orbit.state(clock.at(t));
-            let lon = (s.position_m.y.atan2(s.position_m.x) - gmst_rad(clock.at(t))).to_degrees();
-            let lon = (lon + 540.0).rem_euclid(360.0) - 180.0;
-            assert!((lon + 75.0).abs() < 0.01, "t {t}: {lon}");
+            let (lat, lon) = sub_satellite_point_deg(&s.position_m, clock.at(t));
+            assert!((lon + 75.0).abs() < 0.01 && lat.abs() < 1e-6, "t {t}: {lat} {lon}");
             assert!((s.position_m.norm() / 1e3 - 42_164.2).abs() < 0.1);
         }
     }
@@ -503,6 +593,32 @@ mod tests {
         let equinox = gcrf_from_mean_of_date(tt_jd) * Vector3::x();
         let ra_arcsec = equinox.y.atan2(equinox.x).to_degrees() * 3600.0;
         assert!((ra_arcsec + 4612.4 * 0.26).abs() < 2.0, "{ra_arcsec}");
+    }
+
+    /// An external state carried a second along agrees with the J2-drifting preset it came from
+    /// to ~1 cm and ~2 cm/s (J2 is not carried); too old, absent or unphysical states are errors.
+    #[test]
+    fn an_external_state_is_carried_under_gravity_within_its_age() {
+        let e = epoch();
+        let kepler = sun_synchronous(e, 550.0, 10.5).expect("preset");
+        let clock = crate::time::ScenarioClock::new(e);
+        let mut ext = ExternalOrbit::new(1.0).unwrap();
+        assert!(ext.state(e).unwrap_err().to_string().contains("no external orbit state"));
+        ext.set(clock.at(100.0), kepler.state(clock.at(100.0))).unwrap();
+        for dt in [-1.0, -0.3, 0.0, 0.5, 1.0] {
+            let (got, want) = (ext.state(clock.at(100.0 + dt)).unwrap(), kepler.state(clock.at(100.0 + dt)));
+            let dp = (got.position_m - want.position_m).norm();
+            let dv = (got.velocity_m_s - want.velocity_m_s).norm();
+            assert!(dp < 0.02 && dv < 0.04, "dt {dt}: {dp} m, {dv} m/s");
+        }
+        assert!(ext.state(clock.at(101.5)).unwrap_err().to_string().contains("max_age_s"));
+        let bad = OrbitState { position_m: Vector3::new(1.0, 0.0, 0.0), velocity_m_s: Vector3::zeros() };
+        assert!(ext.set(e, bad).is_err());
+        let nan = OrbitState { position_m: Vector3::new(f64::NAN, 7e6, 0.0), velocity_m_s: Vector3::zeros() };
+        assert!(ext.set(e, nan).is_err());
+        assert!(ExternalOrbit::new(0.0).is_err());
+        let cfg: OrbitConfig = toml_like(r#"{"kind": "external"}"#);
+        assert_eq!(cfg, OrbitConfig::External { max_age_s: 1.0 });
     }
 
     #[test]

@@ -49,6 +49,9 @@ pub struct EnvironmentConfig {
     /// answers `valid = false` with the reason for a boresight inside one; the simulator names
     /// the body in the truth's `excluded_by` and scales its stray light to them.
     pub exclusion: ExclusionConfig,
+    /// With `orbit.kind = "external"`: the frame `nav_msgs/Odometry` on `orbit/odometry` must be
+    /// in (`header.frame_id`): geocentric, ICRF axes (`crate::odometry`). Default `gcrf`.
+    pub odometry_frame_id: String,
 }
 
 impl Default for EnvironmentConfig {
@@ -61,6 +64,7 @@ impl Default for EnvironmentConfig {
             aberration: true,
             atmosphere_margin_km: 100.0,
             exclusion: ExclusionConfig::default(),
+            odometry_frame_id: "gcrf".into(),
         }
     }
 }
@@ -95,9 +99,19 @@ impl EnvironmentConfig {
             aberration: self.aberration,
             atmosphere_m: self.atmosphere_margin_km * 1e3,
             exclusion: self.exclusion,
+            odometry_frame_id: self.odometry_frame_id.clone(),
         };
-        // Fail at start, not at the first frame: the epoch must be inside the ephemeris.
-        env.at(Time::default()).context("environment at the epoch")?;
+        // Fail at start, not at the first frame: the epoch must be inside the ephemeris (an
+        // external orbit has no state yet: checked from a stand-in one).
+        if env.is_external() {
+            let stand_in = OrbitState {
+                position_m: nalgebra::Vector3::new(7.0e6, 0.0, 0.0),
+                velocity_m_s: nalgebra::Vector3::new(0.0, 7.5e3, 0.0),
+            };
+            env.ephemeris.seen_from(epoch, &stand_in).context("environment at the epoch")?;
+        } else {
+            env.at(Time::default()).context("environment at the epoch")?;
+        }
         Ok(Some(env))
     }
 }
@@ -111,6 +125,7 @@ pub struct Environment {
     aberration: bool,
     atmosphere_m: f64,
     exclusion: ExclusionConfig,
+    odometry_frame_id: String,
 }
 
 /// The environment at one frame.
@@ -141,6 +156,22 @@ impl Environment {
     /// The orbit.
     pub fn orbit(&self) -> &Orbit {
         &self.orbit
+    }
+
+    /// Whether the orbit comes from outside (`orbit.kind = "external"`).
+    pub fn is_external(&self) -> bool {
+        matches!(self.orbit, Orbit::External(_))
+    }
+
+    /// Take an external orbit state (`nav_msgs/Odometry`, read by [`crate::odometry`]). Errors
+    /// when the orbit is not external, or for a message in another frame or unphysical.
+    pub fn set_odometry(&mut self, odometry: &sextant_msgs::nav_msgs::Odometry) -> Result<()> {
+        let Orbit::External(ext) = &mut self.orbit else {
+            anyhow::bail!("an odometry state arrived but environment.orbit.kind is not \"external\"");
+        };
+        let (stamp, state) = crate::odometry::orbit_state(odometry, &self.odometry_frame_id)?;
+        ext.set(self.clock.at(stamp.as_nanos() as f64 * 1e-9), state)?;
+        Ok(())
     }
 
     /// Whether stellar aberration is on.
@@ -251,7 +282,7 @@ mod tests {
             let env = EnvironmentConfig { enabled: true, orbit, ..Default::default() }.build().unwrap().unwrap();
             let period_s = match env.orbit() {
                 Orbit::Kepler(k) => k.period_s(),
-                Orbit::Sgp4(_) => unreachable!("presets are Keplerian"),
+                Orbit::Sgp4(_) | Orbit::External(_) => unreachable!("presets are Keplerian"),
             };
             let step_s = if period_s > 20_000.0 { 120.0 } else { 30.0 };
             let n = (period_s / step_s).round() as u32;

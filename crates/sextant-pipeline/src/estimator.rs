@@ -59,6 +59,11 @@ pub struct EstimatorConfig {
     /// orbit's velocity plus the Earth's, and says so (`aberration_correction`); with `enabled`,
     /// a boresight inside an exclusion cone gives `valid = false` with the reason.
     pub environment: EnvironmentConfig,
+    /// The camera's rolling-shutter row time, s (the simulator's `model.row_time_s`): with a
+    /// rate (the gyro's at the stamp, else the last two solutions'), every star's direction is
+    /// brought to the frame's stamp before identification
+    /// (`sextant_core::measure::rolling_shutter`). Default 0: a global shutter, no correction.
+    pub row_time_s: f64,
 }
 
 impl Default for EstimatorConfig {
@@ -75,6 +80,7 @@ impl Default for EstimatorConfig {
             tf: crate::tf::TfConfig::default(),
             gyro: GyroConfig::default(),
             environment: EnvironmentConfig::default(),
+            row_time_s: 0.0,
         }
     }
 }
@@ -141,6 +147,15 @@ impl Estimator {
         };
         let environment = cfg.environment.build()?;
         Ok(Estimator { camera: cfg.camera, cfg, catalog, db, last: None, gyro, gyro_propagations: 0, environment })
+    }
+
+    /// Take the spacecraft's orbit state (`orbit/odometry`, with `environment.orbit.kind =
+    /// "external"`: [`crate::odometry`]); errors say why it was refused.
+    pub fn set_odometry(&mut self, odometry: &sextant_msgs::nav_msgs::Odometry) -> Result<()> {
+        match &mut self.environment {
+            Some(env) => env.set_odometry(odometry),
+            None => anyhow::bail!("an odometry state arrived but environment.enabled is false"),
+        }
     }
 
     /// Take a gyro sample (`imu`); errors say why it was refused (docs: [`crate::gyro`]).
@@ -224,6 +239,11 @@ impl Estimator {
         let stamp = stars.header.stamp;
         // The rate to propagate by: the gyro's at this stamp, else the last two solutions'.
         let gyro_rate = self.gyro.rate_sensor_rad_s(stamp);
+        if self.cfg.row_time_s > 0.0 {
+            if let Some(rate) = gyro_rate.or(self.last.map(|(_, _, r)| r)) {
+                sextant_core::measure::rolling_shutter::deskew(&mut obs, &self.camera, self.cfg.row_time_s, rate);
+            }
+        }
         let prior = self.last.and_then(|(t, a, rate)| {
             let dt = (stamp.as_nanos() - t.as_nanos()) as f64 * 1e-9;
             (dt.abs() <= self.cfg.max_track_gap_s && self.cfg.max_track_gap_s > 0.0)
@@ -378,6 +398,50 @@ mod tests {
         assert_eq!(est.gyro_propagations(), 4, "every frame after the first tracked by the gyro");
         // Long after the last sample the gyro no longer speaks.
         assert!(cen.motion_at(Time::from_secs_f64(5.0).unwrap()).is_none());
+    }
+
+    /// A rolling shutter (30 µs per row) at 2°/s about the sensor's y axis: uncorrected, the shear
+    /// turns the solutions by ~1.5 mrad of roll; with `row_time_s` and the gyro's rate they are
+    /// as good as a global shutter's.
+    #[test]
+    fn a_rolling_shutter_is_deskewed_by_the_gyro_rate() {
+        use nalgebra::UnitQuaternion;
+        use sextant_msgs::geometry_msgs::Vector3 as V3;
+        let cat = default_synthetic_catalog().unwrap();
+        let mut sim_cfg = SkySimulatorConfig::default();
+        sim_cfg.model.row_time_s = 30e-6;
+        let mut sim = SkySimulator::new(sim_cfg, cat.clone()).unwrap();
+        let start = Attitude::from_ra_dec_roll_deg(40.0, 20.0, 0.0).unwrap();
+        let w = Vector3::new(0.0, 2f64.to_radians(), 0.0);
+        let mut worst = [0.0f64; 2];
+        for (slot, row_time_s) in [(0, 0.0), (1, 30e-6)] {
+            let mut cen = Centroider::new(&CentroiderConfig::default()).unwrap();
+            let mut est =
+                Estimator::new(EstimatorConfig { row_time_s, max_track_gap_s: 0.0, ..Default::default() }, cat.clone())
+                    .unwrap();
+            for k in 0..3 {
+                let t = 1.0 + k as f64 * 0.1;
+                let stamp = Time::from_secs_f64(t).unwrap();
+                let att = Attitude::from_unit_quaternion(
+                    start.inertial_from_sensor() * UnitQuaternion::from_scaled_axis(w * (t - 1.0)),
+                );
+                let imu = Imu {
+                    header: Header { stamp, frame_id: "star_tracker".into() },
+                    angular_velocity: V3 { x: w.x, y: w.y, z: w.z },
+                    ..Default::default()
+                };
+                assert!(cen.set_gyro(&imu).unwrap() && est.set_gyro(&imu).unwrap());
+                let f = sim.render(stamp, &att, w.into()).unwrap();
+                assert_eq!(f.truth.row_time_s, 30e-6);
+                let sol = est.process(&cen.process(&f.image).unwrap());
+                assert!(sol.valid, "row time {row_time_s}, frame {k}");
+                let (xb, roll) = attitude_error_arcsec(&attitude_from_msg(&sol.inertial_from_sensor).unwrap(), &att);
+                worst[slot] = worst[slot].max(xb.hypot(roll));
+            }
+        }
+        // The shear f·ω·t_row is 0.003 px per row: a roll of half of it, ~310".
+        assert!(worst[0] > 150.0, "uncorrected: {}\"", worst[0]);
+        assert!(worst[1] < 30.0, "deskewed: {}\"", worst[1]);
     }
 
     /// Without a gyro, the centroider takes the rate of the estimator's last two solutions for

@@ -12,7 +12,7 @@
 //! | evaluator | [`evaluator::Evaluator`], with [`evaluator::Scores`] as the one aggregate of its scores | [`evaluator::EvaluatorConfig`] |
 //!
 //! [`convert`] maps core types to messages and back; [`environment`] is the spacecraft's world
-//! (epoch, orbit, ephemeris) the simulator renders and the estimator corrects for; [`gyro`] takes a gyro's rate (`imu`) for
+//! (epoch, orbit, ephemeris) the simulator renders and the estimator corrects for, with [`odometry`] the orbit a GNC simulator gives on `orbit/odometry`; [`gyro`] takes a gyro's rate (`imu`) for
 //! the centroider and the estimator; [`tf`] gives the estimate as TF edges and a
 //! pose with covariance; [`replay`] reads a recorded bag back for the
 //! offline chain (`sextant eval`). Dependency arrows point one way: `nodes/` and `sextant-cli` →
@@ -25,6 +25,7 @@ pub mod environment;
 pub mod estimator;
 pub mod evaluator;
 pub mod gyro;
+pub mod odometry;
 pub mod replay;
 pub mod scenario;
 pub mod sky_simulator;

@@ -16,6 +16,7 @@ use sextant_bag::{cdr, read_bag, BagMessage, Flow, ReadReport};
 use sextant_core::catalog::Catalog;
 use sextant_core::instrument::InstrumentModel;
 use sextant_core::measure::centroid::AlgorithmId;
+use sextant_msgs::nav_msgs::Odometry;
 use sextant_msgs::sensor_msgs::{CameraInfo, Image};
 use sextant_msgs::sextant::{AttitudeError, AttitudeSolution, CentroidError, SkyTruth, StarObservations};
 use sextant_msgs::RosMessage;
@@ -44,6 +45,9 @@ pub struct Recording {
     pub undecodable: u64,
     /// Images on other topics than `image_topic` (left out).
     pub other_images: u64,
+    /// Orbit states (`orbit/odometry`, `nav_msgs/Odometry`) by stamp: replayed to an estimator
+    /// whose environment has `orbit.kind = "external"`, as the live one took them.
+    pub odometry: Vec<Odometry>,
 }
 
 impl Recording {
@@ -78,6 +82,11 @@ impl Recording {
                     }
                     Err(_) => bag.undecodable += 1,
                 }
+            } else if is(&<Odometry as RosMessage>::ros_name()) {
+                match cdr::decode::<Odometry>(&m.data) {
+                    Ok(o) => bag.odometry.push(o),
+                    Err(_) => bag.undecodable += 1,
+                }
             } else if is(&<CameraInfo as RosMessage>::ros_name()) && bag.camera.is_none() {
                 bag.camera = cdr::decode::<CameraInfo>(&m.data).ok();
             } else if is(&<CentroidError as RosMessage>::ros_name()) {
@@ -102,6 +111,7 @@ impl Recording {
         }
         bag.images.sort_by_key(|i| i.header.stamp.as_nanos());
         bag.images.dedup_by_key(|i| i.header.stamp.as_nanos());
+        bag.odometry.sort_by_key(|o| o.header.stamp.as_nanos());
         Ok(bag)
     }
 
@@ -180,7 +190,8 @@ const REFUSALS_KEPT: usize = 5;
 
 /// Run every algorithm of `algorithms` over the recording's frames on `threads` threads,
 /// identifying with `catalog` (the estimator given `environment`: its aberration correction and
-/// exclusion cones, as live) and scoring against the truth. `frame_done` is called once per
+/// exclusion cones, as live; with an external orbit, the bag's odometry up to each frame's stamp)
+/// and scoring against the truth. `frame_done` is called once per
 /// centroided frame (from the worker threads).
 pub fn run(
     rec: &Recording,
@@ -216,9 +227,21 @@ pub fn run(
             },
             catalog.clone(),
         )?;
+        let external =
+            environment.enabled && matches!(environment.orbit, sextant_core::orbit::OrbitConfig::External { .. });
+        let mut next_odometry = 0;
         for (fi, per_alg) in raw.iter().enumerate() {
             match &per_alg[ai] {
                 Ok((stars, centroid_ms)) => {
+                    while external
+                        && next_odometry < rec.odometry.len()
+                        && rec.odometry[next_odometry].header.stamp.as_nanos() <= stars.header.stamp.as_nanos()
+                    {
+                        // A state the live estimator refused is refused here too (and says so in
+                        // the solution's reason when no state is left near the frame).
+                        let _ = est.set_odometry(&rec.odometry[next_odometry]);
+                        next_odometry += 1;
+                    }
                     let t0 = Instant::now();
                     let solution = est.process(stars);
                     let solve_ms = t0.elapsed().as_secs_f64() * 1e3;

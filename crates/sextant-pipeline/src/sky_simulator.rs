@@ -11,8 +11,10 @@ use anyhow::{ensure, Result};
 use serde::{Deserialize, Serialize};
 use sextant_core::attitude::Attitude;
 use sextant_core::catalog::Catalog;
-use sextant_core::sim::frame::{FixedPattern, FrameModel};
+use sextant_core::orbit::sub_satellite_point_deg;
+use sextant_core::sim::frame::{Extras, FixedPattern, FrameModel};
 use sextant_core::sim::glare::{glare_dn, GlareConfig, GlareSources};
+use sextant_core::sim::radiation::{charge_map, draw_hits, RadiationConfig};
 use sextant_core::sim::sky::{stars_seen_from, Vantage};
 use sextant_msgs::builtin_interfaces::Time;
 use sextant_msgs::sensor_msgs::{CameraInfo, Image};
@@ -86,6 +88,10 @@ pub struct SkySimulatorConfig {
     /// Stray light and blinding from the Sun, the Moon and the Earth
     /// (`sextant_core::sim::glare`; needs `environment`). Off by default.
     pub glare: GlareConfig,
+    /// Particle hits (`sextant_core::sim::radiation`): `flux_per_cm2_s` everywhere, the SAA
+    /// box's flux where the orbit's sub-satellite point is inside it (with `environment`). Off by
+    /// default.
+    pub radiation: RadiationConfig,
 }
 
 impl Default for SkySimulatorConfig {
@@ -108,6 +114,7 @@ impl Default for SkySimulatorConfig {
             scenario: Scenario::default(),
             environment: EnvironmentConfig::default(),
             glare: GlareConfig::default(),
+            radiation: RadiationConfig::default(),
         }
     }
 }
@@ -128,6 +135,7 @@ impl SkySimulatorConfig {
             "wait_timeout_s must be finite and >= 0"
         );
         self.glare.validate()?;
+        self.radiation.validate()?;
         ensure!(
             !self.glare.enabled || self.environment.enabled,
             "glare.enabled needs environment.enabled (the bodies come from the orbit and the ephemeris)"
@@ -168,6 +176,26 @@ impl SkySimulator {
     /// The configuration.
     pub fn config(&self) -> &SkySimulatorConfig {
         &self.cfg
+    }
+
+    /// Take the spacecraft's orbit state (`orbit/odometry`, with `environment.orbit.kind =
+    /// "external"`: [`crate::odometry`]); errors say why it was refused.
+    pub fn set_odometry(&mut self, odometry: &sextant_msgs::nav_msgs::Odometry) -> Result<()> {
+        match &mut self.environment {
+            Some(env) => env.set_odometry(odometry),
+            None => anyhow::bail!("an odometry state arrived but environment.enabled is false"),
+        }
+    }
+
+    /// Whether the frame at `stamp` can be rendered: false only for an external orbit without a
+    /// state near it (the reason given), which the nodes skip rather than stop for.
+    pub fn orbit_ready(&self, stamp: Time) -> std::result::Result<(), String> {
+        match &self.environment {
+            Some(env) if env.is_external() => {
+                env.orbit().state(env.epoch_at(stamp)).map(|_| ()).map_err(|e| e.to_string())
+            }
+            _ => Ok(()),
+        }
     }
 
     /// Frames rendered so far.
@@ -213,12 +241,30 @@ impl SkySimulator {
             }
             _ => None,
         };
-        let frame = model.render_with_background(
+        // Particles: the flux where the spacecraft is (the SAA's inside its box).
+        let frame_key = stamp.as_nanos() as u64;
+        let rad = &self.cfg.radiation;
+        let in_saa = scene.as_ref().is_some_and(|(_, m, _)| {
+            let (lat, lon) = sub_satellite_point_deg(&m.state.position_m, m.epoch);
+            rad.enabled && rad.saa.contains(lat, lon)
+        });
+        let flux = match (rad.enabled, in_saa) {
+            (false, _) => 0.0,
+            (true, true) => rad.saa.flux_per_cm2_s,
+            (true, false) => rad.flux_per_cm2_s,
+        };
+        let hits = if rad.enabled {
+            draw_hits(rad, &model.camera, model.exposure_s, flux, self.cfg.seed, frame_key)?
+        } else {
+            Vec::new()
+        };
+        let charge = charge_map(&hits, &model.camera, rad.diffusion_sigma_px);
+        let frame = model.render_with(
             &pixel,
             &self.pattern,
             self.cfg.seed,
-            stamp.as_nanos() as u64,
-            glare.as_deref(),
+            frame_key,
+            Extras { light_dn: glare.as_deref(), charge_e: charge.as_deref() },
         )?;
         let (w, h) = (f64::from(model.camera.width_px), f64::from(model.camera.height_px));
         let hdr = header(stamp, &self.cfg.frame_id);
@@ -241,6 +287,10 @@ impl SkySimulator {
                     direction_catalog_sensor: t.direction_catalog_sensor.into(),
                 })
                 .collect(),
+            particle_flux_per_cm2_s: flux,
+            in_saa,
+            particle_hits: hits.len() as u32,
+            row_time_s: model.row_time_s,
             ..Default::default()
         };
         if let Some((env, m, angles)) = &scene {
@@ -340,6 +390,57 @@ mod tests {
             moved_px > 0.2 * beta_px && moved_px <= beta_px * 1.001,
             "moved {moved_px} px, asin(beta) is {beta_px} px"
         );
+    }
+
+    /// Over a day of the sun-synchronous preset the frames taken above the South Atlantic
+    /// Anomaly get its flux, the others the quiet one; the truth counts the tracks, which land
+    /// on the pixels (a frame with hits differs from the one without in more pixels than noise).
+    #[test]
+    fn particle_hits_follow_the_orbit_through_the_south_atlantic_anomaly() {
+        let cat = synthetic_catalog(200, 1.0, 6.0, 1).unwrap();
+        let cfg = SkySimulatorConfig {
+            environment: EnvironmentConfig { enabled: true, ..Default::default() },
+            radiation: RadiationConfig { enabled: true, ..Default::default() },
+            ..Default::default()
+        };
+        let mut sim = SkySimulator::new(cfg.clone(), cat.clone()).unwrap();
+        let att = Attitude::from_ra_dec_roll_deg(120.0, 40.0, 10.0).unwrap();
+        let (mut inside, mut outside) = ((0u32, 0u32), (0u32, 0u32));
+        for k in 0..144u64 {
+            // Every 10 minutes for a day: 15 orbits, their ground tracks shifted by 24° each.
+            let t = Time { sec: (k * 600) as i32, nanosec: 0 };
+            let truth = sim.render(t, &att, [0.0; 3]).unwrap().truth;
+            let slot = if truth.in_saa { &mut inside } else { &mut outside };
+            slot.0 += 1;
+            slot.1 += truth.particle_hits;
+            let expected = if truth.in_saa { cfg.radiation.saa.flux_per_cm2_s } else { cfg.radiation.flux_per_cm2_s };
+            assert_eq!(truth.particle_flux_per_cm2_s, expected);
+        }
+        // The box covers ~5 % of the globe, more of a polar orbit's track at those latitudes.
+        assert!(inside.0 >= 3 && outside.0 > 100, "{inside:?} {outside:?}");
+        let camera = cfg.model.camera;
+        for ((frames, hits), flux) in
+            [(inside, cfg.radiation.saa.flux_per_cm2_s), (outside, cfg.radiation.flux_per_cm2_s)]
+        {
+            let mean = sextant_core::sim::radiation::mean_hits(&camera, cfg.model.exposure_s, flux) * f64::from(frames);
+            assert!((f64::from(hits) - mean).abs() < 5.0 * mean.sqrt() + 1.0, "{hits} hits in {frames} frames, {mean}");
+        }
+        // The tracks are drawn: the same frame without radiation differs where they fall.
+        let quiet_cfg = SkySimulatorConfig { radiation: RadiationConfig::default(), ..cfg };
+        let mut quiet = SkySimulator::new(quiet_cfg, cat).unwrap();
+        let mut loud = SkySimulator::new(
+            SkySimulatorConfig {
+                radiation: RadiationConfig { enabled: true, flux_per_cm2_s: 300.0, ..Default::default() },
+                ..quiet.config().clone()
+            },
+            synthetic_catalog(200, 1.0, 6.0, 1).unwrap(),
+        )
+        .unwrap();
+        let t = Time { sec: 60, nanosec: 0 };
+        let (a, b) = (quiet.render(t, &att, [0.0; 3]).unwrap(), loud.render(t, &att, [0.0; 3]).unwrap());
+        assert!(b.truth.particle_hits > 0 && a.truth.particle_hits == 0);
+        let changed = a.image.data.chunks(2).zip(b.image.data.chunks(2)).filter(|(x, y)| x != y).count();
+        assert!(changed > 0 && changed < 2000, "{changed} pixels changed by {} hits", b.truth.particle_hits);
     }
 
     #[test]

@@ -5,13 +5,14 @@
 
 use anyhow::Result;
 use sextant_msgs::geometry_msgs::{Pose, PoseStamped, PoseWithCovarianceStamped};
+use sextant_msgs::nav_msgs::Odometry;
 use sextant_msgs::sensor_msgs::{CameraInfo, Imu};
 use sextant_msgs::sextant::{AttitudeSolution, StarObservations};
 use sextant_msgs::tf2_msgs::TFMessage;
 use sextant_nodes::diagnostics::{self, Health};
 use sextant_nodes::graph;
 use sextant_nodes::runtime::{
-    self, drain_gyro, init_logging, names_from_args, next, parse_args, publish_or_log, RosNode,
+    self, drain_gyro, drain_samples, init_logging, names_from_args, next, parse_args, publish_or_log, RosNode,
 };
 use sextant_nodes::{config, params};
 use sextant_pipeline::estimator::{Estimator, EstimatorConfig};
@@ -39,6 +40,8 @@ fn run() -> Result<()> {
     let infos = ros.subscribe_to::<CameraInfo>(&graph::CAMERA_INFO)?;
     let imus = ros.subscribe_to::<Imu>(&graph::IMU)?;
     let mut imu_refused = 0u64;
+    let odometry = ros.subscribe_to::<Odometry>(&graph::ODOMETRY)?;
+    let mut odometry_refused = 0u64;
     let attitude = ros.publisher_on::<AttitudeSolution>(&graph::ATTITUDE)?;
     let pose = ros.publisher_on::<PoseStamped>(&graph::POSE)?;
     let pose_cov = ros.publisher_on::<PoseWithCovarianceStamped>(&graph::POSE_WITH_COVARIANCE)?;
@@ -95,6 +98,7 @@ fn run() -> Result<()> {
                 );
             }
             drain_gyro(&imus, &mut imu_refused, |imu| est.set_gyro(imu));
+            drain_samples(&odometry, "orbit/odometry state", &mut odometry_refused, |o| est.set_odometry(o));
             let sol = est.process(&list);
             if let Ok(mut h) = health.lock() {
                 h.frame(sol.solve_time_ms, std::time::Instant::now());
@@ -118,6 +122,7 @@ fn run() -> Result<()> {
                 h.set("stars identified", sol.matched_catalog_id.len());
                 h.set("tracking propagated by the gyro", est.gyro_propagations());
                 h.set("imu samples refused", imu_refused);
+                h.set("odometry states refused", odometry_refused);
             }
             if sol.valid {
                 solved += 1;

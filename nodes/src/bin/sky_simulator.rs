@@ -8,12 +8,15 @@ use ros2_client::{Publisher, Subscription};
 use sextant_core::attitude::Attitude;
 use sextant_msgs::builtin_interfaces::Time;
 use sextant_msgs::geometry_msgs::QuaternionStamped;
+use sextant_msgs::nav_msgs::Odometry;
 use sextant_msgs::rosgraph_msgs::Clock;
 use sextant_msgs::sensor_msgs::{CameraInfo, CompressedImage, Image};
 use sextant_msgs::sextant::SkyTruth;
 use sextant_nodes::diagnostics::{self, Health, SharedHealth};
 use sextant_nodes::graph;
-use sextant_nodes::runtime::{init_logging, names_from_args, parse_args, publish_or_log, wall_stamp, RosNode};
+use sextant_nodes::runtime::{
+    drain_samples, init_logging, names_from_args, parse_args, publish_or_log, wall_stamp, RosNode,
+};
 use sextant_nodes::{config, params};
 use sextant_pipeline::convert::{attitude_from_msg, compressed_from_frame, frame_from_image};
 use sextant_pipeline::scenario::Trajectory;
@@ -56,6 +59,35 @@ impl Outputs {
     }
 }
 
+/// The orbit from outside (`orbit/odometry`, with `environment.orbit.kind = "external"`).
+struct OrbitInput {
+    sub: Subscription<Odometry>,
+    refused: u64,
+    skipped: u64,
+}
+
+impl OrbitInput {
+    /// Take the queued states; with an external orbit and none near `stamp`, wait up to `wait`
+    /// for one. False (the frame is skipped, counted and logged) when none came.
+    async fn ready(&mut self, ros: &RosNode, sim: &mut SkySimulator, stamp: Time, wait: Duration) -> bool {
+        let deadline = Instant::now() + wait;
+        loop {
+            drain_samples(&self.sub, "orbit/odometry state", &mut self.refused, |o| sim.set_odometry(o));
+            let why = match sim.orbit_ready(stamp) {
+                Ok(()) => return true,
+                Err(why) => why,
+            };
+            if Instant::now() >= deadline || !ros.shutdown.sleep(Duration::from_millis(5)).await {
+                self.skipped += 1;
+                if self.skipped.is_power_of_two() {
+                    log::warn!("skipping the frame at {:.3} s ({} so far): {why}", stamp.as_secs_f64(), self.skipped);
+                }
+                return false;
+            }
+        }
+    }
+}
+
 fn take_command(sub: &Subscription<QuaternionStamped>) -> Option<(Time, Attitude)> {
     let mut latest = None;
     for _ in 0..1000 {
@@ -76,6 +108,7 @@ async fn free_run(
     sim: &mut SkySimulator,
     out: &Outputs,
     cmd: &Subscription<QuaternionStamped>,
+    orbit: &mut OrbitInput,
 ) -> Result<()> {
     let cfg = sim.config().clone();
     let traj = Trajectory::new(&cfg.scenario)?;
@@ -119,17 +152,20 @@ async fn free_run(
             Some(a) => (a, [0.0; 3]),
             None => traj.at(t_rel),
         };
-        let t_render = Instant::now();
-        let mut frame = sim.render(stamp, &att, rate)?;
-        let render_ms = t_render.elapsed().as_secs_f64() * 1e3;
-        if cfg.clock == ClockSource::Wall {
-            // Stamped when it leaves, so a latency measured from the stamp is the pipeline's.
-            let now = wall_stamp();
-            frame.image.header.stamp = now;
-            frame.camera_info.header.stamp = now;
-            frame.truth.header.stamp = now;
+        // Without an orbit state (external orbit) the frame is skipped; the pace holds.
+        if orbit.ready(ros, sim, stamp, Duration::ZERO).await {
+            let t_render = Instant::now();
+            let mut frame = sim.render(stamp, &att, rate)?;
+            let render_ms = t_render.elapsed().as_secs_f64() * 1e3;
+            if cfg.clock == ClockSource::Wall {
+                // Stamped when it leaves, so a latency measured from the stamp is the pipeline's.
+                let now = wall_stamp();
+                frame.image.header.stamp = now;
+                frame.camera_info.header.stamp = now;
+                frame.truth.header.stamp = now;
+            }
+            out.publish(frame, render_ms);
         }
-        out.publish(frame, render_ms);
         k += 1;
         let next = wall0 + Duration::from_secs_f64(k as f64 * period);
         let now = Instant::now();
@@ -156,6 +192,7 @@ async fn lockstep(
     sim: &mut SkySimulator,
     out: &Outputs,
     cmd: &Subscription<QuaternionStamped>,
+    orbit: &mut OrbitInput,
 ) -> Result<()> {
     let frames = sim.config().frames;
     let mut prev: Option<(Time, Attitude)> = None;
@@ -190,6 +227,10 @@ async fn lockstep(
             None => [0.0; 3],
         };
         prev = Some((stamp, att));
+        // A GNC loop sends the orbit state with (or just before) the command: wait a little for it.
+        if !orbit.ready(ros, sim, stamp, Duration::from_secs(1)).await {
+            continue;
+        }
         let t_render = Instant::now();
         let frame = sim.render(stamp, &att, rate)?;
         out.publish(frame, t_render.elapsed().as_secs_f64() * 1e3);
@@ -228,12 +269,20 @@ fn run() -> Result<()> {
     };
     diagnostics::spawn(&mut ros, out.health.clone())?;
     let cmd = ros.subscribe_to::<QuaternionStamped>(&graph::ATTITUDE_COMMAND)?;
+    let mut orbit = OrbitInput { sub: ros.subscribe_to::<Odometry>(&graph::ODOMETRY)?, refused: 0, skipped: 0 };
     smol::block_on(async {
         match mode {
-            Mode::FreeRun => free_run(&ros, &mut sim, &out, &cmd).await,
-            Mode::Lockstep => lockstep(&ros, &mut sim, &out, &cmd).await,
+            Mode::FreeRun => free_run(&ros, &mut sim, &out, &cmd, &mut orbit).await,
+            Mode::Lockstep => lockstep(&ros, &mut sim, &out, &cmd, &mut orbit).await,
         }
     })?;
+    if orbit.skipped > 0 || orbit.refused > 0 {
+        log::info!(
+            "{} frames skipped without an orbit state, {} odometry states refused",
+            orbit.skipped,
+            orbit.refused
+        );
+    }
     // Let reliable writers deliver the last frames before the participant goes.
     std::thread::sleep(Duration::from_millis(200));
     Ok(())

@@ -19,6 +19,11 @@ with the environment of tests/interop/ros2/setup; prints one JSON object on stdo
         TF lookup composed by hand from /tf and /tf_static (no tf2_ros wheel on PyPI), and
         /diagnostics.
 
+    rclpy_peer.py odometry --position X,Y,Z --velocity VX,VY,VZ [--solutions N] [--timeout S]
+        A GNC simulator's orbit: nav_msgs/Odometry on /orbit/odometry at 20 Hz, stamped 0, in
+        frame `gcrf`, the twist in the body frame `base_link` (turned 90° about z from GCRF, as a
+        REP 105 odometry gives it); collects the attitude solutions that follow.
+
 Everything here is standard rclpy API; nothing Sextant-specific is imported but sextant_msgs
 (built by colcon from msgs/) for the attitude solution.
 """
@@ -338,6 +343,45 @@ def graph(args):
     print(json.dumps(out), flush=True)
 
 
+def odometry(args):
+    from nav_msgs.msg import Odometry
+    from sextant_msgs.msg import AttitudeSolution
+
+    rclpy.init()
+    node = Node("rclpy_gnc_orbit")
+    pub = node.create_publisher(Odometry, "/orbit/odometry", 10)
+    solutions = []
+
+    def on_attitude(msg):
+        v = msg.aberration_velocity_icrf_m_s
+        solutions.append({"stamp": msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9, "valid": msg.valid,
+                          "correction": int(msg.aberration_correction), "velocity": [v.x, v.y, v.z],
+                          "reason": msg.invalid_reason})
+
+    node.create_subscription(AttitudeSolution, "/star_tracker/attitude", on_attitude, 10)
+    position = [float(c) for c in args.position.split(",")]
+    velocity = [float(c) for c in args.velocity.split(",")]
+    # The body (base_link) turned +90° about z: its x axis is GCRF's y. A GCRF vector (vx, vy, vz)
+    # has body components (vy, -vx, vz).
+    half = math.sqrt(0.5)
+    msg = Odometry()
+    msg.header.frame_id = "gcrf"
+    msg.child_frame_id = "base_link"
+    msg.pose.pose.position.x, msg.pose.pose.position.y, msg.pose.pose.position.z = position
+    msg.pose.pose.orientation.z, msg.pose.pose.orientation.w = half, half
+    msg.twist.twist.linear.x, msg.twist.twist.linear.y, msg.twist.twist.linear.z = velocity[1], -velocity[0], velocity[2]
+    print(json.dumps({"ready": True}), flush=True)
+    t0 = time.monotonic()
+    sent = 0
+    while time.monotonic() - t0 < args.timeout and len(solutions) < args.solutions:
+        pub.publish(msg)
+        sent += 1
+        rclpy.spin_once(node, timeout_sec=0.05)
+    node.destroy_node()
+    rclpy.shutdown()
+    print(json.dumps({"sent": sent, "solutions": solutions}), flush=True)
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="cmd", required=True)
@@ -355,8 +399,13 @@ def main():
     g.add_argument("--params-node", default="/centroider")
     g.add_argument("--set-writable", default="", help="NAME=STRING to set on the params node")
     g.add_argument("--set-read-only", default="", help="NAME=FLOAT that must be refused")
+    o = sub.add_parser("odometry")
+    o.add_argument("--position", required=True)
+    o.add_argument("--velocity", required=True)
+    o.add_argument("--solutions", type=int, default=10)
+    o.add_argument("--timeout", type=float, default=60.0)
     a = p.parse_args()
-    {"images": images, "compressed": compressed, "graph": graph}[a.cmd](a)
+    {"images": images, "compressed": compressed, "graph": graph, "odometry": odometry}[a.cmd](a)
 
 
 if __name__ == "__main__":

@@ -53,15 +53,19 @@ pub mod flags {
     /// Fewer than `min_blob_px` pixels above the growth threshold, with neighbours consistent
     /// with a faint star: too little signal to measure.
     pub const FAINT: u32 = 1 << 5;
+    /// Narrower across its peak than any star the PSF can make, beyond the noise: a particle
+    /// track (cosmic ray, proton), [`super::DetectionConfig::reject_particles`].
+    pub const PARTICLE: u32 = 1 << 6;
     /// Every flag with its name, in bit order: the one table the wire format's constants
     /// (`sextant_msgs::sextant::StarObservation::FLAGS`) are checked against.
-    pub const ALL: [(&str, u32); 6] = [
+    pub const ALL: [(&str, u32); 7] = [
         ("HOT_PIXEL", HOT_PIXEL),
         ("SATURATED", SATURATED),
         ("MERGED", MERGED),
         ("EDGE", EDGE),
         ("CENTROID_FAILED", CENTROID_FAILED),
         ("FAINT", FAINT),
+        ("PARTICLE", PARTICLE),
     ];
 }
 
@@ -88,6 +92,11 @@ pub struct DetectionConfig {
     /// the algorithm's Monte Carlo error model, [`crate::measure::error_model`]) or
     /// `cramer_rao` (the bound alone).
     pub covariance: CovarianceModel,
+    /// Flag [`flags::PARTICLE`] the blobs narrower across their peak than a star (particle
+    /// tracks: the minor second moment of the 3x3 pixels about the peak, 4σ of its noise
+    /// below [`PARTICLE_WIDTH_FRACTION`] of the narrowest the PSF makes). Default true; turn it
+    /// off for a PSF narrower than the instrument model's.
+    pub reject_particles: bool,
 }
 
 impl Default for DetectionConfig {
@@ -101,6 +110,7 @@ impl Default for DetectionConfig {
             min_blob_px: 2,
             max_blob_px: 150,
             covariance: CovarianceModel::Calibrated,
+            reject_particles: true,
         }
     }
 }
@@ -527,7 +537,11 @@ fn detect_inner(
     let wm = model.window_model(cfg.roi_px);
     let ccfg = CentroidConfig::for_model(&wm);
     let half = cfg.roi_px / 2;
-    let neighbour_ratio = min_neighbour_ratio(model);
+    let limits = ShapeLimits {
+        neighbour_ratio: min_neighbour_ratio(model),
+        particle_minor_px2: cfg.reject_particles.then(|| PARTICLE_WIDTH_FRACTION * min_star_minor_px2(model)),
+        particle_peak_share: max_star_peak_share(model) / PARTICLE_WIDTH_FRACTION,
+    };
     let mut out = Vec::new();
     let mut shapes = Vec::new();
     // Every blob's pixels (a range of `blob_pixels`, one buffer for the frame), its shape, and
@@ -582,20 +596,7 @@ fn detect_inner(
             continue;
         }
         measure_blob(
-            &mut out,
-            frame,
-            blob,
-            &bg,
-            neighbour_ratio,
-            &seed_t,
-            &tile_of,
-            sat,
-            cfg,
-            model,
-            &wm,
-            &ccfg,
-            half,
-            &mut roi,
+            &mut out, frame, blob, &bg, limits, &seed_t, &tile_of, sat, cfg, model, &wm, &ccfg, half, &mut roi,
         );
     }
     out.sort_by(|a, b| b.peak_dn.cmp(&a.peak_dn).then(a.peak_px.cmp(&b.peak_px)));
@@ -692,6 +693,121 @@ fn fit_streak_or(
     ))
 }
 
+/// What a star's pixels can look like about its peak ([`measure_blob`]'s hot-pixel and
+/// particle tests).
+#[derive(Clone, Copy, Debug)]
+struct ShapeLimits {
+    /// [`min_neighbour_ratio`].
+    neighbour_ratio: f64,
+    /// Blobs confidently narrower than this (minor second moment of the 3x3 about the peak,
+    /// px²) are particles; `None`: no particle test.
+    particle_minor_px2: Option<f64>,
+    /// ... and so are blobs whose peak holds confidently more than this share of the 3x3.
+    particle_peak_share: f64,
+}
+
+/// A blob is a particle when its minor second moment is below this fraction of the narrowest a
+/// star makes ([`min_star_minor_px2`]), or its peak's share of the 3x3 above the largest a star
+/// makes ([`max_star_peak_share`]) divided by it, by 4σ of their noise. For the default PSF
+/// (σ 0.663 px) a star's moment is at least 0.377 px², a track's (diffusion σ 0.3 px) at most
+/// 0.251 px²: the threshold, 0.283 px², sits between them; a star's peak holds at most 31.6 % of
+/// its 3x3, a particle's dot 80 %: the threshold is 42 %. The moment finds long tracks, the share
+/// short ones and dots.
+pub const PARTICLE_WIDTH_FRACTION: f64 = 0.75;
+
+/// How many σ of their noise the particle test's statistics must clear ([`sharper_than_a_star`]).
+pub const PARTICLE_K_SIGMA: f64 = 3.0;
+
+/// The largest share of the 3x3 about a star's peak the peak pixel holds (a star centred on it).
+fn max_star_peak_share(model: &InstrumentModel) -> f64 {
+    let mut p = crate::psf::AxisProfile::default();
+    model.psf.axis_profile(model.sampling, 1.0, 3, crate::psf::Outputs::Values, &mut p);
+    (p.value[1] / p.value.iter().sum::<f64>()).powi(2)
+}
+
+/// The smallest variance along one axis of a star's signal over the 3 pixels about its peak
+/// pixel (about their own mean), over the star's sub-pixel offsets: a separable PSF's minor
+/// second moment over the 3x3 about its peak is never below it.
+fn min_star_minor_px2(model: &InstrumentModel) -> f64 {
+    let mut p = crate::psf::AxisProfile::default();
+    (0..=10)
+        .map(|k| {
+            model.psf.axis_profile(model.sampling, 1.0 + 0.05 * f64::from(k), 3, crate::psf::Outputs::Values, &mut p);
+            let total: f64 = p.value.iter().sum();
+            let mean = (p.value[2] - p.value[0]) / total;
+            p.value.iter().enumerate().map(|(i, v)| (i as f64 - 1.0 - mean).powi(2) * v).sum::<f64>() / total
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// Whether the 3x3 about the peak (`pu`, `pv`) is sharper than a star by 4σ: its minor second
+/// moment (background-subtracted signal, negatives as 0) plus four times that moment's noise
+/// (first order, from the pixels' variances) is below `limit_px2`, or its peak's share of the
+/// 3x3 minus four times that share's noise is above `limit_share`.
+fn sharper_than_a_star(
+    frame: &Frame,
+    (pu, pv): (usize, usize),
+    level: f64,
+    model: &InstrumentModel,
+    (limit_px2, limit_share): (f64, f64),
+) -> bool {
+    let (w, h) = (frame.width, frame.height);
+    if pu == 0 || pv == 0 || pu + 1 >= w || pv + 1 >= h {
+        return false;
+    }
+    let mut px = [(0.0, 0.0, 0.0); 9];
+    let (mut total, mut mx, mut my) = (0.0, 0.0, 0.0);
+    for (k, p) in px.iter_mut().enumerate() {
+        let (dx, dy) = ((k % 3) as f64 - 1.0, (k / 3) as f64 - 1.0);
+        let s = (f64::from(frame.dn[(pv + k / 3 - 1) * w + pu + k % 3 - 1]) - level).max(0.0);
+        *p = (dx, dy, s);
+        total += s;
+        mx += dx * s;
+        my += dy * s;
+    }
+    if total <= 0.0 {
+        return false;
+    }
+    // The peak's share: d(share)/d(s_peak) = (1 − share)/total, d(share)/d(s_other) = −share/total.
+    let share = px[4].2 / total;
+    let share_var: f64 = px
+        .iter()
+        .enumerate()
+        .map(|(k, &(_, _, s))| {
+            let d = if k == 4 { 1.0 - share } else { -share };
+            d * d * model.sensor.pixel_variance_dn2(s)
+        })
+        .sum::<f64>()
+        / (total * total);
+    if share - PARTICLE_K_SIGMA * share_var.sqrt() > limit_share {
+        return true;
+    }
+    let (mx, my) = (mx / total, my / total);
+    let (mut cxx, mut cxy, mut cyy) = (0.0, 0.0, 0.0);
+    for &(dx, dy, s) in &px {
+        let (x, y) = (dx - mx, dy - my);
+        cxx += x * x * s;
+        cxy += x * y * s;
+        cyy += y * y * s;
+    }
+    let (cxx, cxy, cyy) = (cxx / total, cxy / total, cyy / total);
+    let half_trace = 0.5 * (cxx + cyy);
+    let minor = half_trace - (0.25 * (cxx - cyy).powi(2) + cxy * cxy).sqrt();
+    // The minor axis, and the moment's noise: d(minor)/d(s_i) = (q_i − minor) / total with q_i
+    // the squared offset of pixel i along the minor axis.
+    let angle = 0.5 * (2.0 * cxy).atan2(cxx - cyy) + std::f64::consts::FRAC_PI_2;
+    let (c, sn) = (angle.cos(), angle.sin());
+    let var: f64 = px
+        .iter()
+        .map(|&(dx, dy, s)| {
+            let q = ((dx - mx) * c + (dy - my) * sn).powi(2);
+            (q - minor).powi(2) * model.sensor.pixel_variance_dn2(s)
+        })
+        .sum::<f64>()
+        / (total * total);
+    minor + PARTICLE_K_SIGMA * var.sqrt() < limit_px2
+}
+
 /// The smallest ratio of the brightest 8-neighbour's signal to the peak pixel's the PSF can
 /// produce: for a star centred on a pixel, the 4-neighbours' share over the centre's.
 fn min_neighbour_ratio(model: &InstrumentModel) -> f64 {
@@ -706,7 +822,7 @@ fn measure_blob(
     frame: &Frame,
     blob: &[usize],
     bg: &BackgroundMap,
-    neighbour_ratio: f64,
+    limits: ShapeLimits,
     seed_t: &[f64],
     tile_of: &dyn Fn(usize, usize) -> usize,
     sat: f64,
@@ -775,8 +891,18 @@ fn measure_blob(
             }
         }
         let peak_sig = f64::from(frame.dn[peak]) - level;
-        flags_set |=
-            if brightest - level < neighbour_ratio * peak_sig - 5.0 * sigma { flags::HOT_PIXEL } else { flags::FAINT };
+        flags_set |= if brightest - level < limits.neighbour_ratio * peak_sig - 5.0 * sigma {
+            flags::HOT_PIXEL
+        } else {
+            flags::FAINT
+        };
+    } else if let (Some(limit), 0) = (limits.particle_minor_px2, flags_set & flags::SATURATED) {
+        // (A saturated blob's peak is the first pixel of its flat top, not its centre.)
+        let (pu, pv) = (peak % w, peak / w);
+        let limits = (limit, limits.particle_peak_share);
+        if sharper_than_a_star(frame, (pu, pv), bg.level_dn[tile_of(pu, pv)], model, limits) {
+            flags_set |= flags::PARTICLE;
+        }
     }
     if maxima > 1 || blob.len() > cfg.max_blob_px {
         flags_set |= flags::MERGED;
@@ -793,7 +919,9 @@ fn measure_blob(
         star: None,
         failure: None,
     };
-    if flags_set & (flags::SATURATED | flags::MERGED) != 0 && flags_set & (flags::HOT_PIXEL | flags::FAINT) == 0 {
+    if flags_set & (flags::SATURATED | flags::MERGED) != 0
+        && flags_set & (flags::HOT_PIXEL | flags::FAINT | flags::PARTICLE) == 0
+    {
         let pair = (flags_set & flags::SATURATED == 0 && maxima >= 2).then_some(top);
         let Some(moments) = blob_moments(frame, blob, bg, tile_of) else {
             out.push(det);

@@ -16,6 +16,7 @@
 //! | star identification: pattern database, lost in space (known or unknown focal length), tracking, verification | [`identify`] |
 //! | camera calibration from identified stars | [`calibrate`] |
 //! | attitude from vector pairs (Wahba: SVD, QUEST) with covariance | [`wahba`] |
+//! | rolling-shutter compensation: directions brought to the frame's stamp by the rate | [`rolling_shutter`] |
 //!
 //! [`observe`] chains detection into identification's input.
 
@@ -28,6 +29,7 @@ pub mod deblend;
 pub mod detect;
 pub mod error_model;
 pub mod identify;
+pub mod rolling_shutter;
 pub mod streak;
 pub mod wahba;
 

@@ -13,7 +13,8 @@
 //! 4. Hot pixels: a fixed random set of pixels gets `hot_pixel_e` extra electrons; the set grows
 //!    with the radiation dose, keeping the pixels already hot
 //!    ([`SensorEffects::hot_pixel_fraction_now`]).
-//! 5. Gaussian read noise, then the ADC (floor, clamp to `2^bits − 1`).
+//! 5. Particle charge, when given ([`Extras::charge_e`], from [`crate::sim::radiation`]).
+//! 6. Gaussian read noise, then the ADC (floor, clamp to `2^bits − 1`).
 //!
 //! With every frame-only effect off, a star's pixels are exactly the window model's
 //! (`tests::matches_the_window_model`).
@@ -126,6 +127,11 @@ pub struct FrameModel {
     /// with Gaussians at a sunflower (Vogel) spiral of equal-area points, about four per px²,
     /// mirrored through the centre.
     pub defocus_radius_px: f64,
+    /// Rolling shutter: row `v` is exposed `row_time_s` later than row `v − 1`, so row `v`'s
+    /// mid-exposure is the frame's stamp plus `(v − (height − 1)/2) · row_time_s` and a turning
+    /// scene skews ([`crate::sim::sky`] draws every star where the sensor points when its row is
+    /// exposed). 0 (default): a global shutter. Typical CMOS: 10–30 µs per row.
+    pub row_time_s: f64,
 }
 
 impl Default for FrameModel {
@@ -139,6 +145,7 @@ impl Default for FrameModel {
             exposure_s: 0.1,
             render_half_px: 5,
             defocus_radius_px: 0.0,
+            row_time_s: 0.0,
         }
     }
 }
@@ -154,6 +161,15 @@ pub struct PixelStar {
     pub flux_dn: f64,
     /// Image motion over the exposure, pixels (start to end; zero for no smear).
     pub smear_px: [f64; 2],
+}
+
+/// What a frame gets besides its stars ([`FrameModel::render_with`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Extras<'a> {
+    /// Extra light per pixel, mean DN, row-major (stray light): shot noise always.
+    pub light_dn: Option<&'a [f32]>,
+    /// Charge per pixel, electrons, row-major (particle hits): no shot noise.
+    pub charge_e: Option<&'a [f32]>,
 }
 
 /// The detector's fixed pattern, made once per model (PRNU gain, DSNU offset with hot pixels).
@@ -238,6 +254,14 @@ impl FrameModel {
             "frame.defocus_radius_px",
             self.defocus_radius_px,
             ">= 0, and radius + 4 sigma within render_half_px + 0.5",
+        )?;
+        check(
+            self.row_time_s.is_finite()
+                && self.row_time_s >= 0.0
+                && self.row_time_s * f64::from(self.camera.height_px) <= 1.0,
+            "frame.row_time_s",
+            self.row_time_s,
+            ">= 0, a readout of at most 1 s",
         )?;
         let fx = &self.effects;
         for (ok, field, value) in [
@@ -346,10 +370,29 @@ impl FrameModel {
         frame_index: u64,
         extra_dn: Option<&[f32]>,
     ) -> Result<Frame> {
+        self.render_with(stars, pattern, seed, frame_index, Extras { light_dn: extra_dn, charge_e: None })
+    }
+
+    /// [`FrameModel::render`] with [`Extras`]: light as [`FrameModel::render_with_background`]
+    /// adds it, and charge (particle hits, [`crate::sim::radiation::charge_map`]) added to the
+    /// pixels' electrons before the read noise, without shot noise. `Extras::default()` is
+    /// `render`, byte for byte. Errors for a map of the wrong size.
+    pub fn render_with(
+        &self,
+        stars: &[PixelStar],
+        pattern: &FixedPattern,
+        seed: u64,
+        frame_index: u64,
+        extras: Extras<'_>,
+    ) -> Result<Frame> {
         self.validate()?;
         let (w, h) = (self.camera.width_px as usize, self.camera.height_px as usize);
+        let extra_dn = extras.light_dn;
         if let Some(extra) = extra_dn {
             check(extra.len() == w * h, "background map", extra.len(), "one value per pixel")?;
+        }
+        if let Some(charge) = extras.charge_e {
+            check(charge.len() == w * h, "charge map", charge.len(), "one value per pixel")?;
         }
         let mut star_e = vec![0.0f32; w * h];
         let disk = self.defocus_points();
@@ -397,6 +440,9 @@ impl FrameModel {
                 };
                 if let Some(o) = &pattern.offset_e {
                     e += f64::from(o[p]);
+                }
+                if let Some(charge) = extras.charge_e {
+                    e += f64::from(charge[p]);
                 }
                 if sensor.read_noise_e > 0.0 {
                     let z: f64 = rng.sample(StandardNormal);

@@ -8,9 +8,11 @@
 //! | which catalog stars are in view of an attitude, where on the detector, how bright | [`sky`] |
 //! | Poisson sampling (shot noise) | [`poisson`] |
 //! | stray light and blinding from the Sun, the Moon and the Earth | [`glare`] |
+//! | particle hits (cosmic rays, the South Atlantic Anomaly's protons) | [`radiation`] |
 
 pub mod frame;
 pub mod glare;
 pub mod poisson;
+pub mod radiation;
 pub mod sky;
 pub mod window;

@@ -18,22 +18,26 @@ use nalgebra::Vector3;
 pub struct TrueStar {
     /// Hipparcos identifier.
     pub hip: u32,
-    /// Mid-exposure position, pixels.
+    /// Mid-exposure position, pixels (of the star's row, with a rolling shutter).
     pub x_px: f64,
-    /// Mid-exposure position, pixels.
+    /// Mid-exposure position, pixels (of the star's row, with a rolling shutter).
     pub y_px: f64,
     /// Johnson V magnitude.
     pub v_mag: f64,
     /// Total signal, DN.
     pub flux_dn: f64,
-    /// Unit direction in the sensor frame at mid-exposure: the apparent one (aberrated when
-    /// the [`Vantage`] moves), where the star is drawn.
+    /// Unit direction in the sensor frame at mid-exposure (of the star's row, with a rolling
+    /// shutter): the apparent one (aberrated when the [`Vantage`] moves), where the star is drawn.
     pub direction_sensor: [f64; 3],
     /// The star's catalog direction (unaberrated) in the sensor frame, by the same attitude:
     /// `direction_sensor` when the vantage is at rest.
     pub direction_catalog_sensor: [f64; 3],
     /// Image motion over the exposure, pixels.
     pub smear_px: [f64; 2],
+    /// When the star's row is exposed, seconds after the frame's stamp: 0 with a global
+    /// shutter; `(y_px − (height − 1)/2) · row_time_s` with a rolling one. Positions and
+    /// directions are those of that instant.
+    pub row_offset_s: f64,
 }
 
 impl TrueStar {
@@ -107,6 +111,7 @@ pub fn stars_seen_from(
     let mut hits = Vec::new();
     catalog.cone(&boresight, radius, max_v_mag, &mut hits);
     let (w, h) = (f64::from(cam.width_px), f64::from(cam.height_px));
+    let row_mid = (h - 1.0) / 2.0;
     let mut out = Vec::with_capacity(hits.len());
     let mut occulted = 0;
     for hit in hits {
@@ -114,8 +119,24 @@ pub fn stars_seen_from(
             Some(v) => crate::aberration::apparent_from_catalog(hit.direction_icrf, v)?,
             None => hit.direction_icrf,
         };
-        let d = sensor_from_inertial * seen_icrf;
-        let Some(uv) = cam.project(&d) else { continue };
+        let d_stamp = sensor_from_inertial * seen_icrf;
+        // The sensor turns by ω: fixed stars move by -ω × d in the sensor frame.
+        let motion = -omega.cross(&d_stamp);
+        // Rolling shutter: the star is drawn where it is when its row is exposed, the row being
+        // where it is drawn (a fixed point, reached in a few steps: a row moves by far less than
+        // a row per row time).
+        let (mut d, mut row_offset_s) = (d_stamp, 0.0);
+        let Some(mut uv) = cam.project(&d) else { continue };
+        if model.row_time_s > 0.0 {
+            for _ in 0..ROLLING_SHUTTER_ITERATIONS {
+                row_offset_s = (uv[1] - row_mid) * model.row_time_s;
+                d = (d_stamp + motion * row_offset_s).normalize();
+                match cam.project(&d) {
+                    Some(p) => uv = p,
+                    None => break,
+                }
+            }
+        }
         if uv[0] < -0.5 - margin_px
             || uv[1] < -0.5 - margin_px
             || uv[0] > w - 0.5 + margin_px
@@ -130,7 +151,11 @@ pub fn stars_seen_from(
             }
         }
         let catalog_sensor = sensor_from_inertial * hit.direction_icrf;
-        // The sensor turns by ω: fixed stars move by -ω × d in the sensor frame.
+        let catalog_sensor = if row_offset_s == 0.0 {
+            catalog_sensor
+        } else {
+            (catalog_sensor - omega.cross(&catalog_sensor) * row_offset_s).normalize()
+        };
         let dt = model.exposure_s * 0.5;
         let motion = -omega.cross(&d);
         let smear_px = match (cam.project(&(d - motion * dt)), cam.project(&(d + motion * dt))) {
@@ -146,11 +171,16 @@ pub fn stars_seen_from(
             direction_sensor: [d.x, d.y, d.z],
             direction_catalog_sensor: [catalog_sensor.x, catalog_sensor.y, catalog_sensor.z],
             smear_px,
+            row_offset_s,
         });
     }
     out.sort_by(|a, b| a.v_mag.total_cmp(&b.v_mag).then(a.hip.cmp(&b.hip)));
     Ok(View { stars: out, occulted })
 }
+
+/// Fixed-point steps of a star's rolling-shutter row (each shrinks the row's error by the image
+/// speed times the row time: at 10°/s and 30 µs per row, a factor ~0.015).
+const ROLLING_SHUTTER_ITERATIONS: usize = 4;
 
 #[cfg(test)]
 mod tests {
@@ -204,6 +234,58 @@ mod tests {
         let len = s[0].smear_px[0].hypot(s[0].smear_px[1]);
         assert!((len - 2.909).abs() < 0.01 && s[0].smear_px[1].abs() < 1e-6, "{:?}", s[0].smear_px);
         assert!(stars_in_view(&cat, &model, &att, [f64::NAN, 0.0, 0.0], 7.0, 0.0).is_err());
+    }
+
+    /// A rolling shutter skews a scene turning across the rows (a star moves along u by the
+    /// image speed times its row's delay) and stretches one turning along them (rows and stars
+    /// move together: `y − mid = (y₀ − mid) / (1 − v·t_row)`); a global shutter does neither.
+    #[test]
+    fn a_rolling_shutter_skews_and_stretches_a_turning_scene() {
+        let cat = Catalog::new(
+            vec![star(1, 10.0, 8.0, 4.0), star(2, 10.0, -8.0, 4.0), star(3, 10.0, 0.0, 4.0)],
+            2000.0,
+            2000.0,
+        )
+        .unwrap();
+        let global = FrameModel::default();
+        let rolling = FrameModel { row_time_s: 30e-6, ..global };
+        let att = Attitude::from_ra_dec_roll_deg(10.0, 0.0, 0.0).unwrap();
+        let f = global.camera.focal_length_px();
+        let by_hip = |m: &FrameModel, rate: [f64; 3]| {
+            let mut s = stars_in_view(&cat, m, &att, rate, 7.0, 0.0).unwrap();
+            s.sort_by_key(|t| t.hip);
+            s
+        };
+        // 2°/s about sensor y: stars move along u at ~f·ω px/s.
+        let rate = [0.0, 2f64.to_radians(), 0.0];
+        let (g, r) = (by_hip(&global, rate), by_hip(&rolling, rate));
+        assert_eq!(g.len(), 3);
+        for (a, b) in g.iter().zip(&r) {
+            let expected_dt = (b.y_px - 511.5) * 30e-6;
+            assert!((b.row_offset_s - expected_dt).abs() < 1e-12 && a.row_offset_s == 0.0);
+            let speed_px_s = a.smear_px[0] / global.exposure_s;
+            let skew = b.x_px - a.x_px;
+            assert!((skew - speed_px_s * expected_dt).abs() < 0.01, "skew {skew} px at dt {expected_dt}");
+            assert!((b.y_px - a.y_px).abs() < 0.01);
+        }
+        // The stars 8° above and below the centre skew in opposite directions, by ~ f·ω·Δt
+        // (+ω about y moves the stars towards −u).
+        let spread = (r[0].x_px - g[0].x_px) - (r[1].x_px - g[1].x_px);
+        let expected = -f * 2f64.to_radians() * (r[0].y_px - r[1].y_px) * 30e-6;
+        assert!((spread - expected).abs() < 0.05 * expected.abs(), "{spread} vs {expected}");
+        // 2°/s about sensor x: stars move along v, and the rows stretch.
+        let rate = [2f64.to_radians(), 0.0, 0.0];
+        let (g, r) = (by_hip(&global, rate), by_hip(&rolling, rate));
+        for (a, b) in g.iter().zip(&r) {
+            let vy = a.smear_px[1] / global.exposure_s;
+            let expected = 511.5 + (a.y_px - 511.5) / (1.0 - vy * 30e-6);
+            assert!((b.y_px - expected).abs() < 0.01, "{} vs {expected}", b.y_px);
+        }
+        // The direction follows the drawn place.
+        let back = rolling.camera.project(&Vector3::from(r[0].direction_sensor)).unwrap();
+        assert!((back[0] - r[0].x_px).abs() < 1e-9 && (back[1] - r[0].y_px).abs() < 1e-9);
+        let bad = FrameModel { row_time_s: 0.01, ..global };
+        assert!(stars_in_view(&cat, &bad, &att, rate, 7.0, 0.0).unwrap_err().to_string().contains("row_time_s"));
     }
 
     #[test]
