@@ -1,0 +1,86 @@
+"""Typed stubs of the compiled module (python/src/lib.rs); docs/python.md is the reference."""
+
+from typing import Any, Iterator, Optional, TypedDict
+
+import numpy as np
+import numpy.typing as npt
+
+__version__: str
+
+class Truth(TypedDict):
+    catalog_id: npt.NDArray[np.uint32]
+    x_px: npt.NDArray[np.float64]
+    y_px: npt.NDArray[np.float64]
+    magnitude: npt.NDArray[np.float64]
+    flux_dn: npt.NDArray[np.float64]
+    direction_sensor: npt.NDArray[np.float64]  # (n, 3)
+    inertial_from_sensor_xyzw: list[float]
+
+class Detections(TypedDict):
+    x_px: npt.NDArray[np.float64]
+    y_px: npt.NDArray[np.float64]
+    flux_dn: npt.NDArray[np.float64]
+    magnitude: npt.NDArray[np.float64]
+    snr: npt.NDArray[np.float64]
+    covariance_px2: npt.NDArray[np.float64]  # (n, 2, 2)
+    direction_sensor: npt.NDArray[np.float64]  # (n, 3)
+    flags: npt.NDArray[np.uint32]
+    peak_u: npt.NDArray[np.uint32]
+    peak_v: npt.NDArray[np.uint32]
+    peak_dn: npt.NDArray[np.uint16]
+    pixel_count: npt.NDArray[np.uint32]
+    algorithm: str
+
+class Solution(TypedDict, total=False):
+    valid: bool
+    inertial_from_sensor_xyzw: list[float]
+    ra_dec_roll_deg: list[float]
+    covariance_rad2: npt.NDArray[np.float64]  # (3, 3)
+    matches: list[tuple[int, int]]
+    residuals_arcsec: npt.NDArray[np.float64]
+    false_probability: float
+    reason: str
+
+def default_model_toml() -> str: ...
+def algorithms() -> list[str]: ...
+def render(
+    ra_deg: float,
+    dec_deg: float,
+    roll_deg: float,
+    *,
+    seed: int = 1,
+    frame_index: int = 0,
+    catalog: str = "hipparcos",
+    rate_sensor_rad_s: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    model_toml: Optional[str] = None,
+    mag_limit: float = 7.5,
+) -> tuple[npt.NDArray[np.uint16], Truth]: ...
+def detect(
+    image: npt.NDArray[np.uint16], *, algorithm: str = "gauss_fit", model_toml: Optional[str] = None
+) -> Detections: ...
+def centroid(
+    window: npt.NDArray[np.float64], *, algorithm: str = "gauss_fit", model_toml: Optional[str] = None
+) -> tuple[float, float]: ...
+def solve(stars: Detections, *, catalog: str = "hipparcos", model_toml: Optional[str] = None) -> Solution: ...
+
+class Solver:
+    def __init__(self, *, catalog: str = "hipparcos", model_toml: Optional[str] = None) -> None: ...
+    def solve(self, stars: Detections) -> Solution: ...
+
+def montecarlo(
+    *,
+    runs: Optional[int] = None,
+    magnitudes: Optional[list[float]] = None,
+    algorithms: Optional[list[str]] = None,
+    seed: Optional[int] = None,
+    config_toml: Optional[str] = None,
+    threads: int = 0,
+) -> dict[str, Any]: ...
+
+class BagMessages(Iterator[dict[str, Any]]):
+    def __iter__(self) -> "BagMessages": ...
+    def __next__(self) -> dict[str, Any]: ...
+    @property
+    def report(self) -> Optional[dict[str, Any]]: ...
+
+def read_bag(path: str) -> BagMessages: ...
