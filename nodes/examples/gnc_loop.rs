@@ -207,33 +207,10 @@ fn main() -> Result<()> {
         // The gyro: the true body rate plus noise (body frame = sensor frame here).
         let w_meas = s.w + Vector3::from_fn(|_, _| gyro.sample(&mut rng));
         if publish_gyro {
-            let sample = Imu {
-                header: Header { stamp, frame_id: "base_link".into() },
-                angular_velocity: sextant_msgs::geometry_msgs::Vector3 { x: w_meas.x, y: w_meas.y, z: w_meas.z },
-                angular_velocity_covariance: [1e-10, 0.0, 0.0, 0.0, 1e-10, 0.0, 0.0, 0.0, 1e-10],
-                orientation_covariance: [-1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-                linear_acceleration_covariance: [-1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-                ..Default::default()
-            };
-            imu.publish(sample).map_err(|e| anyhow::anyhow!("publishing the gyro: {e}"))?;
+            imu.publish(gyro_sample(stamp, &w_meas)).map_err(|e| anyhow::anyhow!("publishing the gyro: {e}"))?;
         }
-        let msg = QuaternionStamped {
-            header: Header { stamp, frame_id: "icrf".into() },
-            quaternion: msg_from_attitude(&Attitude::from_unit_quaternion(s.q)),
-        };
-        command.publish(msg).map_err(|e| anyhow::anyhow!("publishing the command: {e}"))?;
-        // Sextant's answer for this stamp (older ones, if any, are skipped).
-        let waited = Instant::now();
-        let mut sol = None;
-        while sol.is_none() && waited.elapsed() < Duration::from_secs(5) {
-            match attitude.take() {
-                Ok(Some((a, _))) if a.header.stamp == stamp => sol = Some(a),
-                Ok(Some(_)) => {}
-                Ok(None) => std::thread::sleep(Duration::from_micros(200)),
-                Err(e) => bail!("reading the attitude: {e:?}"),
-            }
-        }
-        let sol = sol.with_context(|| format!("no attitude for t = {t:.1} s within 5 s (is the graph running?)"))?;
+        command.publish(command_msg(stamp, s.q)).map_err(|e| anyhow::anyhow!("publishing the command: {e}"))?;
+        let sol = answer_for(&attitude, stamp)?;
         let valid = sol.valid;
         if valid {
             estimate = attitude_from_msg(&sol.inertial_from_sensor)?.inertial_from_sensor();
@@ -384,6 +361,27 @@ const ORBIT_FRAME_INTERVAL_S: f64 = 60.0;
 /// The control step between frames, s.
 const CONTROL_STEP_S: f64 = 0.1;
 
+/// The gyro's sample at `stamp` (`sensor_msgs/Imu` in `base_link`, the rate's covariance for
+/// 1e-5 rad/s of noise, orientation and acceleration marked unknown).
+fn gyro_sample(stamp: Time, w_meas: &Vector3<f64>) -> Imu {
+    Imu {
+        header: Header { stamp, frame_id: "base_link".into() },
+        angular_velocity: sextant_msgs::geometry_msgs::Vector3 { x: w_meas.x, y: w_meas.y, z: w_meas.z },
+        angular_velocity_covariance: [1e-10, 0.0, 0.0, 0.0, 1e-10, 0.0, 0.0, 0.0, 1e-10],
+        orientation_covariance: [-1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        linear_acceleration_covariance: [-1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        ..Default::default()
+    }
+}
+
+/// The command to the lockstep simulator: the true attitude at `stamp`.
+fn command_msg(stamp: Time, q: UnitQuaternion<f64>) -> QuaternionStamped {
+    QuaternionStamped {
+        header: Header { stamp, frame_id: "icrf".into() },
+        quaternion: msg_from_attitude(&Attitude::from_unit_quaternion(q)),
+    }
+}
+
 /// Wait for Sextant's attitude with `stamp` (older ones are skipped).
 fn answer_for(attitude: &ros2_client::Subscription<AttitudeSolution>, stamp: Time) -> Result<AttitudeSolution> {
     let waited = Instant::now();
@@ -439,18 +437,9 @@ fn run_orbit(
         let state = orbit.state(clock.at(t));
         odometry.publish(odometry_from_state(stamp, &state, "gcrf")).map_err(|e| anyhow::anyhow!("odometry: {e}"))?;
         if publish_gyro {
-            let sample = Imu {
-                header: Header { stamp, frame_id: "base_link".into() },
-                angular_velocity: sextant_msgs::geometry_msgs::Vector3 { x: w_meas.x, y: w_meas.y, z: w_meas.z },
-                ..Default::default()
-            };
-            imu.publish(sample).map_err(|e| anyhow::anyhow!("publishing the gyro: {e}"))?;
+            imu.publish(gyro_sample(stamp, &w_meas)).map_err(|e| anyhow::anyhow!("publishing the gyro: {e}"))?;
         }
-        let msg = QuaternionStamped {
-            header: Header { stamp, frame_id: "icrf".into() },
-            quaternion: msg_from_attitude(&Attitude::from_unit_quaternion(s.q)),
-        };
-        command.publish(msg).map_err(|e| anyhow::anyhow!("publishing the command: {e}"))?;
+        command.publish(command_msg(stamp, s.q)).map_err(|e| anyhow::anyhow!("publishing the command: {e}"))?;
         let sol = answer_for(attitude, stamp)?;
         let error_arcsec = if sol.valid {
             let e = attitude_from_msg(&sol.inertial_from_sensor)?.inertial_from_sensor();

@@ -65,6 +65,13 @@ fn render(c: &mut Criterion) {
             black_box(model.render(black_box(&stars), &pattern, 1, frame_index).expect("render"))
         })
     });
+    c.bench_function("render_1024x1024_60_stars_all_cores", |b| {
+        b.iter(|| {
+            frame_index += 1;
+            let extras = sextant_core::sim::frame::Extras::default();
+            black_box(model.render_on(black_box(&stars), &pattern, 1, frame_index, extras, 0).expect("render"))
+        })
+    });
 }
 
 /// The same frame with the Sun 40° from the boresight, the Earth's limb 20° off and the Moon
@@ -90,6 +97,14 @@ fn render_glare(c: &mut Criterion) {
     c.bench_function("glare_map_1024x1024_sun_moon_earth", |b| {
         b.iter(|| black_box(glare_dn(&model.camera, &cfg, &cones, black_box(&sources), full).expect("glare")))
     });
+    c.bench_function("glare_map_1024x1024_sun_moon_earth_all_cores", |b| {
+        b.iter(|| {
+            black_box(
+                sextant_core::sim::glare::glare_dn_on(&model.camera, &cfg, &cones, black_box(&sources), full, 0)
+                    .expect("glare"),
+            )
+        })
+    });
     let map = glare_dn(&model.camera, &cfg, &cones, &sources, full).expect("glare").expect("some glare");
     let mut frame_index = 0;
     c.bench_function("render_1024x1024_60_stars_glare", |b| {
@@ -98,6 +113,13 @@ fn render_glare(c: &mut Criterion) {
             black_box(
                 model.render_with_background(black_box(&stars), &pattern, 1, frame_index, Some(&map)).expect("render"),
             )
+        })
+    });
+    c.bench_function("render_1024x1024_60_stars_glare_all_cores", |b| {
+        b.iter(|| {
+            frame_index += 1;
+            let extras = sextant_core::sim::frame::Extras { light_dn: Some(&map), charge_e: None };
+            black_box(model.render_on(black_box(&stars), &pattern, 1, frame_index, extras, 0).expect("render"))
         })
     });
 }

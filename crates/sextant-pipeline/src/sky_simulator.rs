@@ -13,7 +13,7 @@ use sextant_core::attitude::Attitude;
 use sextant_core::catalog::Catalog;
 use sextant_core::orbit::sub_satellite_point_deg;
 use sextant_core::sim::frame::{Extras, FixedPattern, FrameModel};
-use sextant_core::sim::glare::{glare_dn, GlareConfig, GlareSources};
+use sextant_core::sim::glare::{glare_dn_on, GlareConfig, GlareSources};
 use sextant_core::sim::radiation::{charge_map, draw_hits, RadiationConfig};
 use sextant_core::sim::sky::{stars_seen_from, Vantage};
 use sextant_msgs::builtin_interfaces::Time;
@@ -92,6 +92,10 @@ pub struct SkySimulatorConfig {
     /// box's flux where the orbit's sub-satellite point is inside it (with `environment`). Off by
     /// default.
     pub radiation: RadiationConfig,
+    /// Threads a frame is rendered on (rows in bands; the bytes do not depend on it). 0: the
+    /// machine's cores, at most 4. Default 1: a renderer on every core starves the processes
+    /// beside it (a best-effort subscriber at 30 Hz lost 22 of 300 frames on 2 cores).
+    pub render_threads: usize,
 }
 
 impl Default for SkySimulatorConfig {
@@ -115,6 +119,7 @@ impl Default for SkySimulatorConfig {
             environment: EnvironmentConfig::default(),
             glare: GlareConfig::default(),
             radiation: RadiationConfig::default(),
+            render_threads: 1,
         }
     }
 }
@@ -136,6 +141,11 @@ impl SkySimulatorConfig {
         );
         self.glare.validate()?;
         self.radiation.validate()?;
+        ensure!(
+            self.render_threads <= 64,
+            "render_threads {} must be at most 64 (0: the machine's cores)",
+            self.render_threads
+        );
         ensure!(
             !self.glare.enabled || self.environment.enabled,
             "glare.enabled needs environment.enabled (the bodies come from the orbit and the ephemeris)"
@@ -237,7 +247,8 @@ impl SkySimulator {
                     moon_sensor: to_sensor * b.moon_m.normalize(),
                     earth_sensor: (to_sensor * b.earth_m.normalize(), b.earth_angular_radius_rad(env.atmosphere_m())),
                 };
-                glare_dn(&model.camera, &self.cfg.glare, env.exclusion(), &sources, model.sensor.adc_max_dn())?
+                let full = model.sensor.adc_max_dn();
+                glare_dn_on(&model.camera, &self.cfg.glare, env.exclusion(), &sources, full, self.cfg.render_threads)?
             }
             _ => None,
         };
@@ -259,12 +270,13 @@ impl SkySimulator {
             Vec::new()
         };
         let charge = charge_map(&hits, &model.camera, rad.diffusion_sigma_px);
-        let frame = model.render_with(
+        let frame = model.render_on(
             &pixel,
             &self.pattern,
             self.cfg.seed,
             frame_key,
             Extras { light_dn: glare.as_deref(), charge_e: charge.as_deref() },
+            self.cfg.render_threads,
         )?;
         let (w, h) = (f64::from(model.camera.width_px), f64::from(model.camera.height_px));
         let hdr = header(stamp, &self.cfg.frame_id);

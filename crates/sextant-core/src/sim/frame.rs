@@ -22,7 +22,8 @@
 //! # Determinism
 //! Row `v` of frame `frame_index` draws from `rng::stream(seed, [frame_index, v])`; the fixed
 //! pattern (PRNU, DSNU, hot pixels) from `rng::stream(fixed_pattern_seed, [v])`. The same seed
-//! gives the same bytes.
+//! gives the same bytes, on any number of threads: [`FrameModel::render_on`] renders a frame's
+//! rows in bands over threads, each row from its own stream.
 
 use crate::camera::Camera;
 use crate::error::{check, Result};
@@ -385,6 +386,22 @@ impl FrameModel {
         frame_index: u64,
         extras: Extras<'_>,
     ) -> Result<Frame> {
+        self.render_on(stars, pattern, seed, frame_index, extras, 1)
+    }
+
+    /// [`FrameModel::render_with`] on `threads` threads, rows in bands (0: the machine's cores,
+    /// at most 4): the bytes do not depend on it. One thread is the default everywhere, since a
+    /// renderer that takes every core starves the processes beside it (a subscriber at 30 Hz
+    /// lost frames); the simulator's `render_threads` opts in.
+    pub fn render_on(
+        &self,
+        stars: &[PixelStar],
+        pattern: &FixedPattern,
+        seed: u64,
+        frame_index: u64,
+        extras: Extras<'_>,
+        threads: usize,
+    ) -> Result<Frame> {
         self.validate()?;
         let (w, h) = (self.camera.width_px as usize, self.camera.height_px as usize);
         let extra_dn = extras.light_dn;
@@ -407,13 +424,14 @@ impl FrameModel {
         let floor_e = bkg_e + dark_e;
         let shot_floor = sensor.background_shot_noise;
         let mut dn = vec![0u16; w * h];
-        for v in 0..h {
+        let read_e = sensor.read_noise_e;
+        // One row: its own random stream, so rows can go to any thread in any order.
+        let render_row = |v: usize, out_row: &mut [u16]| {
             let mut rng = stream(seed, &[frame_index, v as u64]);
-            let row = v * w..(v + 1) * w;
-            for (i, (out, &s)) in dn[row.clone()].iter_mut().zip(&star_e[row.clone()]).enumerate() {
+            for (i, out) in out_row.iter_mut().enumerate() {
                 let p = v * w + i;
                 let gain = pattern.gain.as_ref().map_or(1.0, |g| f64::from(g[p]));
-                let mean_star = f64::from(s) * gain;
+                let mean_star = f64::from(star_e[p]) * gain;
                 let mut e = if mean_star > 0.0 {
                     if sensor.star_shot_noise {
                         sample_poisson(&mut rng, mean_star)
@@ -423,6 +441,9 @@ impl FrameModel {
                 } else {
                     0.0
                 };
+                // The read noise is drawn with the extra light's shot noise when that is normal
+                // (one draw of their summed variance instead of two).
+                let mut read_drawn = false;
                 e += match extra_dn {
                     None => {
                         if shot_floor {
@@ -435,7 +456,13 @@ impl FrameModel {
                     Some(extra) => {
                         let light_e = f64::from(extra[p]).max(0.0) * sensor.gain_e_per_dn;
                         let (mean, base) = if shot_floor { (floor_e + light_e, 0.0) } else { (light_e, floor_e) };
-                        base + shot(&mut rng, mean)
+                        if mean >= SHOT_NORMAL_FROM_E {
+                            read_drawn = true;
+                            let z: f64 = rng.sample(StandardNormal);
+                            base + mean + (mean + read_e * read_e).sqrt() * z
+                        } else {
+                            base + shot(&mut rng, mean)
+                        }
                     }
                 };
                 if let Some(o) = &pattern.offset_e {
@@ -444,16 +471,56 @@ impl FrameModel {
                 if let Some(charge) = extras.charge_e {
                     e += f64::from(charge[p]);
                 }
-                if sensor.read_noise_e > 0.0 {
+                if read_e > 0.0 && !read_drawn {
                     let z: f64 = rng.sample(StandardNormal);
-                    e += sensor.read_noise_e * z;
+                    e += read_e * z;
                 }
                 *out = sensor.digitize(e) as u16;
             }
-        }
+        };
+        let threads = if threads == 0 { render_threads(h) } else { threads };
+        for_each_row(&mut dn, w, threads, &render_row);
         Ok(Frame { width: w, height: h, dn })
     }
 }
+
+/// `f(v, row)` for every row `v` of the row-major `buf` (rows of `w`), in bands of rows over
+/// `threads` threads (one: in order on this thread). `f` must depend on `v` only, not on the
+/// order: then the result is the same for any thread count.
+pub(crate) fn for_each_row<T: Send>(buf: &mut [T], w: usize, threads: usize, f: &(dyn Fn(usize, &mut [T]) + Sync)) {
+    if w == 0 {
+        return;
+    }
+    let h = buf.len() / w;
+    if threads <= 1 || h < 2 {
+        for (v, row) in buf.chunks_mut(w).enumerate() {
+            f(v, row);
+        }
+        return;
+    }
+    let band = h.div_ceil(threads);
+    std::thread::scope(|s| {
+        for (b, rows) in buf.chunks_mut(band * w).enumerate() {
+            s.spawn(move || {
+                for (k, row) in rows.chunks_mut(w).enumerate() {
+                    f(b * band + k, row);
+                }
+            });
+        }
+    });
+}
+
+/// Threads a frame of `height` rows is rendered on: the machine's cores, at most
+/// [`MAX_RENDER_THREADS`], at least [`MIN_ROWS_PER_THREAD`] rows each.
+pub(crate) fn render_threads(height: usize) -> usize {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    cores.min(MAX_RENDER_THREADS).min(height / MIN_ROWS_PER_THREAD).max(1)
+}
+
+/// At most this many threads render one frame.
+const MAX_RENDER_THREADS: usize = 4;
+/// A thread renders at least this many rows (fewer are not worth a thread).
+const MIN_ROWS_PER_THREAD: usize = 128;
 
 /// Shot noise on `mean_e` electrons: Poisson, by its normal limit from [`SHOT_NORMAL_FROM_E`]
 /// (a skewness of 1/√1000 = 3 %, invisible under read noise and the ADC; 6x faster per pixel,
@@ -512,6 +579,41 @@ mod tests {
         let bad =
             FrameModel { effects: SensorEffects { dark_doubling_c: 0.0, ..Default::default() }, ..Default::default() };
         assert!(bad.validate().unwrap_err().to_string().contains("dark_doubling_c"));
+    }
+
+    /// The bytes of a frame do not depend on the threads rendering it, with every path of the
+    /// pixel loop in use (stars, PRNU, DSNU, hot pixels, stray light, particle charge).
+    #[test]
+    fn the_bytes_do_not_depend_on_the_thread_count() {
+        let fm = FrameModel {
+            effects: SensorEffects {
+                prnu_sigma: 0.01,
+                dsnu_sigma_e: 20.0,
+                hot_pixel_fraction: 1e-4,
+                dark_current_e_per_s: 100.0,
+                ..Default::default()
+            },
+            ..Default::default()
+        };
+        let pattern = FixedPattern::new(&fm);
+        let stars: Vec<PixelStar> = (0..40)
+            .map(|k| PixelStar {
+                x_px: 20.0 + 24.5 * f64::from(k),
+                y_px: 1000.0 - 24.3 * f64::from(k),
+                flux_dn: 500.0 + 100.0 * f64::from(k),
+                smear_px: [0.0, 0.0],
+            })
+            .collect();
+        let light: Vec<f32> = (0..1024 * 1024).map(|p| (p % 1024) as f32 * 0.2).collect();
+        let mut charge = vec![0.0f32; 1024 * 1024];
+        charge[500 * 1024 + 300] = 5_000.0;
+        let extras = Extras { light_dn: Some(&light), charge_e: Some(&charge) };
+        let one = fm.render_on(&stars, &pattern, 3, 9, extras, 1).unwrap();
+        for threads in [2, 3, 4] {
+            assert_eq!(one, fm.render_on(&stars, &pattern, 3, 9, extras, threads).unwrap(), "{threads} threads");
+        }
+        assert_eq!(one, fm.render_with(&stars, &pattern, 3, 9, extras).unwrap());
+        assert_eq!(one, fm.render_on(&stars, &pattern, 3, 9, extras, 0).unwrap(), "all cores");
     }
 
     /// A map of zeros changes no byte; a map adds its level to the background, with its shot

@@ -9,7 +9,8 @@
 //!   For the Earth θ is counted from its limb (with the atmosphere margin), as its cone is. A
 //!   power law in the off-axis angle is the usual shape of a baffle's point-source transmittance;
 //!   `slope` (default 3) and the three `*_edge_dn` are the model's parameters. The map varies over
-//!   degrees, so it is evaluated every [`GRID_PX`] pixels and interpolated bilinearly.
+//!   degrees, so it is evaluated every [`GRID_PX`] pixels and interpolated bilinearly (along a
+//!   row, a straight line over each grid cell; rows in bands over threads with [`glare_dn_on`]).
 //! - **Blinding**: a Sun or Moon whose disc reaches the image saturates the pixels within its
 //!   disc radius plus `bloom_radius_px`, and the columns through that disc (charge bloom along
 //!   the readout columns); the Earth's disc saturates every pixel whose line of sight meets it.
@@ -102,6 +103,19 @@ pub fn glare_dn(
     src: &GlareSources,
     full_scale_dn: f64,
 ) -> Result<Option<Vec<f32>>> {
+    glare_dn_on(camera, cfg, cones, src, full_scale_dn, 1)
+}
+
+/// [`glare_dn`] with its fill on `threads` threads (0: the machine's cores, at most 4); the
+/// map does not depend on it.
+pub fn glare_dn_on(
+    camera: &Camera,
+    cfg: &GlareConfig,
+    cones: &ExclusionConfig,
+    src: &GlareSources,
+    full_scale_dn: f64,
+    threads: usize,
+) -> Result<Option<Vec<f32>>> {
     cfg.validate()?;
     cones.validate()?;
     let (w, h) = (camera.width_px as usize, camera.height_px as usize);
@@ -165,30 +179,31 @@ pub fn glare_dn(
         return Ok(None);
     }
     let mut out = vec![0.0f32; w * h];
-    let mut row = vec![0.0f64; us.len()];
-    let mut jv = 0;
-    for v in 0..h {
-        while jv + 2 < vs.len() && vs[jv + 1] <= v {
-            jv += 1;
-        }
-        let (v0, v1) = (vs[jv], vs[(jv + 1).min(vs.len() - 1)]);
+    // Bilinear fill, row by row (rows in bands over the cores): along a row, each grid cell's
+    // span is a straight line between its two interpolated nodes.
+    let nu = us.len();
+    let fill_row = |v: usize, line: &mut [f32]| {
+        let jv = (v / GRID_PX).min(vs.len().saturating_sub(2));
+        let jn = (jv + 1).min(vs.len() - 1);
+        let (v0, v1) = (vs[jv], vs[jn]);
         let tv = if v1 > v0 { (v - v0) as f64 / (v1 - v0) as f64 } else { 0.0 };
-        for (i, r) in row.iter_mut().enumerate() {
-            let a = grid[jv * us.len() + i];
-            let b = grid[(jv + 1).min(vs.len() - 1) * us.len() + i];
-            *r = a + (b - a) * tv;
+        let at = |i: usize| grid[jv * nu + i] + (grid[jn * nu + i] - grid[jv * nu + i]) * tv;
+        if nu == 1 {
+            line.fill(at(0) as f32);
+            return;
         }
-        let mut iu = 0;
-        let line = &mut out[v * w..(v + 1) * w];
-        for (u, px) in line.iter_mut().enumerate() {
-            while iu + 2 < us.len() && us[iu + 1] <= u {
-                iu += 1;
+        for iu in 0..nu - 1 {
+            let (u0, u1) = (us[iu], us[iu + 1]);
+            let (a, b) = (at(iu), at(iu + 1));
+            let slope = (b - a) / (u1 - u0) as f64;
+            let end = if iu + 2 == nu { u1 + 1 } else { u1 };
+            for (k, px) in line[u0..end].iter_mut().enumerate() {
+                *px = (a + slope * k as f64) as f32;
             }
-            let (u0, u1) = (us[iu], us[(iu + 1).min(us.len() - 1)]);
-            let tu = if u1 > u0 { (u - u0) as f64 / (u1 - u0) as f64 } else { 0.0 };
-            *px = (row[iu] + (row[(iu + 1).min(us.len() - 1)] - row[iu]) * tu) as f32;
         }
-    }
+    };
+    let threads = if threads == 0 { crate::sim::frame::render_threads(h) } else { threads };
+    crate::sim::frame::for_each_row(&mut out, w, threads, &fill_row);
     let full = full_scale_dn as f32;
     for (uv, r_px) in &discs {
         let (u_lo, u_hi) = ((uv[0] - r_px).floor().max(0.0) as usize, ((uv[0] + r_px).ceil().max(0.0) as usize).min(w));
