@@ -116,6 +116,15 @@ impl EnvironmentConfig {
     }
 }
 
+/// Give `odometry` to a node's environment ([`Environment::set_odometry`]); an error when the
+/// node has none (`environment.enabled` false). The simulator's and the estimator's `set_odometry`.
+pub fn set_odometry(environment: &mut Option<Environment>, odometry: &sextant_msgs::nav_msgs::Odometry) -> Result<()> {
+    match environment {
+        Some(env) => env.set_odometry(odometry),
+        None => anyhow::bail!("an odometry state arrived but environment.enabled is false"),
+    }
+}
+
 /// A built environment (see [`EnvironmentConfig`]).
 #[derive(Clone, Debug)]
 pub struct Environment {
@@ -166,11 +175,12 @@ impl Environment {
     /// Take an external orbit state (`nav_msgs/Odometry`, read by [`crate::odometry`]). Errors
     /// when the orbit is not external, or for a message in another frame or unphysical.
     pub fn set_odometry(&mut self, odometry: &sextant_msgs::nav_msgs::Odometry) -> Result<()> {
-        let Orbit::External(ext) = &mut self.orbit else {
-            anyhow::bail!("an odometry state arrived but environment.orbit.kind is not \"external\"");
-        };
+        anyhow::ensure!(self.is_external(), "an odometry state arrived but environment.orbit.kind is not \"external\"");
         let (stamp, state) = crate::odometry::orbit_state(odometry, &self.odometry_frame_id)?;
-        ext.set(self.clock.at(stamp.as_nanos() as f64 * 1e-9), state)?;
+        let at = self.epoch_at(stamp);
+        if let Orbit::External(ext) = &mut self.orbit {
+            ext.set(at, state)?;
+        }
         Ok(())
     }
 

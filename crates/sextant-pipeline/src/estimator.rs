@@ -152,10 +152,7 @@ impl Estimator {
     /// Take the spacecraft's orbit state (`orbit/odometry`, with `environment.orbit.kind =
     /// "external"`: [`crate::odometry`]); errors say why it was refused.
     pub fn set_odometry(&mut self, odometry: &sextant_msgs::nav_msgs::Odometry) -> Result<()> {
-        match &mut self.environment {
-            Some(env) => env.set_odometry(odometry),
-            None => anyhow::bail!("an odometry state arrived but environment.enabled is false"),
-        }
+        crate::environment::set_odometry(&mut self.environment, odometry)
     }
 
     /// Take a gyro sample (`imu`); errors say why it was refused (docs: [`crate::gyro`]).
