@@ -68,6 +68,10 @@ pub struct SkyTruth {
     pub particle_hits: u32,
     /// Rolling-shutter row time, s (0: global shutter).
     pub row_time_s: f64,
+    /// The detector's ionising dose, krad(Si).
+    pub dose_krad: f64,
+    /// Pixels of the fixed pattern hot at that dose.
+    pub hot_pixels: u32,
 }
 
 /// `sextant_msgs/msg/StarObservation`: one detected, centroided star.

@@ -24,6 +24,8 @@ pub struct SensorModel {
     /// Background level added to every pixel, DN. Default 56.84.
     pub background_dn: f64,
     /// Draw Poisson noise on the background electrons too. Default false (the paper's model).
+    /// Full frames draw it with the read noise as one normal where that is as good
+    /// (`sim::frame`, "Model").
     pub background_shot_noise: bool,
     /// Draw Poisson noise on the star electrons. Default true.
     pub star_shot_noise: bool,

@@ -21,9 +21,9 @@ pub fn header(stamp: Time, frame_id: &str) -> Header {
 
 /// The frame as a `mono16` little-endian image.
 pub fn image_from_frame(frame: &Frame, header: Header) -> Image {
-    let mut data = Vec::with_capacity(frame.dn.len() * 2);
-    for v in &frame.dn {
-        data.extend_from_slice(&v.to_le_bytes());
+    let mut data = vec![0u8; frame.dn.len() * 2];
+    for (bytes, v) in data.chunks_exact_mut(2).zip(&frame.dn) {
+        bytes.copy_from_slice(&v.to_le_bytes());
     }
     Image {
         header,

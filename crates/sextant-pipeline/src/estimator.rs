@@ -105,7 +105,13 @@ pub struct Estimator {
     gyro_propagations: u64,
     /// The orbit the aberration correction takes its velocity from, and the exclusion cones.
     environment: Option<Environment>,
+    /// The median background of the last solved frame, DN: what a glared frame is compared with.
+    solved_background_dn: Option<f64>,
 }
+
+/// A frame's median background this far (or 5 noise sigmas, if more) above the last solved
+/// frame's is called stray light in a refusal's reason, DN.
+pub const STRAY_LIGHT_MIN_DN: f64 = 20.0;
 
 fn database_for(camera: &Camera, catalog: &Catalog) -> Database {
     Database::build(catalog, IdentifyConfig::for_camera(camera.half_diagonal_fov_rad(), camera.focal_length_px()))
@@ -146,7 +152,17 @@ impl Estimator {
             _ => database_for(&cfg.camera, &catalog),
         };
         let environment = cfg.environment.build()?;
-        Ok(Estimator { camera: cfg.camera, cfg, catalog, db, last: None, gyro, gyro_propagations: 0, environment })
+        Ok(Estimator {
+            camera: cfg.camera,
+            cfg,
+            catalog,
+            db,
+            last: None,
+            gyro,
+            gyro_propagations: 0,
+            environment,
+            solved_background_dn: None,
+        })
     }
 
     /// Take the spacecraft's orbit state (`orbit/odometry`, with `environment.orbit.kind =
@@ -216,6 +232,40 @@ impl Estimator {
         Ok((corrected, velocity, exclusion))
     }
 
+    /// The reason of a frame that found no attitude, with what kept its stars away when the
+    /// estimator can tell: a body inside its exclusion cone by the last attitude propagated to
+    /// this stamp (by the gyro's rate, else the last solutions'; a tracking prior is checked
+    /// before this), and stray light when the frame's median background is more than
+    /// [`STRAY_LIGHT_MIN_DN`] (or 5 noise sigmas) above the last solved frame's.
+    fn glare_reason(
+        &self,
+        stars: &StarObservations,
+        stamp: Time,
+        gyro_rate: Option<[f64; 3]>,
+        reason: String,
+    ) -> String {
+        let mut reason = reason;
+        if let Some(nominal) = self.solved_background_dn {
+            let raised = stars.background_dn - nominal;
+            if raised > STRAY_LIGHT_MIN_DN.max(5.0 * stars.noise_dn) {
+                reason = format!(
+                    "stray light: background {:.0} DN, {raised:.0} above the last solved frame's {nominal:.0}; {reason}",
+                    stars.background_dn
+                );
+            }
+        }
+        if let (Some(env), Some((t, a, rate))) = (&self.environment, self.last) {
+            let dt = (stamp.as_nanos() - t.as_nanos()) as f64 * 1e-9;
+            let pointing = propagate(&a, gyro_rate.unwrap_or(rate), dt);
+            if let Some(e) =
+                env.at(stamp).ok().and_then(|m| env.excluded_by(&m, &pointing.boresight_icrf().into_inner()))
+            {
+                reason = format!("{e} (by the last attitude, {dt:.1} s before, propagated); {reason}");
+            }
+        }
+        reason
+    }
+
     /// Identify and solve one star list. Always answers: `valid = false` when no attitude was
     /// found (too few stars, no match, a frame with no stars).
     pub fn process(&mut self, stars: &StarObservations) -> AttitudeSolution {
@@ -256,6 +306,7 @@ impl Estimator {
             None => format!("no identification among {} clean stars", obs.len()),
         };
         let mut aberration_velocity = None;
+        let mut excluded = false;
         if let Some(env) = &self.environment {
             match self.environment_check(env, stamp, &obs, found.as_ref(), prior.as_ref()) {
                 Ok((corrected, v, exclusion)) => {
@@ -267,14 +318,19 @@ impl Estimator {
                         // Never an attitude from a glared frame, however well it seemed to solve.
                         found = None;
                         invalid_reason = e.to_string();
+                        excluded = true;
                     }
                 }
                 Err(e) => {
                     found = None;
                     invalid_reason = format!("environment at {:.3} s: {e:#}", stamp.as_secs_f64());
                     log::warn!("{invalid_reason}");
+                    excluded = true;
                 }
             }
+        }
+        if found.is_none() && !excluded {
+            invalid_reason = self.glare_reason(stars, stamp, gyro_rate, invalid_reason);
         }
         let mut out = AttitudeSolution {
             header: Header { stamp, frame_id: self.cfg.frame_id.clone() },
@@ -293,6 +349,9 @@ impl Estimator {
                     })
                     .unwrap_or([0.0; 3]);
                 self.last = Some((stamp, att, rate));
+                if stars.background_dn.is_finite() {
+                    self.solved_background_dn = Some(stars.background_dn);
+                }
                 // A posteriori variance factor: when the residuals reject the centroid
                 // covariances (smear under rate, unresolved doubles), scale by what they show.
                 let c = id.solution.covariance_rad2 * id.solution.variance_factor();
@@ -588,7 +647,7 @@ mod tests {
                 cat.clone(),
             )
             .unwrap();
-            for (off_deg, excluded) in [(20.0f64, true), (60.0, false)] {
+            for (off_deg, excluded) in [(60.0f64, false), (20.0, true)] {
                 let att = pointing(off_deg);
                 let f = sim.render(t, &att, [0.0; 3]).unwrap();
                 assert!((f.truth.sun_angle_deg - off_deg).abs() < 1e-6, "{}", f.truth.sun_angle_deg);
@@ -609,12 +668,70 @@ mod tests {
                         "{}",
                         sol.invalid_reason
                     );
+                } else {
+                    // Its stars lost to the glare, and no attitude to place the Sun by: the
+                    // reason says the background rose against the frame solved before it.
+                    eprintln!("glared, 20° from the Sun: {}", sol.invalid_reason);
+                    assert!(sol.invalid_reason.starts_with("stray light: background "), "{}", sol.invalid_reason);
                 }
             }
         }
         // The default stray light: 100 DN at the cone's edge, (30/20)^3 cos 20° / cos 30° = 3.66x
         // that at 20° from the Sun, 0.07x at 60°.
-        assert!(centres[2] > centres[3] + 300.0, "{centres:?}");
+        assert!(centres[3] > centres[2] + 300.0, "{centres:?}");
+    }
+
+    /// A boresight turning towards the Sun at 1°/s: solved at 34° and 33° (faint stray light),
+    /// then a frame 13 s later at 20° under the default glare, out of the tracking gap and with its
+    /// stars lost: the last attitude propagated by the solutions' rate names the Sun's cone.
+    #[test]
+    fn a_glared_frame_names_the_cone_by_the_propagated_last_attitude() {
+        use crate::environment::EnvironmentConfig;
+        use nalgebra::{Unit, UnitQuaternion};
+        use sextant_core::sim::glare::GlareConfig;
+        let cat = default_synthetic_catalog().unwrap();
+        let environment = EnvironmentConfig { enabled: true, ..Default::default() };
+        let cen = Centroider::new(&CentroiderConfig::default()).unwrap();
+        let env = environment.build().unwrap().unwrap();
+        let t0 = 100.0;
+        let m = env.at(Time::from_secs_f64(t0).unwrap()).unwrap();
+        let sun = m.bodies.sun_m.normalize();
+        let axis = Unit::new_normalize(sun.cross(&(-m.bodies.earth_m.normalize())));
+        let pointing = |off_deg: f64| {
+            let b = UnitQuaternion::from_axis_angle(&axis, off_deg.to_radians()) * sun;
+            // A fixed roll about the turn keeps the frames a rotation about one axis apart.
+            Attitude::from_ra_dec_roll_deg(b.y.atan2(b.x).to_degrees(), b.z.asin().to_degrees(), 0.0).unwrap()
+        };
+        let sim_with = |sun_edge_dn: f64| {
+            let glare = GlareConfig { enabled: true, sun_edge_dn, ..Default::default() };
+            SkySimulator::new(
+                SkySimulatorConfig { environment: environment.clone(), glare, ..Default::default() },
+                cat.clone(),
+            )
+            .unwrap()
+        };
+        let (mut faint, mut glared) = (sim_with(2.0), sim_with(GlareConfig::default().sun_edge_dn));
+        let mut est = Estimator::new(
+            EstimatorConfig { environment: environment.clone(), max_track_gap_s: 1.5, ..Default::default() },
+            cat.clone(),
+        )
+        .unwrap();
+        for (dt, off_deg) in [(0.0, 34.0), (1.0, 33.0)] {
+            let f = faint.render(Time::from_secs_f64(t0 + dt).unwrap(), &pointing(off_deg), [0.0; 3]).unwrap();
+            let sol = est.process(&cen.process(&f.image).unwrap());
+            assert!(sol.valid, "{off_deg}°: {}", sol.invalid_reason);
+        }
+        let f = glared.render(Time::from_secs_f64(t0 + 14.0).unwrap(), &pointing(20.0), [0.0; 3]).unwrap();
+        assert_eq!(f.truth.excluded_by, "sun");
+        let sol = est.process(&cen.process(&f.image).unwrap());
+        assert!(!sol.valid, "{sol:?}");
+        eprintln!("glared, turning towards the Sun: {}", sol.invalid_reason);
+        assert!(sol.invalid_reason.starts_with("the Sun 20."), "{}", sol.invalid_reason);
+        assert!(
+            sol.invalid_reason.contains("exclusion cone (by the last attitude, 13.0 s before"),
+            "{}",
+            sol.invalid_reason
+        );
     }
 
     #[test]

@@ -21,6 +21,7 @@
 
 pub mod centroider;
 pub mod convert;
+pub mod dose;
 pub mod environment;
 pub mod estimator;
 pub mod evaluator;

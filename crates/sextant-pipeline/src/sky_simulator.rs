@@ -4,6 +4,7 @@
 //! stamps give the same bytes however the frames were requested (free run, lockstep, a replay).
 
 use crate::convert::{camera_info, header, image_from_frame, msg_from_attitude};
+use crate::dose::DoseIntegrator;
 use crate::environment::{Environment, EnvironmentConfig};
 use crate::scenario::Scenario;
 use crate::CatalogConfig;
@@ -12,8 +13,8 @@ use serde::{Deserialize, Serialize};
 use sextant_core::attitude::Attitude;
 use sextant_core::catalog::Catalog;
 use sextant_core::orbit::sub_satellite_point_deg;
-use sextant_core::sim::frame::{Extras, FixedPattern, FrameModel};
-use sextant_core::sim::glare::{glare_dn_on, GlareConfig, GlareSources};
+use sextant_core::sim::frame::{Extras, FixedPattern, FrameModel, RenderScratch};
+use sextant_core::sim::glare::{glare_dn_into, GlareConfig, GlareSources};
 use sextant_core::sim::radiation::{charge_map, draw_hits, RadiationConfig};
 use sextant_core::sim::sky::{stars_seen_from, Vantage};
 use sextant_msgs::builtin_interfaces::Time;
@@ -150,6 +151,10 @@ impl SkySimulatorConfig {
             !self.glare.enabled || self.environment.enabled,
             "glare.enabled needs environment.enabled (the bodies come from the orbit and the ephemeris)"
         );
+        ensure!(
+            !self.radiation.integrate_dose || (self.radiation.enabled && self.environment.enabled),
+            "radiation.integrate_dose needs radiation.enabled and environment.enabled (the flux comes from the orbit)"
+        );
         Ok(())
     }
 }
@@ -171,6 +176,13 @@ pub struct SkySimulator {
     environment: Option<Environment>,
     catalog: Catalog,
     pattern: FixedPattern,
+    /// The dose the pattern was drawn at, and its hot pixels.
+    pattern_dose_krad: f64,
+    hot_pixels: u32,
+    dose: Option<DoseIntegrator>,
+    /// Buffers kept from frame to frame (written whole by every frame): the pixels, the stray light.
+    scratch: RenderScratch,
+    light_dn: Vec<f32>,
     frame_index: u64,
 }
 
@@ -179,8 +191,27 @@ impl SkySimulator {
     pub fn new(cfg: SkySimulatorConfig, catalog: Catalog) -> Result<SkySimulator> {
         cfg.validate()?;
         let pattern = FixedPattern::new(&cfg.model);
+        let hot_pixels = pattern.hot_pixels(&cfg.model).len() as u32;
         let environment = cfg.environment.build()?;
-        Ok(SkySimulator { cfg, environment, catalog, pattern, frame_index: 0 })
+        let dose =
+            cfg.radiation.integrate_dose.then(|| DoseIntegrator::new(&cfg.radiation, cfg.model.effects.dose_krad));
+        ensure!(
+            dose.is_none() || environment.as_ref().is_some_and(|e| !e.is_external()),
+            "radiation.integrate_dose needs a propagated orbit (environment.orbit.kind other than external)"
+        );
+        let pattern_dose_krad = cfg.model.effects.dose_krad;
+        Ok(SkySimulator {
+            cfg,
+            environment,
+            catalog,
+            pattern,
+            pattern_dose_krad,
+            hot_pixels,
+            dose,
+            scratch: RenderScratch::default(),
+            light_dn: Vec::new(),
+            frame_index: 0,
+        })
     }
 
     /// The configuration.
@@ -212,6 +243,24 @@ impl SkySimulator {
 
     /// Render the frame at `stamp` (mid-exposure) for `attitude` turning at `rate_sensor_rad_s`.
     pub fn render(&mut self, stamp: Time, attitude: &Attitude, rate_sensor_rad_s: [f64; 3]) -> Result<SimFrame> {
+        // The dose at this stamp, and the fixed pattern at it (redrawn as a hot pixel appears).
+        let dose_krad = match (&mut self.dose, &self.environment) {
+            (Some(dose), Some(env)) => {
+                let d = dose.dose_at(env, stamp)?;
+                let m = &self.cfg.model;
+                let pixels = m.camera.width_px as usize * m.camera.height_px as usize;
+                let at = dose.pattern_dose_krad(d, m.effects.hot_pixel_fraction_per_krad, pixels);
+                if at != self.pattern_dose_krad {
+                    let mut dosed = *m;
+                    dosed.effects.dose_krad = at;
+                    self.pattern = FixedPattern::new(&dosed);
+                    self.hot_pixels = self.pattern.hot_pixels(&dosed).len() as u32;
+                    self.pattern_dose_krad = at;
+                }
+                d
+            }
+            _ => self.cfg.model.effects.dose_krad,
+        };
         let model = &self.cfg.model;
         // The environment at this frame: the moment and the bodies' angles from the boresight,
         // once for the vantage, the glare and the truth.
@@ -245,9 +294,18 @@ impl SkySimulator {
                     earth_sensor: (to_sensor * b.earth_m.normalize(), b.earth_angular_radius_rad(env.atmosphere_m())),
                 };
                 let full = model.sensor.adc_max_dn();
-                glare_dn_on(&model.camera, &self.cfg.glare, env.exclusion(), &sources, full, self.cfg.render_threads)?
+                let threads = self.cfg.render_threads;
+                glare_dn_into(
+                    &model.camera,
+                    &self.cfg.glare,
+                    env.exclusion(),
+                    &sources,
+                    full,
+                    threads,
+                    &mut self.light_dn,
+                )?
             }
-            _ => None,
+            _ => false,
         };
         // Particles: the flux where the spacecraft is (the SAA's inside its box).
         let frame_key = stamp.as_nanos() as u64;
@@ -267,13 +325,15 @@ impl SkySimulator {
             Vec::new()
         };
         let charge = charge_map(&hits, &model.camera, rad.diffusion_sigma_px);
-        let frame = model.render_on(
+        let extras = Extras { light_dn: glare.then_some(self.light_dn.as_slice()), charge_e: charge.as_deref() };
+        let frame = model.render_into(
             &pixel,
             &self.pattern,
             self.cfg.seed,
             frame_key,
-            Extras { light_dn: glare.as_deref(), charge_e: charge.as_deref() },
+            extras,
             self.cfg.render_threads,
+            &mut self.scratch,
         )?;
         let (w, h) = (f64::from(model.camera.width_px), f64::from(model.camera.height_px));
         let hdr = header(stamp, &self.cfg.frame_id);
@@ -300,6 +360,8 @@ impl SkySimulator {
             in_saa,
             particle_hits: hits.len() as u32,
             row_time_s: model.row_time_s,
+            dose_krad,
+            hot_pixels: self.hot_pixels,
             ..Default::default()
         };
         if let Some((env, m, angles)) = &scene {
@@ -318,11 +380,9 @@ impl SkySimulator {
                 env.exclusion().excluded_by(angles).map(|e| e.body.name().to_string()).unwrap_or_default();
         }
         self.frame_index += 1;
-        Ok(SimFrame {
-            image: image_from_frame(&frame, hdr.clone()),
-            camera_info: camera_info(&model.camera, hdr),
-            truth,
-        })
+        let image = image_from_frame(&frame, hdr.clone());
+        self.scratch.recycle(frame);
+        Ok(SimFrame { image, camera_info: camera_info(&model.camera, hdr), truth })
     }
 }
 
@@ -450,6 +510,87 @@ mod tests {
         assert!(b.truth.particle_hits > 0 && a.truth.particle_hits == 0);
         let changed = a.image.data.chunks(2).zip(b.image.data.chunks(2)).filter(|(x, y)| x != y).count();
         assert!(changed > 0 && changed < 2000, "{changed} pixels changed by {} hits", b.truth.particle_hits);
+    }
+
+    /// The dose integrated over a day of the sun-synchronous preset: the quiet flux all day plus
+    /// the SAA's where the orbit is inside its box (the time inside counted here independently, by
+    /// the truth's `in_saa` every 5 minutes), plus the shielded rate; a function of the stamp
+    /// alone; the hot pixels appear with it (one expected per 0.048 krad at 2e-5 per krad).
+    #[test]
+    fn the_dose_grows_with_the_flux_along_the_orbit_and_hot_pixels_with_it() {
+        let cat = synthetic_catalog(100, 1.0, 6.0, 1).unwrap();
+        let mut cfg = SkySimulatorConfig {
+            environment: EnvironmentConfig { enabled: true, ..Default::default() },
+            radiation: RadiationConfig {
+                enabled: true,
+                integrate_dose: true,
+                shielded_dose_krad_per_year: 500.0,
+                ..Default::default()
+            },
+            ..Default::default()
+        };
+        cfg.model.camera.width_px = 256;
+        cfg.model.camera.height_px = 256;
+        cfg.model.effects.hot_pixel_fraction_per_krad = 1e-2;
+        let att = Attitude::from_ra_dec_roll_deg(120.0, 40.0, 10.0).unwrap();
+        let day = Time { sec: 86_400, nanosec: 0 };
+        let mut sim = SkySimulator::new(cfg.clone(), cat.clone()).unwrap();
+        let end = sim.render(day, &att, [0.0; 3]).unwrap().truth;
+        let start = sim.render(Time::default(), &att, [0.0; 3]).unwrap().truth;
+        assert_eq!((start.dose_krad, start.hot_pixels), (0.0, 0));
+        // Without the shielded part: the flux's integral, against an independent count of the SAA.
+        let mut particles_only = cfg.clone();
+        particles_only.radiation.shielded_dose_krad_per_year = 0.0;
+        let mut p = SkySimulator::new(particles_only, cat.clone()).unwrap();
+        let mut inside_s = 0.0;
+        for k in 0..288 {
+            if p.render(Time { sec: k * 300 + 150, nanosec: 0 }, &att, [0.0; 3]).unwrap().truth.in_saa {
+                inside_s += 300.0;
+            }
+        }
+        let r = cfg.radiation;
+        let fluence = r.flux_per_cm2_s * (86_400.0 - inside_s) + r.saa.flux_per_cm2_s * inside_s;
+        let expected = fluence * r.dose_krad_per_particle_cm2();
+        let particles = p.render(day, &att, [0.0; 3]).unwrap().truth.dose_krad;
+        assert!(
+            inside_s > 0.0 && (particles / expected - 1.0).abs() < 0.05,
+            "{particles} vs {expected} krad ({inside_s} s in the SAA)"
+        );
+        let shielded = 500.0 / 365.25;
+        assert!((end.dose_krad - particles - shielded).abs() < 1e-9, "{} = {particles} + {shielded}", end.dose_krad);
+        // The same stamp, the same dose, whatever was asked before.
+        let mut fresh = SkySimulator::new(cfg.clone(), cat).unwrap();
+        let again = fresh.render(day, &att, [0.0; 3]).unwrap().truth;
+        assert_eq!(again.dose_krad, end.dose_krad);
+        assert_eq!(again.hot_pixels, end.hot_pixels);
+        // 1.37 krad x 1e-2 per krad x 65,536 pixels: ~898 hot pixels (binomial sigma 30).
+        let want = end.dose_krad * 1e-2 * 65_536.0;
+        assert!(
+            (f64::from(end.hot_pixels) - want).abs() < 5.0 * want.sqrt(),
+            "{} hot pixels, {want} expected",
+            end.hot_pixels
+        );
+        // An external orbit has no states ahead: refused.
+        let mut external = cfg;
+        external.environment.orbit = toml::from_str("kind = \"external\"").unwrap();
+        let err = SkySimulator::new(external, synthetic_catalog(10, 1.0, 6.0, 1).unwrap()).err().unwrap();
+        assert!(err.to_string().contains("propagated orbit"), "{err}");
+    }
+
+    /// The `[radiation]` example of docs/frames.md ("The dose over a run") parses and runs, with
+    /// an environment.
+    #[test]
+    fn the_documented_dose_example_runs() {
+        let doc = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../docs/frames.md")).unwrap();
+        let at = doc.find("```toml\n[radiation]\nenabled = true\nintegrate_dose").expect("the example") + 8;
+        let block = &doc[at..at + doc[at..].find("```").unwrap()];
+        let text = format!("{block}\n[environment]\nenabled = true\n");
+        let cfg: SkySimulatorConfig = toml::from_str(&text).unwrap();
+        assert!(cfg.radiation.integrate_dose && cfg.radiation.shielded_dose_krad_per_year > 0.0);
+        let mut sim = SkySimulator::new(cfg, synthetic_catalog(50, 1.0, 6.0, 1).unwrap()).unwrap();
+        let att = Attitude::from_ra_dec_roll_deg(10.0, 20.0, 0.0).unwrap();
+        let truth = sim.render(Time { sec: 3600, nanosec: 0 }, &att, [0.0; 3]).unwrap().truth;
+        assert!(truth.dose_krad > 0.0, "{}", truth.dose_krad);
     }
 
     #[test]

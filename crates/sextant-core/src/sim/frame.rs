@@ -16,6 +16,12 @@
 //! 5. Particle charge, when given ([`Extras::charge_e`], from [`crate::sim::radiation`]).
 //! 6. Gaussian read noise, then the ADC (floor, clamp to `2^bits − 1`).
 //!
+//! Light with shot noise besides the stars' (the background when `background_shot_noise`, stray
+//! light always) and the read noise are one normal draw of their summed variance where that
+//! stands for Poisson plus normal within a skewness of 1/√1000: at every mean when the read
+//! noise is 12.2 e⁻ or more (the default sensor's 108 e⁻), else from 1000 e⁻
+//! ([`one_draw_for_any_mean`]). Star pixels keep the exact Poisson draw.
+//!
 //! With every frame-only effect off, a star's pixels are exactly the window model's
 //! (`tests::matches_the_window_model`).
 //!
@@ -162,6 +168,22 @@ pub struct PixelStar {
     pub flux_dn: f64,
     /// Image motion over the exposure, pixels (start to end; zero for no smear).
     pub smear_px: [f64; 2],
+}
+
+/// Buffers [`FrameModel::render_into`] reuses from frame to frame: the pixels and the stars'
+/// electrons. A renderer that allocated them (and a stray-light map) afresh spent a fifth of a
+/// frame in page faults, the allocator giving them back to the system between frames.
+#[derive(Clone, Debug, Default)]
+pub struct RenderScratch {
+    dn: Vec<u16>,
+    star_e: Vec<f32>,
+}
+
+impl RenderScratch {
+    /// Give a rendered frame's pixel buffer back for the next frame.
+    pub fn recycle(&mut self, frame: Frame) {
+        self.dn = frame.dn;
+    }
 }
 
 /// What a frame gets besides its stars ([`FrameModel::render_with`]).
@@ -334,18 +356,18 @@ impl FrameModel {
                 let (u0, v0) = (cx.round() as i64 - half, cy.round() as i64 - half);
                 self.psf.axis_profile(self.sampling, x - u0 as f64, len, Outputs::Values, &mut px);
                 self.psf.axis_profile(self.sampling, y - v0 as f64, len, Outputs::Values, &mut py);
+                // The columns on the image, once: the inner loop has no test and vectorises.
+                let (i_lo, i_hi) = ((-u0).clamp(0, len as i64) as usize, (w - u0).clamp(0, len as i64) as usize);
                 for j in 0..len as i64 {
                     let v = v0 + j;
-                    if v < 0 || v >= h {
+                    if v < 0 || v >= h || i_lo >= i_hi {
                         continue;
                     }
                     let row_e = star_e * py.value[j as usize];
-                    for i in 0..len as i64 {
-                        let u = u0 + i;
-                        if u < 0 || u >= w {
-                            continue;
-                        }
-                        acc[(v * w + u) as usize] += (row_e * px.value[i as usize]) as f32;
+                    let start = (v * w + u0 + i_lo as i64) as usize;
+                    let row = &mut acc[start..start + (i_hi - i_lo)];
+                    for (a, &p) in row.iter_mut().zip(&px.value[i_lo..i_hi]) {
+                        *a += (row_e * p) as f32;
                     }
                 }
             }
@@ -402,6 +424,22 @@ impl FrameModel {
         extras: Extras<'_>,
         threads: usize,
     ) -> Result<Frame> {
+        self.render_into(stars, pattern, seed, frame_index, extras, threads, &mut RenderScratch::default())
+    }
+
+    /// [`FrameModel::render_on`] with its buffers from `scratch` (give the frame back with
+    /// [`RenderScratch::recycle`] once its pixels are copied out): the same bytes.
+    #[allow(clippy::too_many_arguments)]
+    pub fn render_into(
+        &self,
+        stars: &[PixelStar],
+        pattern: &FixedPattern,
+        seed: u64,
+        frame_index: u64,
+        extras: Extras<'_>,
+        threads: usize,
+        scratch: &mut RenderScratch,
+    ) -> Result<Frame> {
         self.validate()?;
         let (w, h) = (self.camera.width_px as usize, self.camera.height_px as usize);
         let extra_dn = extras.light_dn;
@@ -411,7 +449,12 @@ impl FrameModel {
         if let Some(charge) = extras.charge_e {
             check(charge.len() == w * h, "charge map", charge.len(), "one value per pixel")?;
         }
-        let mut star_e = vec![0.0f32; w * h];
+        // Reused and zeroed: a fresh zeroed allocation each frame measured 27.7 against 21.8 ms a
+        // frame of the simulator with every effect (the stars of a dense field touch most rows, so
+        // most of its pages fault in anyway), the same for a default frame.
+        let mut star_e = std::mem::take(&mut scratch.star_e);
+        star_e.clear();
+        star_e.resize(w * h, 0.0);
         let disk = self.defocus_points();
         for s in stars {
             if s.flux_dn > 0.0 && s.flux_dn.is_finite() {
@@ -421,65 +464,30 @@ impl FrameModel {
         let sensor = &self.sensor;
         let bkg_e = sensor.background_dn * sensor.gain_e_per_dn;
         let dark_e = self.effects.dark_current_now_e_per_s() * self.exposure_s;
-        let floor_e = bkg_e + dark_e;
-        let shot_floor = sensor.background_shot_noise;
-        let mut dn = vec![0u16; w * h];
-        let read_e = sensor.read_noise_e;
-        // One row: its own random stream, so rows can go to any thread in any order.
-        let render_row = |v: usize, out_row: &mut [u16]| {
-            let mut rng = stream(seed, &[frame_index, v as u64]);
-            for (i, out) in out_row.iter_mut().enumerate() {
-                let p = v * w + i;
-                let gain = pattern.gain.as_ref().map_or(1.0, |g| f64::from(g[p]));
-                let mean_star = f64::from(star_e[p]) * gain;
-                let mut e = if mean_star > 0.0 {
-                    if sensor.star_shot_noise {
-                        sample_poisson(&mut rng, mean_star)
-                    } else {
-                        mean_star
-                    }
-                } else {
-                    0.0
-                };
-                // The read noise is drawn with the extra light's shot noise when that is normal
-                // (one draw of their summed variance instead of two).
-                let mut read_drawn = false;
-                e += match extra_dn {
-                    None => {
-                        if shot_floor {
-                            sample_poisson(&mut rng, floor_e)
-                        } else {
-                            floor_e
-                        }
-                    }
-                    // Extra light is photons: shot noise always, with the background's if on.
-                    Some(extra) => {
-                        let light_e = f64::from(extra[p]).max(0.0) * sensor.gain_e_per_dn;
-                        let (mean, base) = if shot_floor { (floor_e + light_e, 0.0) } else { (light_e, floor_e) };
-                        if mean >= SHOT_NORMAL_FROM_E {
-                            read_drawn = true;
-                            let z: f64 = rng.sample(StandardNormal);
-                            base + mean + (mean + read_e * read_e).sqrt() * z
-                        } else {
-                            base + shot(&mut rng, mean)
-                        }
-                    }
-                };
-                if let Some(o) = &pattern.offset_e {
-                    e += f64::from(o[p]);
-                }
-                if let Some(charge) = extras.charge_e {
-                    e += f64::from(charge[p]);
-                }
-                if read_e > 0.0 && !read_drawn {
-                    let z: f64 = rng.sample(StandardNormal);
-                    e += read_e * z;
-                }
-                *out = sensor.digitize(e) as u16;
-            }
+        // Every pixel is written by its row below.
+        let mut dn = std::mem::take(&mut scratch.dn);
+        dn.resize(w * h, 0);
+        let pixels = PixelLoop {
+            width: w,
+            star_e: &star_e,
+            gain: pattern.gain.as_deref(),
+            offset_e: pattern.offset_e.as_deref(),
+            light_dn: extra_dn,
+            charge_e: extras.charge_e,
+            gain_e_per_dn: sensor.gain_e_per_dn,
+            adc_max_dn: sensor.adc_max_dn(),
+            floor_e: bkg_e + dark_e,
+            shot_floor: sensor.background_shot_noise,
+            star_shot: sensor.star_shot_noise,
+            read_e: sensor.read_noise_e,
+            one_draw_any_mean: one_draw_for_any_mean(sensor.read_noise_e),
         };
+        // One row: its own random stream, so rows can go to any thread in any order.
+        let render_row =
+            |v: usize, out_row: &mut [u16]| pixels.row(&mut stream(seed, &[frame_index, v as u64]), v, out_row);
         let threads = if threads == 0 { render_threads(h) } else { threads };
         for_each_row(&mut dn, w, threads, &render_row);
+        scratch.star_e = star_e;
         Ok(Frame { width: w, height: h, dn })
     }
 }
@@ -536,6 +544,188 @@ fn shot<R: Rng>(rng: &mut R, mean_e: f64) -> f64 {
 
 /// The mean above which [`shot`] draws from the normal limit, electrons.
 const SHOT_NORMAL_FROM_E: f64 = 1000.0;
+
+/// The largest skewness a normal draw stands in for: that of Poisson at [`SHOT_NORMAL_FROM_E`].
+const SHOT_NORMAL_MAX_SKEW: f64 = 0.031_622_776_601_683_79; // 1/√1000
+
+/// Whether one normal draw of variance `λ + σ²` may stand for Poisson(λ) plus the read noise
+/// (σ = `read_e`) at every mean λ. The sum's skewness is `λ / (λ + σ²)^1.5`, largest at
+/// `λ = 2σ²`, where it is `2 / (3^1.5 σ)` ≈ `0.385 / σ`: within [`SHOT_NORMAL_MAX_SKEW`] (the
+/// bound already accepted for shot noise alone from 1000 e⁻) for σ ≥ 12.2 e⁻. The default
+/// sensor's 108 e⁻ gives at most 0.0036, and the sum's discreteness (whole electrons) is lost
+/// under the read noise and the ADC's 100 e⁻ steps.
+fn one_draw_for_any_mean(read_e: f64) -> bool {
+    2.0 / (3f64.powf(1.5) * read_e) <= SHOT_NORMAL_MAX_SKEW
+}
+
+/// Pixels whose normal draws are made together, at most.
+const RUN: usize = 256;
+
+/// The per-frame inputs of the pixel loop of [`FrameModel::render_on`].
+struct PixelLoop<'a> {
+    width: usize,
+    star_e: &'a [f32],
+    gain: Option<&'a [f32]>,
+    offset_e: Option<&'a [f32]>,
+    light_dn: Option<&'a [f32]>,
+    charge_e: Option<&'a [f32]>,
+    gain_e_per_dn: f64,
+    adc_max_dn: f64,
+    /// Background and dark electrons.
+    floor_e: f64,
+    shot_floor: bool,
+    star_shot: bool,
+    read_e: f64,
+    one_draw_any_mean: bool,
+}
+
+/// `$self.row_for::<G, O, L, C>(...)` for the inputs present, one loop per combination (the
+/// per-pixel tests of absent inputs cost a fifth of a frame).
+macro_rules! dispatch_row {
+    ($self:ident, $args:tt, $(($g:literal, $o:literal, $l:literal, $c:literal)),*) => {
+        match ($self.gain.is_some(), $self.offset_e.is_some(), $self.light_dn.is_some(), $self.charge_e.is_some()) {
+            $(($g, $o, $l, $c) => dispatch_row!(@call $self, $g, $o, $l, $c, $args),)*
+        }
+    };
+    (@call $self:ident, $g:literal, $o:literal, $l:literal, $c:literal, ($($a:expr),*)) => {
+        $self.row_for::<$g, $o, $l, $c, _>($($a),*)
+    };
+}
+
+impl PixelLoop<'_> {
+    /// Row `v` into `out`, drawing from `rng` (the row's own stream).
+    fn row<R: Rng>(&self, rng: &mut R, v: usize, out: &mut [u16]) {
+        dispatch_row!(
+            self,
+            (rng, v, out),
+            (false, false, false, false),
+            (false, false, false, true),
+            (false, false, true, false),
+            (false, false, true, true),
+            (false, true, false, false),
+            (false, true, false, true),
+            (false, true, true, false),
+            (false, true, true, true),
+            (true, false, false, false),
+            (true, false, false, true),
+            (true, false, true, false),
+            (true, false, true, true),
+            (true, true, false, false),
+            (true, true, false, true),
+            (true, true, true, false),
+            (true, true, true, true)
+        )
+    }
+
+    /// The pixel loop with PRNU gain (`G`), DSNU/hot-pixel offsets (`O`), extra light (`L`) and
+    /// particle charge (`C`) present or not. Per pixel, in this order (the draws too):
+    /// 1. star electrons × gain, Poisson when `star_shot` (stars' pixels only);
+    /// 2. the light with shot noise: the extra light, plus the floor when `shot_floor`
+    ///    (otherwise the floor is added as it is). With a mean λ > 0 it is one normal draw of
+    ///    variance λ + σ², read noise included, when λ ≥ 1000 e⁻ or [`one_draw_for_any_mean`];
+    ///    else [`shot`] then the read noise;
+    /// 3. offset, charge, the read noise if not drawn yet, the ADC.
+    #[inline(always)]
+    fn row_for<const G: bool, const O: bool, const L: bool, const C: bool, R: Rng>(
+        &self,
+        rng: &mut R,
+        v: usize,
+        out: &mut [u16],
+    ) {
+        let base = v * self.width;
+        let range = base..base + out.len();
+        let star = &self.star_e[range.clone()];
+        let gain = if G { &self.gain.unwrap_or(&[])[range.clone()] } else { &[][..] };
+        let offset = if O { &self.offset_e.unwrap_or(&[])[range.clone()] } else { &[][..] };
+        let light = if L { &self.light_dn.unwrap_or(&[])[range.clone()] } else { &[][..] };
+        let charge = if C { &self.charge_e.unwrap_or(&[])[range] } else { &[][..] };
+        let (floor_e, read_e, read_var) = (self.floor_e, self.read_e, self.read_e * self.read_e);
+        let (gain_e_per_dn, max) = (self.gain_e_per_dn, self.adc_max_dn);
+        // The light with shot noise and the floor added as it is, at pixel i.
+        let light_at = |i: usize| match (L, self.shot_floor) {
+            (true, true) => (floor_e + f64::from(light[i]).max(0.0) * gain_e_per_dn, 0.0),
+            (true, false) => (f64::from(light[i]).max(0.0) * gain_e_per_dn, floor_e),
+            (false, true) => (floor_e, 0.0),
+            (false, false) => (0.0, floor_e),
+        };
+        // The ADC (SensorModel::digitize, with its constants hoisted).
+        // Branch-free, so the loop below vectorises: at or above `max` gives `max`, zero, negative
+        // or NaN gives 0, the rest its whole part (`SensorModel::digitize`, byte for byte). A
+        // reciprocal with a division only near whole numbers measured slower: 10.3 against 9.0 ms.
+        let adc = |e: f64| {
+            let dn = e / gain_e_per_dn;
+            (if dn > 0.0 { dn } else { 0.0 }).min(max) as u16
+        };
+        // A pixel that draws exactly one normal (its light and read noise together, or the read
+        // noise alone) and no star: every pixel off the stars when this holds.
+        let one_normal_off_stars = read_e > 0.0 && (self.one_draw_any_mean || (!L && !self.shot_floor));
+        let mut z = [0.0f64; RUN];
+        let mut i = 0;
+        while i < out.len() {
+            if one_normal_off_stars && star[i] <= 0.0 {
+                // A run of such pixels: their normals first (the same draws in the same order),
+                // then their arithmetic, in a loop free of calls that the compiler vectorises.
+                let end = (i + RUN).min(out.len());
+                let n = star[i..end].iter().position(|&s| s > 0.0).unwrap_or(end - i);
+                for zk in &mut z[..n] {
+                    *zk = rng.sample(StandardNormal);
+                }
+                for (k, &zk) in z[..n].iter().enumerate() {
+                    let p = i + k;
+                    let (shot_mean, plain) = light_at(p);
+                    let read_drawn = shot_mean > 0.0;
+                    let lit = plain + shot_mean + (shot_mean + read_var).sqrt() * zk;
+                    let mut e = 0.0;
+                    e += if read_drawn { lit } else { plain };
+                    if O {
+                        e += f64::from(offset[p]);
+                    }
+                    if C {
+                        e += f64::from(charge[p]);
+                    }
+                    // Adding 0.0 changes no value (a -0.0 becomes 0.0, the same DN).
+                    e += if read_drawn { 0.0 } else { read_e * zk };
+                    out[p] = adc(e);
+                }
+                i += n;
+                continue;
+            }
+            let mut e = 0.0;
+            let s = star[i];
+            if s > 0.0 {
+                let mean_star = f64::from(s) * if G { f64::from(gain[i]) } else { 1.0 };
+                if mean_star > 0.0 {
+                    e = if self.star_shot { sample_poisson(rng, mean_star) } else { mean_star };
+                }
+            }
+            let mut read_drawn = false;
+            let (shot_mean, plain) = light_at(i);
+            e += if shot_mean > 0.0 {
+                if shot_mean >= SHOT_NORMAL_FROM_E || self.one_draw_any_mean {
+                    read_drawn = true;
+                    let z: f64 = rng.sample(StandardNormal);
+                    plain + shot_mean + (shot_mean + read_var).sqrt() * z
+                } else {
+                    plain + shot(rng, shot_mean)
+                }
+            } else {
+                plain
+            };
+            if O {
+                e += f64::from(offset[i]);
+            }
+            if C {
+                e += f64::from(charge[i]);
+            }
+            if read_e > 0.0 && !read_drawn {
+                let z: f64 = rng.sample(StandardNormal);
+                e += read_e * z;
+            }
+            out[i] = adc(e);
+            i += 1;
+        }
+    }
+}
 
 #[cfg(test)]
 mod tests {
@@ -614,6 +804,33 @@ mod tests {
         }
         assert_eq!(one, fm.render_with(&stars, &pattern, 3, 9, extras).unwrap());
         assert_eq!(one, fm.render_on(&stars, &pattern, 3, 9, extras, 0).unwrap(), "all cores");
+    }
+
+    /// Faint light (below 1000 e⁻) beside a read noise of 12.2 e⁻ or more is one normal draw of
+    /// the summed variance, below it the exact Poisson draw and the read noise: either way the
+    /// frame gains the light's mean and its variance. One million pixels: the mean to 5 × 0.11 e⁻,
+    /// the variance to 5 × its standard error (√(2/n) of it, 17 e⁻² at 108 e⁻).
+    #[test]
+    fn faint_light_with_read_noise_keeps_its_mean_and_variance() {
+        assert!(one_draw_for_any_mean(108.0) && one_draw_for_any_mean(12.2) && !one_draw_for_any_mean(12.1));
+        let n = 1024 * 1024;
+        for read_e in [108.0, 5.0] {
+            let mut fm = FrameModel::default();
+            fm.sensor.gain_e_per_dn = 1.0;
+            fm.sensor.adc_bits = 16;
+            fm.sensor.background_dn = 1000.0;
+            fm.sensor.read_noise_e = read_e;
+            let pattern = FixedPattern::new(&fm);
+            let stats = |f: &Frame| {
+                let m = f.dn.iter().map(|&d| f64::from(d)).sum::<f64>() / n as f64;
+                (m, f.dn.iter().map(|&d| (f64::from(d) - m).powi(2)).sum::<f64>() / n as f64)
+            };
+            let (m0, v0) = stats(&fm.render(&[], &pattern, 5, 1).unwrap());
+            let (m1, v1) = stats(&fm.render_with_background(&[], &pattern, 5, 1, Some(&vec![500.0; n])).unwrap());
+            let se_var = (v1 + v0) * (2.0 / n as f64).sqrt();
+            assert!((m1 - m0 - 500.0).abs() < 5.0 * (v1 / n as f64).sqrt(), "read {read_e}: {m0} -> {m1}");
+            assert!((v1 - v0 - 500.0).abs() < 5.0 * se_var, "read {read_e}: {v0} -> {v1} (se {se_var})");
+        }
     }
 
     /// A map of zeros changes no byte; a map adds its level to the background, with its shot

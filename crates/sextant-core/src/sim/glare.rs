@@ -116,6 +116,21 @@ pub fn glare_dn_on(
     full_scale_dn: f64,
     threads: usize,
 ) -> Result<Option<Vec<f32>>> {
+    let mut out = Vec::new();
+    Ok(glare_dn_into(camera, cfg, cones, src, full_scale_dn, threads, &mut out)?.then_some(out))
+}
+
+/// [`glare_dn_on`] into `out` (resized to the frame; a renderer reuses it from frame to frame):
+/// `true` when there is glare, `false` (and `out` left as it was) when there is none.
+pub fn glare_dn_into(
+    camera: &Camera,
+    cfg: &GlareConfig,
+    cones: &ExclusionConfig,
+    src: &GlareSources,
+    full_scale_dn: f64,
+    threads: usize,
+    out: &mut Vec<f32>,
+) -> Result<bool> {
     cfg.validate()?;
     cones.validate()?;
     let (w, h) = (camera.width_px as usize, camera.height_px as usize);
@@ -176,9 +191,10 @@ pub fn glare_dn_on(
     let (earth, earth_radius) = src.earth_sensor;
     let earth_in_field = earth.angle(&Vector3::z()) - earth_radius < camera.half_diagonal_fov_rad();
     if peak < 0.01 && discs.is_empty() && !earth_in_field {
-        return Ok(None);
+        return Ok(false);
     }
-    let mut out = vec![0.0f32; w * h];
+    // Every pixel is written below (the fill covers each row whole).
+    out.resize(w * h, 0.0);
     // Bilinear fill, row by row (rows in bands over the cores): along a row, each grid cell's
     // span is a straight line between its two interpolated nodes.
     let nu = us.len();
@@ -203,7 +219,7 @@ pub fn glare_dn_on(
         }
     };
     let threads = if threads == 0 { crate::sim::frame::render_threads(h) } else { threads };
-    crate::sim::frame::for_each_row(&mut out, w, threads, &fill_row);
+    crate::sim::frame::for_each_row(out, w, threads, &fill_row);
     let full = full_scale_dn as f32;
     for (uv, r_px) in &discs {
         let (u_lo, u_hi) = ((uv[0] - r_px).floor().max(0.0) as usize, ((uv[0] + r_px).ceil().max(0.0) as usize).min(w));
@@ -259,7 +275,7 @@ pub fn glare_dn_on(
             }
         }
     }
-    Ok(Some(out))
+    Ok(true)
 }
 
 #[cfg(test)]

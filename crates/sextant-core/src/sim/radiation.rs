@@ -54,6 +54,16 @@ pub struct RadiationConfig {
     /// The South Atlantic Anomaly: where the orbit's sub-satellite point is inside it, the flux is
     /// its `flux_per_cm2_s` instead.
     pub saa: SaaBox,
+    /// Integrate the detector's ionising dose over the run from the particle flux along the
+    /// orbit (the SAA's inside its box), plus `shielded_dose_krad_per_year`, on top of
+    /// `frame.effects.dose_krad` at stamp 0; the hot pixels grow with it
+    /// ([`RadiationConfig::dose_krad_per_particle_cm2`]; the simulator's `DoseIntegrator`). Needs a
+    /// propagated orbit. Default false: the dose stays `dose_krad`.
+    pub integrate_dose: bool,
+    /// Dose the hits do not bring, krad(Si) per year: electrons and low-energy protons stopped in
+    /// the shielding but ionising behind it (LEO behind ~3 mm of aluminium: 1–5). Counted only
+    /// with `integrate_dose`. Default 0.
+    pub shielded_dose_krad_per_year: f64,
 }
 
 impl Default for RadiationConfig {
@@ -67,6 +77,8 @@ impl Default for RadiationConfig {
             diffusion_sigma_px: 0.3,
             max_track_px: 50.0,
             saa: SaaBox::default(),
+            integrate_dose: false,
+            shielded_dose_krad_per_year: 0.0,
         }
     }
 }
@@ -116,10 +128,42 @@ impl RadiationConfig {
             (self.saa.flux_per_cm2_s >= 0.0, "radiation.saa.flux_per_cm2_s", self.saa.flux_per_cm2_s),
             (self.saa.lat_min_deg <= self.saa.lat_max_deg, "radiation.saa.lat_min_deg", self.saa.lat_min_deg),
             (self.saa.lon_min_deg <= self.saa.lon_max_deg, "radiation.saa.lon_min_deg", self.saa.lon_min_deg),
+            (
+                self.shielded_dose_krad_per_year >= 0.0,
+                "radiation.shielded_dose_krad_per_year",
+                self.shielded_dose_krad_per_year,
+            ),
         ] {
             check(ok && value.is_finite(), field, value, "finite and in range (see RadiationConfig)")?;
         }
         Ok(())
+    }
+}
+
+/// Energy that makes one electron-hole pair in silicon, eV.
+pub const SILICON_PAIR_ENERGY_EV: f64 = 3.6;
+/// Density of silicon, g/cm³.
+pub const SILICON_DENSITY_G_CM3: f64 = 2.33;
+/// Joules per electronvolt.
+const J_PER_EV: f64 = 1.602_176_634e-19;
+
+impl RadiationConfig {
+    /// The mean charge of one hit, electrons: `deposit_e_per_um · depth_um` times the mean of
+    /// `1 / cos θ` over the cosine-weighted directions (`cos θ = √U`: 2) times the log-normal
+    /// factor's mean, `exp(deposit_log_sigma² / 2)`. [`draw_hits`] draws with this mean.
+    pub fn mean_hit_charge_e(&self) -> f64 {
+        self.deposit_e_per_um * self.depth_um * 2.0 * (0.5 * self.deposit_log_sigma * self.deposit_log_sigma).exp()
+    }
+
+    /// The ionising dose one particle per cm² leaves in the sensitive layer, krad(Si): the mean
+    /// hit's energy ([`SILICON_PAIR_ENERGY_EV`] a pair) over the layer's mass per cm²
+    /// (`SILICON_DENSITY_G_CM3 · depth_um`). The defaults give 1.36e-10 krad: 0.021 krad a year
+    /// at the quiet 5 /cm²/s, 1.3 krad a year inside the SAA's 300.
+    pub fn dose_krad_per_particle_cm2(&self) -> f64 {
+        let energy_j = self.mean_hit_charge_e() * SILICON_PAIR_ENERGY_EV * J_PER_EV;
+        let mass_kg_per_cm2 = SILICON_DENSITY_G_CM3 * self.depth_um * 1e-4 * 1e-3;
+        // 1 Gy = 1 J/kg = 100 rad = 0.1 krad.
+        energy_j / mass_kg_per_cm2 * 0.1
     }
 }
 
@@ -181,11 +225,26 @@ pub fn draw_hits(
 /// diffusion Gaussian over the 5x5 pixels around it (exactly, by the Gaussian's pixel integrals);
 /// charge falling off the frame is lost.
 pub fn charge_map(hits: &[ParticleHit], camera: &Camera, diffusion_sigma_px: f64) -> Option<Vec<f32>> {
+    let mut map = Vec::new();
+    charge_map_into(hits, camera, diffusion_sigma_px, &mut map).then_some(map)
+}
+
+/// [`charge_map`] into `map` (zeroed and resized to the frame): `true` when there are hits,
+/// `false` (and `map` left as it was) when there are none. A map zeroed by writing it (as a
+/// reused one must be) is slower to render with than a freshly allocated one, whose untouched
+/// pages are the system's zero page: `render_1024x1024_60_stars_radiation` measured 6.4 against
+/// 1.1 ms above the frame without hits. The simulator takes a fresh one ([`charge_map`]).
+pub fn charge_map_into(hits: &[ParticleHit], camera: &Camera, diffusion_sigma_px: f64, map: &mut Vec<f32>) -> bool {
     if hits.is_empty() {
-        return None;
+        return false;
     }
     let (w, h) = (camera.width_px as i64, camera.height_px as i64);
-    let mut map = vec![0.0f32; (w * h) as usize];
+    if map.len() == (w * h) as usize {
+        map.fill(0.0);
+    } else {
+        // Zeroed by the system: the pixel loop reads the untouched pages as its zero page.
+        *map = vec![0.0; (w * h) as usize];
+    }
     // Weights of the pixels at offsets -2..=2 from the one holding a point at `frac` from its
     // centre (frac in [-0.5, 0.5]).
     let weights = |frac: f64| -> [f64; 5] {
@@ -225,12 +284,38 @@ pub fn charge_map(hits: &[ParticleHit], camera: &Camera, diffusion_sigma_px: f64
             }
         }
     }
-    Some(map)
+    true
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The dose per particle by hand (200 e/µm × 10 µm × 2 × e^0.32 = 5508 e, × 3.6 eV, over
+    /// 2.33 mg/cm² of silicon: 1.364e-9 Gy), and the mean hit charge the formula assumes against
+    /// 200,000 drawn hits. 1/cos θ = 1/√U has no finite variance (cut only at cos θ = 1e-6), so no
+    /// standard error bounds the sample mean: the same draw in numpy scattered within 0.6 % over
+    /// eight seeds of 200,000, and the tolerance is 5 %.
+    #[test]
+    fn the_dose_per_particle_is_the_mean_hit_energy_over_the_layer_mass() {
+        let cfg = RadiationConfig::default();
+        assert!(
+            (cfg.dose_krad_per_particle_cm2() / 1.3636e-10 - 1.0).abs() < 1e-4,
+            "{}",
+            cfg.dose_krad_per_particle_cm2()
+        );
+        let camera = Camera::default();
+        let (mut sum, mut n) = (0.0, 0usize);
+        for frame in 0..2000 {
+            for hit in draw_hits(&cfg, &camera, 1.0, 315.0, 7, frame).unwrap() {
+                sum += hit.charge_e;
+                n += 1;
+            }
+        }
+        assert!(n > 180_000, "{n} hits");
+        let mean = sum / n as f64;
+        assert!((mean / cfg.mean_hit_charge_e() - 1.0).abs() < 0.05, "{mean} vs {}", cfg.mean_hit_charge_e());
+    }
 
     /// The count is Poisson with the area's mean; directions are cosine-weighted (the mean of
     /// cos θ is 2/3); the same seed gives the same hits.
