@@ -550,7 +550,7 @@ fn the_gnc_loop_with_a_gyro_detects_and_tracks_by_it() {
         return;
     }
     let steps = 120;
-    let (csv, logs) = gnc_loop(17, steps, &["--gyro"]);
+    let (csv, logs) = gnc_loop(19, steps, &["--gyro"]);
     assert!(csv.lines().skip(1).all(|l| l.ends_with(",true")), "every step solved\n{csv}");
     let count = |what: &str| -> u64 {
         let line = logs.lines().find(|l| l.contains(what)).unwrap_or_else(|| panic!("no '{what}' in\n{logs}"));

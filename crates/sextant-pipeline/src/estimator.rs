@@ -109,6 +109,9 @@ pub struct Estimator {
     solved_background_dn: Option<f64>,
 }
 
+/// A refused frame's reason names a cone by the last attitude propagated at most this long, s.
+pub const CONE_HINT_MAX_AGE_S: f64 = 120.0;
+
 /// A frame's median background this far (or 5 noise sigmas, if more) above the last solved
 /// frame's is called stray light in a refusal's reason, DN.
 pub const STRAY_LIGHT_MIN_DN: f64 = 20.0;
@@ -234,8 +237,8 @@ impl Estimator {
 
     /// The reason of a frame that found no attitude, with what kept its stars away when the
     /// estimator can tell: a body inside its exclusion cone by the last attitude propagated to
-    /// this stamp (by the gyro's rate, else the last solutions'; a tracking prior is checked
-    /// before this), and stray light when the frame's median background is more than
+    /// this stamp (by the gyro's rate, else the last solutions'; at most [`CONE_HINT_MAX_AGE_S`]
+    /// old; a tracking prior is checked before this), and stray light when the frame's median background is more than
     /// [`STRAY_LIGHT_MIN_DN`] (or 5 noise sigmas) above the last solved frame's.
     fn glare_reason(
         &self,
@@ -256,6 +259,9 @@ impl Estimator {
         }
         if let (Some(env), Some((t, a, rate))) = (&self.environment, self.last) {
             let dt = (stamp.as_nanos() - t.as_nanos()) as f64 * 1e-9;
+            if !(0.0..=CONE_HINT_MAX_AGE_S).contains(&dt) {
+                return reason;
+            }
             let pointing = propagate(&a, gyro_rate.unwrap_or(rate), dt);
             if let Some(e) =
                 env.at(stamp).ok().and_then(|m| env.excluded_by(&m, &pointing.boresight_icrf().into_inner()))
