@@ -654,7 +654,8 @@ impl PixelLoop<'_> {
         // reciprocal with a division only near whole numbers measured slower: 10.3 against 9.0 ms.
         let adc = |e: f64| {
             let dn = e / gain_e_per_dn;
-            (if dn > 0.0 { dn } else { 0.0 }).min(max) as u16
+            // In [0, max] (max < 65,536) before the cast: through i32, which vectorises.
+            dn.max(0.0).min(max) as i32 as u16
         };
         // A pixel that draws exactly one normal (its light and read noise together, or the read
         // noise alone) and no star: every pixel off the stars when this holds.
@@ -670,11 +671,12 @@ impl PixelLoop<'_> {
                 for zk in &mut z[..n] {
                     *zk = rng.sample(StandardNormal);
                 }
-                for (k, &zk) in z[..n].iter().enumerate() {
+                // The electrons in place of the normals, then the ADC: two plain loops.
+                for (k, zk) in z[..n].iter_mut().enumerate() {
                     let p = i + k;
                     let (shot_mean, plain) = light_at(p);
                     let read_drawn = shot_mean > 0.0;
-                    let lit = plain + shot_mean + (shot_mean + read_var).sqrt() * zk;
+                    let lit = plain + shot_mean + (shot_mean + read_var).sqrt() * *zk;
                     let mut e = 0.0;
                     e += if read_drawn { lit } else { plain };
                     if O {
@@ -684,8 +686,11 @@ impl PixelLoop<'_> {
                         e += f64::from(charge[p]);
                     }
                     // Adding 0.0 changes no value (a -0.0 becomes 0.0, the same DN).
-                    e += if read_drawn { 0.0 } else { read_e * zk };
-                    out[p] = adc(e);
+                    e += if read_drawn { 0.0 } else { read_e * *zk };
+                    *zk = e;
+                }
+                for (o, &e) in out[i..i + n].iter_mut().zip(&z[..n]) {
+                    *o = adc(e);
                 }
                 i += n;
                 continue;
