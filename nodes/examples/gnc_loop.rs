@@ -106,7 +106,7 @@ struct Row {
 
 fn plot(rows: &[Row], path: &std::path::Path) -> Result<()> {
     // The CLI's embedded font (plotters draws no text without one).
-    let font = include_bytes!("../../crates/sextant-cli/assets/DejaVuSans.ttf");
+    let font = include_bytes!("../../crates/sextant-campaign/assets/DejaVuSans.ttf");
     plotters::style::register_font("sans-serif", FontStyle::Normal, font).map_err(|_| anyhow::anyhow!("font"))?;
     let root = BitMapBackend::new(path, (1000, 900)).into_drawing_area();
     root.fill(&WHITE)?;
@@ -290,7 +290,7 @@ impl Status {
 /// `--orbit`'s plot: the pointing error (truth to target) and Sextant's estimation error over
 /// the orbit, and a strip of what the estimator answered per frame.
 fn plot_orbit(rows: &[(Row, Status)], path: &std::path::Path) -> Result<()> {
-    let font = include_bytes!("../../crates/sextant-cli/assets/DejaVuSans.ttf");
+    let font = include_bytes!("../../crates/sextant-campaign/assets/DejaVuSans.ttf");
     plotters::style::register_font("sans-serif", FontStyle::Normal, font).map_err(|_| anyhow::anyhow!("font"))?;
     let root = BitMapBackend::new(path, (1000, 700)).into_drawing_area();
     root.fill(&WHITE)?;

@@ -10,12 +10,16 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::sync::Once;
 
-static FONT: &[u8] = include_bytes!("../../sextant-cli/assets/DejaVuSans.ttf");
+/// DejaVu Sans (`assets/`, its licence beside it): the one font of Sextant's plots, embedded so
+/// figures render the same on machines without system fonts. The CLI's figures use it too.
+pub static FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
 static REGISTER: Once = Once::new();
 
-fn register_font() {
+/// Register [`FONT`] as plotters' `sans-serif`, once per process.
+pub fn register_font() {
     REGISTER.call_once(|| {
-        // The embedded TTF is the CLI's (checked by its tests); text is all that could be lost.
+        // The embedded file is a valid TTF (checked by the tests), so this cannot fail at run
+        // time; if it ever did, text would be missing but the plot would still be written.
         let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT);
     });
 }

@@ -1,7 +1,8 @@
 //! Figures 3 and 4 of the paper, regenerated from a Monte Carlo run, as PNG and SVG.
 //!
-//! The font is DejaVu Sans, embedded (`assets/`, its licence beside it), so figures render the
-//! same on machines without system fonts.
+//! The font is DejaVu Sans, embedded once for every plot (`sextant_campaign::report::FONT`,
+//! `crates/sextant-campaign/assets/` with its licence), so figures render the same on machines
+//! without system fonts.
 
 use anyhow::{anyhow, Result};
 use plotters::coord::{CoordTranslate, Shift};
@@ -9,18 +10,8 @@ use plotters::prelude::*;
 use sextant_core::measure::centroid::AlgorithmId;
 use sextant_core::montecarlo::{CellStats, MonteCarloConfig, MonteCarloResults};
 use std::path::Path;
-use std::sync::Once;
 
-static FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
-static REGISTER: Once = Once::new();
-
-fn register_font() {
-    REGISTER.call_once(|| {
-        // The embedded file is a valid TTF (checked by the tests), so this cannot fail at run
-        // time; if it ever did, text would be missing but the plot would still be written.
-        let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT);
-    });
-}
+use sextant_campaign::report::register_font;
 
 /// One colour per algorithm, stable across figures (colour-blind-safe Okabe–Ito palette).
 fn colour(a: AlgorithmId) -> RGBColor {
@@ -463,6 +454,11 @@ mod tests {
 
     #[test]
     fn embedded_font_registers() {
-        assert!(plotters::style::register_font("sextant-test", plotters::style::FontStyle::Normal, super::FONT).is_ok());
+        assert!(plotters::style::register_font(
+            "sextant-test",
+            plotters::style::FontStyle::Normal,
+            sextant_campaign::report::FONT
+        )
+        .is_ok());
     }
 }
