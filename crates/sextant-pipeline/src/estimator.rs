@@ -238,8 +238,9 @@ impl Estimator {
     /// The reason of a frame that found no attitude, with what kept its stars away when the
     /// estimator can tell: a body inside its exclusion cone by the last attitude propagated to
     /// this stamp (by the gyro's rate, else the last solutions'; at most [`CONE_HINT_MAX_AGE_S`]
-    /// old; a tracking prior is checked before this), and stray light when the frame's median background is more than
-    /// [`STRAY_LIGHT_MIN_DN`] (or 5 noise sigmas) above the last solved frame's.
+    /// old; a tracking prior is checked before this), and stray light when the frame's median
+    /// background is more than [`STRAY_LIGHT_MIN_DN`] (or 5 noise sigmas) above the last solved
+    /// frame's.
     fn glare_reason(
         &self,
         stars: &StarObservations,
