@@ -48,7 +48,7 @@ impl DoseIntegrator {
         let epoch = env.epoch_at(stamp);
         let state = env.orbit().state(epoch)?;
         let (lat, lon) = sub_satellite_point_deg(&state.position_m, epoch);
-        Ok(if self.cfg.saa.contains(lat, lon) { self.cfg.saa.flux_per_cm2_s } else { self.cfg.flux_per_cm2_s })
+        Ok(self.cfg.flux_at(lat, lon).0)
     }
 
     /// The dose at `stamp`, krad(Si). Errors for a stamp before 0 or after [`MAX_DOSE_SPAN_S`],

@@ -619,6 +619,19 @@ mod tests {
         assert!(fixed_rms < 2.0, "corrected RMS {fixed_rms}\"");
     }
 
+    /// Attitudes whose boresight is `off_deg` from the Sun at `t`, turned away from it towards
+    /// the zenith (so the Earth stays out of the way), at roll 0.
+    fn off_the_sun(environment: &crate::environment::EnvironmentConfig, t: Time) -> impl Fn(f64) -> Attitude {
+        use nalgebra::{Unit, UnitQuaternion};
+        let m = environment.build().unwrap().unwrap().at(t).unwrap();
+        let sun = m.bodies.sun_m.normalize();
+        let axis = Unit::new_normalize(sun.cross(&(-m.bodies.earth_m.normalize())));
+        move |off_deg: f64| {
+            let b = UnitQuaternion::from_axis_angle(&axis, off_deg.to_radians()) * sun;
+            Attitude::from_ra_dec_roll_deg(b.y.atan2(b.x).to_degrees(), b.z.asin().to_degrees(), 0.0).unwrap()
+        }
+    }
+
     /// A boresight 20° from the Sun (inside the 30° cone) is never answered with an attitude:
     /// under faint stray light the stars still identify and the cone refuses them, by name;
     /// under the default glare (~370 DN more at the centre) the stars are lost too. 60° away the
@@ -626,21 +639,12 @@ mod tests {
     #[test]
     fn a_boresight_in_the_sun_exclusion_cone_is_glared_and_never_solved() {
         use crate::environment::EnvironmentConfig;
-        use nalgebra::{Unit, UnitQuaternion};
         use sextant_core::sim::glare::GlareConfig;
         let cat = default_synthetic_catalog().unwrap();
         let environment = EnvironmentConfig { enabled: true, ..Default::default() };
         let cen = Centroider::new(&CentroiderConfig::default()).unwrap();
-        let env = environment.build().unwrap().unwrap();
         let t = Time::from_secs_f64(100.0).unwrap();
-        let m = env.at(t).unwrap();
-        let sun = m.bodies.sun_m.normalize();
-        // Away from the Sun towards the zenith, so the Earth stays out of the way.
-        let axis = Unit::new_normalize(sun.cross(&(-m.bodies.earth_m.normalize())));
-        let pointing = |off_deg: f64| {
-            let b = UnitQuaternion::from_axis_angle(&axis, off_deg.to_radians()) * sun;
-            Attitude::from_ra_dec_roll_deg(b.y.atan2(b.x).to_degrees(), b.z.asin().to_degrees(), 0.0).unwrap()
-        };
+        let pointing = off_the_sun(&environment, t);
         let mut centres = Vec::new();
         for sun_edge_dn in [2.0, GlareConfig::default().sun_edge_dn] {
             let glare = GlareConfig { enabled: true, sun_edge_dn, ..Default::default() };
@@ -694,21 +698,12 @@ mod tests {
     #[test]
     fn a_glared_frame_names_the_cone_by_the_propagated_last_attitude() {
         use crate::environment::EnvironmentConfig;
-        use nalgebra::{Unit, UnitQuaternion};
         use sextant_core::sim::glare::GlareConfig;
         let cat = default_synthetic_catalog().unwrap();
         let environment = EnvironmentConfig { enabled: true, ..Default::default() };
         let cen = Centroider::new(&CentroiderConfig::default()).unwrap();
-        let env = environment.build().unwrap().unwrap();
         let t0 = 100.0;
-        let m = env.at(Time::from_secs_f64(t0).unwrap()).unwrap();
-        let sun = m.bodies.sun_m.normalize();
-        let axis = Unit::new_normalize(sun.cross(&(-m.bodies.earth_m.normalize())));
-        let pointing = |off_deg: f64| {
-            let b = UnitQuaternion::from_axis_angle(&axis, off_deg.to_radians()) * sun;
-            // A fixed roll about the turn keeps the frames a rotation about one axis apart.
-            Attitude::from_ra_dec_roll_deg(b.y.atan2(b.x).to_degrees(), b.z.asin().to_degrees(), 0.0).unwrap()
-        };
+        let pointing = off_the_sun(&environment, Time::from_secs_f64(t0).unwrap());
         let sim_with = |sun_edge_dn: f64| {
             let glare = GlareConfig { enabled: true, sun_edge_dn, ..Default::default() };
             SkySimulator::new(

@@ -310,14 +310,13 @@ impl SkySimulator {
         // Particles: the flux where the spacecraft is (the SAA's inside its box).
         let frame_key = stamp.as_nanos() as u64;
         let rad = &self.cfg.radiation;
-        let in_saa = scene.as_ref().is_some_and(|(_, m, _)| {
-            let (lat, lon) = sub_satellite_point_deg(&m.state.position_m, m.epoch);
-            rad.enabled && rad.saa.contains(lat, lon)
-        });
-        let flux = match (rad.enabled, in_saa) {
-            (false, _) => 0.0,
-            (true, true) => rad.saa.flux_per_cm2_s,
-            (true, false) => rad.flux_per_cm2_s,
+        let (flux, in_saa) = match (&scene, rad.enabled) {
+            (_, false) => (0.0, false),
+            (Some((_, m, _)), true) => {
+                let (lat, lon) = sub_satellite_point_deg(&m.state.position_m, m.epoch);
+                rad.flux_at(lat, lon)
+            }
+            (None, true) => (rad.flux_per_cm2_s, false),
         };
         let hits = if rad.enabled {
             draw_hits(rad, &model.camera, model.exposure_s, flux, self.cfg.seed, frame_key)?

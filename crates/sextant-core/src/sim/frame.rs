@@ -648,15 +648,11 @@ impl PixelLoop<'_> {
             (false, true) => (floor_e, 0.0),
             (false, false) => (0.0, floor_e),
         };
-        // The ADC (SensorModel::digitize, with its constants hoisted).
-        // Branch-free, so the loop below vectorises: at or above `max` gives `max`, zero, negative
-        // or NaN gives 0, the rest its whole part (`SensorModel::digitize`, byte for byte). A
+        // The ADC, `SensorModel::digitize` byte for byte with its constants hoisted and no branch
+        // (so its loop vectorises): at or above `max` gives `max`; zero, negative or NaN gives 0;
+        // the rest its whole part, cast through i32 (the value is in [0, max], max < 65,536). A
         // reciprocal with a division only near whole numbers measured slower: 10.3 against 9.0 ms.
-        let adc = |e: f64| {
-            let dn = e / gain_e_per_dn;
-            // In [0, max] (max < 65,536) before the cast: through i32, which vectorises.
-            dn.max(0.0).min(max) as i32 as u16
-        };
+        let adc = |e: f64| (e / gain_e_per_dn).max(0.0).min(max) as i32 as u16;
         // A pixel that draws exactly one normal (its light and read noise together, or the read
         // noise alone) and no star: every pixel off the stars when this holds.
         let one_normal_off_stars = read_e > 0.0 && (self.one_draw_any_mean || (!L && !self.shot_floor));

@@ -148,6 +148,14 @@ pub const SILICON_DENSITY_G_CM3: f64 = 2.33;
 const J_PER_EV: f64 = 1.602_176_634e-19;
 
 impl RadiationConfig {
+    /// The flux where the spacecraft's sub-satellite point is (geocentric latitude, longitude
+    /// east, degrees), per cm² per s, and whether that is inside the SAA box: its flux inside,
+    /// `flux_per_cm2_s` outside (whether hits are drawn at all is `enabled`'s).
+    pub fn flux_at(&self, lat_deg: f64, lon_deg: f64) -> (f64, bool) {
+        let in_saa = self.saa.contains(lat_deg, lon_deg);
+        (if in_saa { self.saa.flux_per_cm2_s } else { self.flux_per_cm2_s }, in_saa)
+    }
+
     /// The mean charge of one hit, electrons: `deposit_e_per_um · depth_um` times the mean of
     /// `1 / cos θ` over the cosine-weighted directions (`cos θ = √U`: 2) times the log-normal
     /// factor's mean, `exp(deposit_log_sigma² / 2)`. [`draw_hits`] draws with this mean.
@@ -225,26 +233,14 @@ pub fn draw_hits(
 /// diffusion Gaussian over the 5x5 pixels around it (exactly, by the Gaussian's pixel integrals);
 /// charge falling off the frame is lost.
 pub fn charge_map(hits: &[ParticleHit], camera: &Camera, diffusion_sigma_px: f64) -> Option<Vec<f32>> {
-    let mut map = Vec::new();
-    charge_map_into(hits, camera, diffusion_sigma_px, &mut map).then_some(map)
-}
-
-/// [`charge_map`] into `map` (zeroed and resized to the frame): `true` when there are hits,
-/// `false` (and `map` left as it was) when there are none. A map zeroed by writing it (as a
-/// reused one must be) is slower to render with than a freshly allocated one, whose untouched
-/// pages are the system's zero page: `render_1024x1024_60_stars_radiation` measured 6.4 against
-/// 1.1 ms above the frame without hits. The simulator takes a fresh one ([`charge_map`]).
-pub fn charge_map_into(hits: &[ParticleHit], camera: &Camera, diffusion_sigma_px: f64, map: &mut Vec<f32>) -> bool {
     if hits.is_empty() {
-        return false;
+        return None;
     }
     let (w, h) = (camera.width_px as i64, camera.height_px as i64);
-    if map.len() == (w * h) as usize {
-        map.fill(0.0);
-    } else {
-        // Zeroed by the system: the pixel loop reads the untouched pages as its zero page.
-        *map = vec![0.0; (w * h) as usize];
-    }
+    // A fresh map each frame, not a reused one: its untouched pages stay the system's zero page,
+    // which the renderer reads from cache. A map zeroed by writing it (as a reused one must be)
+    // measured 6.4 against 1.1 ms above a frame without hits (`render_1024x1024_60_stars_radiation`).
+    let mut map = vec![0.0f32; (w * h) as usize];
     // Weights of the pixels at offsets -2..=2 from the one holding a point at `frac` from its
     // centre (frac in [-0.5, 0.5]).
     let weights = |frac: f64| -> [f64; 5] {
@@ -284,7 +280,7 @@ pub fn charge_map_into(hits: &[ParticleHit], camera: &Camera, diffusion_sigma_px
             }
         }
     }
-    true
+    Some(map)
 }
 
 #[cfg(test)]
