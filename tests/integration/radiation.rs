@@ -32,7 +32,7 @@ fn run(flux: f64, frames: u64) -> [u32; 6] {
         let hits = draw_hits(&rad, &model.camera, model.exposure_s, flux, 21, k).expect("hits");
         let charge = charge_map(&hits, &model.camera, rad.diffusion_sigma_px);
         let frame = model
-            .render_with(&stars, &pattern, 5, k, Extras { light_dn: None, charge_e: charge.as_deref() })
+            .render_with(&stars, &pattern, 5, k, Extras { charge_e: charge.as_deref(), ..Default::default() })
             .expect("render");
         out[0] += hits.len() as u32;
         let near_star = |x: f64, y: f64| truth.iter().any(|t| (x - t.x_px).hypot(y - t.y_px) < 1.5);
@@ -129,7 +129,7 @@ fn lost_in_space_solves_through_particle_hits() {
             let hits = draw_hits(&rad, &cam, model.exposure_s, flux, 22, k).expect("hits");
             let charge = charge_map(&hits, &cam, rad.diffusion_sigma_px);
             let frame = model
-                .render_with(&stars, &pattern, 6, k, Extras { light_dn: None, charge_e: charge.as_deref() })
+                .render_with(&stars, &pattern, 6, k, Extras { charge_e: charge.as_deref(), ..Default::default() })
                 .expect("render");
             let obs = observe(&frame, &model.instrument(), &DetectionConfig::default()).expect("detect");
             observed += obs.len();

@@ -118,35 +118,38 @@ fn render_glare(c: &mut Criterion) {
     c.bench_function("render_1024x1024_60_stars_glare_all_cores", |b| {
         b.iter(|| {
             frame_index += 1;
-            let extras = sextant_core::sim::frame::Extras { light_dn: Some(&map), charge_e: None };
+            let extras = sextant_core::sim::frame::Extras { light_dn: Some(&map), ..Default::default() };
             black_box(model.render_on(black_box(&stars), &pattern, 1, frame_index, extras, 0).expect("render"))
         })
     });
 }
 
 /// Particle hits at the South Atlantic Anomaly's default flux (300 /cm²/s, ~9.5 tracks a
-/// frame): drawing them with their charge map, and the frame rendered with them.
+/// frame): drawing them with their charge map (kept from frame to frame, as the simulator keeps
+/// it), and the frame rendered with them.
 fn render_radiation(c: &mut Criterion) {
     use sextant_core::sim::frame::Extras;
-    use sextant_core::sim::radiation::{charge_map, draw_hits, RadiationConfig};
+    use sextant_core::sim::radiation::{draw_hits, ChargeMap, RadiationConfig};
     let model = FrameModel::default();
     let pattern = FixedPattern::new(&model);
     let stars = sixty_stars(&model, 14);
     let cfg = RadiationConfig { enabled: true, ..Default::default() };
     let mut frame_index = 0;
+    let mut kept = ChargeMap::default();
     c.bench_function("radiation_hits_and_charge_map_300_per_cm2_s", |b| {
         b.iter(|| {
             frame_index += 1;
             let hits = draw_hits(&cfg, &model.camera, model.exposure_s, 300.0, 1, frame_index).expect("hits");
-            black_box(charge_map(&hits, &model.camera, cfg.diffusion_sigma_px))
+            black_box(kept.lay(&hits, &model.camera, cfg.diffusion_sigma_px).map(|(m, _)| m.len()))
         })
     });
     c.bench_function("render_1024x1024_60_stars_radiation", |b| {
         b.iter(|| {
             frame_index += 1;
             let hits = draw_hits(&cfg, &model.camera, model.exposure_s, 300.0, 1, frame_index).expect("hits");
-            let charge = charge_map(&hits, &model.camera, cfg.diffusion_sigma_px);
-            let extras = Extras { light_dn: None, charge_e: charge.as_deref() };
+            let charge = kept.lay(&hits, &model.camera, cfg.diffusion_sigma_px);
+            let extras =
+                Extras { charge_e: charge.map(|c| c.0), charge_rows: charge.map(|c| c.1), ..Default::default() };
             black_box(model.render_with(black_box(&stars), &pattern, 1, frame_index, extras).expect("render"))
         })
     });

@@ -198,6 +198,59 @@ impl GaussianPsf {
             }
         }
     }
+
+    /// The values of two profiles of `len` pixels (`Outputs::Values`), for centres `center_x_px`
+    /// into `x` and `center_y_px` into `y`: [`GaussianPsf::axis_profile`]'s numbers bit for bit.
+    /// With a sub-grid its two recurrences run side by side: each step waits on a
+    /// multiplication, and two chains keep the multiplier busy (a smeared star draws one pair
+    /// per sub-position).
+    pub fn axis_profile_pair(
+        &self,
+        sampling: PixelSampling,
+        center_x_px: f64,
+        center_y_px: f64,
+        len: usize,
+        x: &mut AxisProfile,
+        y: &mut AxisProfile,
+    ) {
+        let n = match sampling {
+            PixelSampling::SubGrid(n) => n.max(1),
+            PixelSampling::Exact => 0,
+        };
+        let s = self.sigma_px;
+        let h = 1.0 / f64::from(n.max(1));
+        let inv_2s2 = 0.5 / (s * s);
+        let (first_x, first_y) = (-0.5 + 0.5 * h - center_x_px, -0.5 + 0.5 * h - center_y_px);
+        // Where `axis_profile` would restart its recurrence per pixel (or integrate exactly), it
+        // is called for each axis.
+        if n == 0 || !(first_x * first_x * inv_2s2 < 600.0 && first_y * first_y * inv_2s2 < 600.0) {
+            self.axis_profile(sampling, center_x_px, len, Outputs::Values, x);
+            self.axis_profile(sampling, center_y_px, len, Outputs::Values, y);
+            return;
+        }
+        let len = len.min(MAX_WINDOW_PX);
+        (x.len, y.len) = (len, len);
+        let inv_s2 = 1.0 / (s * s);
+        let norm = FRAC_1_SQRT_2PI / s * h;
+        let ratio_step = (-h * h * inv_s2).exp();
+        let mut gx = (-first_x * first_x * inv_2s2).exp();
+        let mut rx = (-(2.0 * first_x * h + h * h) * inv_2s2).exp();
+        let mut gy = (-first_y * first_y * inv_2s2).exp();
+        let mut ry = (-(2.0 * first_y * h + h * h) * inv_2s2).exp();
+        for u in 0..len {
+            let (mut sum_x, mut sum_y) = (0.0, 0.0);
+            for _ in 0..n {
+                sum_x += gx;
+                gx *= rx;
+                rx *= ratio_step;
+                sum_y += gy;
+                gy *= ry;
+                ry *= ratio_step;
+            }
+            x.value[u] = norm * sum_x;
+            y.value[u] = norm * sum_y;
+        }
+    }
 }
 
 /// 0.5 (erf(b) - erf(a)) computed without cancellation in the tails.
@@ -221,6 +274,31 @@ mod tests {
         let mut p = AxisProfile::default();
         GaussianPsf::default().axis_profile(sampling, c, len, Outputs::CenterAndSigma, &mut p);
         p
+    }
+
+    /// The pair is two single profiles bit for bit: chained, restarted per pixel (far centres)
+    /// and exact sampling, with odd sub-grids and lengths.
+    #[test]
+    fn a_pair_of_profiles_is_two_single_ones() {
+        for sigma_px in [0.3, 0.663, 1.7] {
+            let psf = GaussianPsf { sigma_px };
+            for sampling in [PixelSampling::SubGrid(10), PixelSampling::SubGrid(3), PixelSampling::Exact] {
+                for (cx, cy, len) in [(5.37, 4.91, 11), (0.02, 10.5, 11), (27.0, 3.2, 31), (-0.4, 40.0, 7)] {
+                    let (mut x, mut y, mut x1, mut y1) = (
+                        AxisProfile::default(),
+                        AxisProfile::default(),
+                        AxisProfile::default(),
+                        AxisProfile::default(),
+                    );
+                    psf.axis_profile_pair(sampling, cx, cy, len, &mut x, &mut y);
+                    psf.axis_profile(sampling, cx, len, Outputs::Values, &mut x1);
+                    psf.axis_profile(sampling, cy, len, Outputs::Values, &mut y1);
+                    assert_eq!((x.len, y.len), (x1.len, y1.len));
+                    assert_eq!(x.value[..len].to_vec(), x1.value[..len].to_vec(), "x {sigma_px} {sampling:?} {cx}");
+                    assert_eq!(y.value[..len].to_vec(), y1.value[..len].to_vec(), "y {sigma_px} {sampling:?} {cy}");
+                }
+            }
+        }
     }
 
     #[test]

@@ -14,8 +14,8 @@ use sextant_core::attitude::Attitude;
 use sextant_core::catalog::Catalog;
 use sextant_core::orbit::sub_satellite_point_deg;
 use sextant_core::sim::frame::{Extras, FixedPattern, FrameModel, RenderScratch};
-use sextant_core::sim::glare::{glare_dn_into, GlareConfig, GlareSources};
-use sextant_core::sim::radiation::{charge_map, draw_hits, RadiationConfig};
+use sextant_core::sim::glare::{glare_field, GlareConfig, GlareSources};
+use sextant_core::sim::radiation::{draw_hits, ChargeMap, RadiationConfig};
 use sextant_core::sim::sky::{stars_seen_from, Vantage};
 use sextant_msgs::builtin_interfaces::Time;
 use sextant_msgs::sensor_msgs::{CameraInfo, Image};
@@ -180,9 +180,10 @@ pub struct SkySimulator {
     pattern_dose_krad: f64,
     hot_pixels: u32,
     dose: Option<DoseIntegrator>,
-    /// Buffers kept from frame to frame (written whole by every frame): the pixels, the stray light.
+    /// Buffers kept from frame to frame: the pixels and the stars' electrons, the particles'
+    /// charge (cleared where the last hits were). The stray light is drawn row by row, no map.
     scratch: RenderScratch,
-    light_dn: Vec<f32>,
+    charge: ChargeMap,
     frame_index: u64,
 }
 
@@ -209,7 +210,7 @@ impl SkySimulator {
             hot_pixels,
             dose,
             scratch: RenderScratch::default(),
-            light_dn: Vec::new(),
+            charge: ChargeMap::default(),
             frame_index: 0,
         })
     }
@@ -293,19 +294,10 @@ impl SkySimulator {
                     moon_sensor: to_sensor * b.moon_m.normalize(),
                     earth_sensor: (to_sensor * b.earth_m.normalize(), b.earth_angular_radius_rad(env.atmosphere_m())),
                 };
-                let full = model.sensor.adc_max_dn();
-                let threads = self.cfg.render_threads;
-                glare_dn_into(
-                    &model.camera,
-                    &self.cfg.glare,
-                    env.exclusion(),
-                    &sources,
-                    full,
-                    threads,
-                    &mut self.light_dn,
-                )?
+                // Made row by row as the frame is drawn (no map).
+                glare_field(&model.camera, &self.cfg.glare, env.exclusion(), &sources, model.sensor.adc_max_dn())?
             }
-            _ => false,
+            _ => None,
         };
         // Particles: the flux where the spacecraft is (the SAA's inside its box).
         let frame_key = stamp.as_nanos() as u64;
@@ -323,8 +315,13 @@ impl SkySimulator {
         } else {
             Vec::new()
         };
-        let charge = charge_map(&hits, &model.camera, rad.diffusion_sigma_px);
-        let extras = Extras { light_dn: glare.then_some(self.light_dn.as_slice()), charge_e: charge.as_deref() };
+        let charge = self.charge.lay(&hits, &model.camera, rad.diffusion_sigma_px);
+        let extras = Extras {
+            light_dn: None,
+            light_field: glare.as_ref(),
+            charge_e: charge.map(|c| c.0),
+            charge_rows: charge.map(|c| c.1),
+        };
         let frame = model.render_into(
             &pixel,
             &self.pattern,

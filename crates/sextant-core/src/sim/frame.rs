@@ -4,7 +4,8 @@
 //! # Model (per pixel, in this order; each effect switchable)
 //! 1. Star electrons: every star's mean signal over a square region of interest around it, from
 //!    the same separable pixel profiles as [`crate::window`] (same sampling), optionally smeared
-//!    along its motion during the exposure; the pixel's total is multiplied by its PRNU gain and
+//!    along its motion during the exposure (copies at the midpoints of equal steps of at most
+//!    half a pixel and at most the PSF's σ); the pixel's total is multiplied by its PRNU gain and
 //!    drawn Poisson (star shot noise).
 //! 2. Background electrons (`background_dn · gain`), constant or Poisson.
 //! 3. Dark current `dark_current_e_per_s · exposure_s`, constant or Poisson (with the background
@@ -22,8 +23,13 @@
 //! noise is 12.2 e⁻ or more (the default sensor's 108 e⁻), else from 1000 e⁻
 //! ([`one_draw_for_any_mean`]). Star pixels keep the exact Poisson draw.
 //!
-//! With every frame-only effect off, a star's pixels are exactly the window model's
-//! (`tests::matches_the_window_model`).
+//! The normal draws are [`crate::sim::normal`]'s (single precision, two from each 64-bit word);
+//! with them, where one normal stands for a pixel's light and read noise, its electrons and the
+//! ADC are computed in single precision (a 10⁵ e⁻ pixel to 0.008 e⁻, far below the ADC's steps),
+//! in loops the compiler vectorises. Star pixels' Poisson draws stay in double precision.
+//!
+//! With every frame-only effect off, a star's pixels are the window model's to within one count
+//! on a DN boundary (`tests::matches_the_window_model`).
 //!
 //! # Determinism
 //! Row `v` of frame `frame_index` draws from `rng::stream(seed, [frame_index, v])`; the fixed
@@ -35,9 +41,10 @@ use crate::camera::Camera;
 use crate::error::{check, Result};
 use crate::image::Frame;
 use crate::instrument::InstrumentModel;
-use crate::psf::{AxisProfile, GaussianPsf, Outputs, PixelSampling, Prefix, MAX_WINDOW_PX};
+use crate::psf::{AxisProfile, GaussianPsf, PixelSampling, Prefix, MAX_WINDOW_PX};
 use crate::rng::stream;
 use crate::sensor::SensorModel;
+use crate::sim::glare::GlareField;
 use crate::sim::poisson::sample_poisson;
 use rand::Rng;
 use rand_distr::StandardNormal;
@@ -176,6 +183,7 @@ pub struct PixelStar {
 #[derive(Clone, Debug, Default)]
 pub struct RenderScratch {
     dn: Vec<u16>,
+    /// Zero outside a render: each frame clears the squares its stars lit.
     star_e: Vec<f32>,
 }
 
@@ -191,8 +199,15 @@ impl RenderScratch {
 pub struct Extras<'a> {
     /// Extra light per pixel, mean DN, row-major (stray light): shot noise always.
     pub light_dn: Option<&'a [f32]>,
+    /// The same light made row by row as it is drawn (the simulator's stray light:
+    /// [`crate::sim::glare::glare_field`]), in place of a `light_dn` map: the same frame.
+    pub light_field: Option<&'a GlareField>,
     /// Charge per pixel, electrons, row-major (particle hits): no shot noise.
     pub charge_e: Option<&'a [f32]>,
+    /// Which rows of `charge_e` hold charge, a flag a row (`None`: any row may). A row flagged
+    /// `false` must be all zero and is not read: the map is mostly empty, and reading it whole
+    /// cost 0.4 ms a frame ([`crate::sim::radiation::ChargeMap::lay`] gives both).
+    pub charge_rows: Option<&'a [bool]>,
 }
 
 /// The detector's fixed pattern, made once per model (PRNU gain, DSNU offset with hot pixels).
@@ -332,44 +347,90 @@ impl FrameModel {
             .collect()
     }
 
-    /// Add the mean star electrons of `star` to `acc` (row-major, the frame's size).
-    fn add_star(&self, star: &PixelStar, disk: &[(f64, f64)], acc: &mut [f32]) {
+    /// Whether `star` is drawn: a finite positive flux, a position within 10⁷ px of the image and
+    /// a smear no longer than four times the image's width plus height (a longer one is no star
+    /// image; its sub-positions would be billions). Other stars contribute nothing.
+    fn drawable(&self, star: &PixelStar) -> bool {
+        let reach = 4.0 * f64::from(self.camera.width_px + self.camera.height_px);
+        star.flux_dn > 0.0
+            && star.flux_dn.is_finite()
+            && star.x_px.abs() < 1e7
+            && star.y_px.abs() < 1e7
+            && star.smear_px[0].hypot(star.smear_px[1]) <= reach
+    }
+
+    /// Sub-positions a smear of `smear_len_px` is drawn at: its length over steps of at most half
+    /// a pixel and at most the PSF's σ (one when there is none).
+    fn smear_steps(&self, smear_len_px: f64) -> usize {
+        let step_px = self.psf.sigma_px.min(0.5);
+        ((smear_len_px / step_px).ceil() as usize).max(1)
+    }
+
+    /// Add the mean star electrons of `star` (one that is [`FrameModel::drawable`]) to `acc`: rows
+    /// `row0..` of the frame, row-major (the rest of the star falls on other rows). A smeared star is the sum of copies at the
+    /// midpoints of `smear_steps` equal steps along its motion: the midpoint rule for the
+    /// uniform motion's integral, whose sampling ripple is below 1e-8 of the signal at a spacing
+    /// of σ (2·exp(−2π²σ²/d²) for Gaussians at spacing d).
+    fn add_star(&self, star: &PixelStar, disk: &[(f64, f64)], acc: &mut [f32], row0: usize) {
         let (w, h) = (self.camera.width_px as i64, self.camera.height_px as i64);
+        let (rows_lo, rows_hi) = (row0 as i64, (row0 + acc.len() / w as usize) as i64);
         let half = self.render_half_px as i64;
         let len = 2 * self.render_half_px + 1;
-        let smear_len = star.smear_px[0].hypot(star.smear_px[1]);
-        // Sub-positions every quarter pixel along the smear (one when there is none).
-        let steps = ((smear_len / 0.25).ceil() as usize).max(1);
+        let steps = self.smear_steps(star.smear_px[0].hypot(star.smear_px[1]));
         let star_e = star.flux_dn * self.sensor.gain_e_per_dn / (steps * disk.len()) as f64;
         let (mut px, mut py) = (AxisProfile::default(), AxisProfile::default());
         for k in 0..steps {
-            let t = if steps == 1 { 0.0 } else { k as f64 / (steps - 1) as f64 - 0.5 };
+            let t = (k as f64 + 0.5) / steps as f64 - 0.5;
+            // The square is centred on the (sub-)position's own pixel before the disk offset, so
+            // the disk and the PSF wings fit in it (validated), and it follows a smear.
+            let (cx, cy) = (star.x_px + t * star.smear_px[0], star.y_px + t * star.smear_px[1]);
+            let (u0, v0) = (cx.round() as i64 - half, cy.round() as i64 - half);
+            // The square's rows on the image and in this band, and its columns on the image,
+            // once: the inner loop has no test and vectorises.
+            let (j_lo, j_hi) = ((rows_lo.max(0) - v0).clamp(0, len as i64), (rows_hi.min(h) - v0).clamp(0, len as i64));
+            let (i_lo, i_hi) = ((-u0).clamp(0, len as i64) as usize, (w - u0).clamp(0, len as i64) as usize);
+            if j_lo >= j_hi || i_lo >= i_hi {
+                continue;
+            }
             for &(dx, dy) in disk {
-                let (x, y) = (star.x_px + t * star.smear_px[0] + dx, star.y_px + t * star.smear_px[1] + dy);
-                if !(x.is_finite() && y.is_finite()) {
-                    return;
-                }
-                // Profiles in ROI coordinates: pixel j of the ROI is frame pixel u0 + j. The
-                // square is centred on the (sub-)position's own pixel before the disk offset, so
-                // the disk and the PSF wings fit in it (validated), and it follows a smear.
-                let (cx, cy) = (star.x_px + t * star.smear_px[0], star.y_px + t * star.smear_px[1]);
-                let (u0, v0) = (cx.round() as i64 - half, cy.round() as i64 - half);
-                self.psf.axis_profile(self.sampling, x - u0 as f64, len, Outputs::Values, &mut px);
-                self.psf.axis_profile(self.sampling, y - v0 as f64, len, Outputs::Values, &mut py);
-                // The columns on the image, once: the inner loop has no test and vectorises.
-                let (i_lo, i_hi) = ((-u0).clamp(0, len as i64) as usize, (w - u0).clamp(0, len as i64) as usize);
-                for j in 0..len as i64 {
-                    let v = v0 + j;
-                    if v < 0 || v >= h || i_lo >= i_hi {
-                        continue;
-                    }
+                // Profiles in ROI coordinates: pixel j of the ROI is frame pixel u0 + j.
+                self.psf.axis_profile_pair(
+                    self.sampling,
+                    cx + dx - u0 as f64,
+                    cy + dy - v0 as f64,
+                    len,
+                    &mut px,
+                    &mut py,
+                );
+                for j in j_lo..j_hi {
                     let row_e = star_e * py.value[j as usize];
-                    let start = (v * w + u0 + i_lo as i64) as usize;
+                    let start = ((v0 + j - rows_lo) * w + u0 + i_lo as i64) as usize;
                     let row = &mut acc[start..start + (i_hi - i_lo)];
                     for (a, &p) in row.iter_mut().zip(&px.value[i_lo..i_hi]) {
                         *a += (row_e * p) as f32;
                     }
                 }
+            }
+        }
+    }
+
+    /// Zero every pixel of the frame-sized `acc` that [`FrameModel::add_star`] may have written
+    /// for `star`: the squares around its sub-positions' pixels, in the rectangle spanned by its
+    /// motion's two ends.
+    fn clear_star(&self, star: &PixelStar, acc: &mut [f32]) {
+        let (w, h) = (self.camera.width_px as i64, self.camera.height_px as i64);
+        let half = self.render_half_px as i64;
+        // A drawable star's ends are within 10⁷ px plus its smear of the image: no overflow.
+        let span = |c: f64, d: f64| {
+            let (a, b) = (c - 0.5 * d.abs(), c + 0.5 * d.abs());
+            (a.round() as i64 - half, b.round() as i64 + half)
+        };
+        let (u_lo, u_hi) = span(star.x_px, star.smear_px[0]);
+        let (v_lo, v_hi) = span(star.y_px, star.smear_px[1]);
+        let (u_lo, u_hi) = (u_lo.clamp(0, w), (u_hi + 1).clamp(0, w));
+        for v in v_lo.max(0)..(v_hi + 1).min(h) {
+            if u_lo < u_hi {
+                acc[(v * w + u_lo) as usize..(v * w + u_hi) as usize].fill(0.0);
             }
         }
     }
@@ -393,7 +454,7 @@ impl FrameModel {
         frame_index: u64,
         extra_dn: Option<&[f32]>,
     ) -> Result<Frame> {
-        self.render_with(stars, pattern, seed, frame_index, Extras { light_dn: extra_dn, charge_e: None })
+        self.render_with(stars, pattern, seed, frame_index, Extras { light_dn: extra_dn, ..Default::default() })
     }
 
     /// [`FrameModel::render`] with [`Extras`]: light as [`FrameModel::render_with_background`]
@@ -446,21 +507,38 @@ impl FrameModel {
         if let Some(extra) = extra_dn {
             check(extra.len() == w * h, "background map", extra.len(), "one value per pixel")?;
         }
+        check(
+            !(extra_dn.is_some() && extras.light_field.is_some()),
+            "extras",
+            "a light map and a light field",
+            "one of them",
+        )?;
         if let Some(charge) = extras.charge_e {
             check(charge.len() == w * h, "charge map", charge.len(), "one value per pixel")?;
         }
-        // Reused and zeroed: a fresh zeroed allocation each frame measured 27.7 against 21.8 ms a
-        // frame of the simulator with every effect (the stars of a dense field touch most rows, so
-        // most of its pages fault in anyway), the same for a default frame.
-        let mut star_e = std::mem::take(&mut scratch.star_e);
-        star_e.clear();
-        star_e.resize(w * h, 0.0);
-        let disk = self.defocus_points();
-        for s in stars {
-            if s.flux_dn > 0.0 && s.flux_dn.is_finite() {
-                self.add_star(s, &disk, &mut star_e);
-            }
+        if let Some(rows) = extras.charge_rows {
+            check(rows.len() == h, "charge rows", rows.len(), "one flag per row")?;
         }
+        // Reused: zero from the last frame, which cleared the squares its stars lit (below). A
+        // fresh zeroed allocation each frame measured 27.7 against 21.8 ms a frame of the
+        // simulator with every effect (the stars of a dense field touch most rows, so most of its
+        // pages fault in anyway), and zeroing the whole buffer 0.3 ms.
+        let mut star_e = std::mem::take(&mut scratch.star_e);
+        if star_e.len() != w * h {
+            star_e.clear();
+            star_e.resize(w * h, 0.0);
+        }
+        let disk = self.defocus_points();
+        let threads = if threads == 0 { render_threads(h) } else { threads };
+        let lit = |s: &PixelStar| self.drawable(s);
+        // In bands of rows over the threads, each band every star in the same order: the same
+        // sums whatever the thread count.
+        let add_stars = |v0: usize, band: &mut [f32]| {
+            for s in stars.iter().filter(|s| lit(s)) {
+                self.add_star(s, &disk, band, v0);
+            }
+        };
+        for_each_band(&mut star_e, w, threads, &add_stars);
         let sensor = &self.sensor;
         let bkg_e = sensor.background_dn * sensor.gain_e_per_dn;
         let dark_e = self.effects.dark_current_now_e_per_s() * self.exposure_s;
@@ -473,7 +551,9 @@ impl FrameModel {
             gain: pattern.gain.as_deref(),
             offset_e: pattern.offset_e.as_deref(),
             light_dn: extra_dn,
+            light_field: extras.light_field,
             charge_e: extras.charge_e,
+            charge_rows: extras.charge_rows,
             gain_e_per_dn: sensor.gain_e_per_dn,
             adc_max_dn: sensor.adc_max_dn(),
             floor_e: bkg_e + dark_e,
@@ -482,11 +562,19 @@ impl FrameModel {
             read_e: sensor.read_noise_e,
             one_draw_any_mean: one_draw_for_any_mean(sensor.read_noise_e),
         };
-        // One row: its own random stream, so rows can go to any thread in any order.
-        let render_row =
-            |v: usize, out_row: &mut [u16]| pixels.row(&mut stream(seed, &[frame_index, v as u64]), v, out_row);
-        let threads = if threads == 0 { render_threads(h) } else { threads };
-        for_each_row(&mut dn, w, threads, &render_row);
+        // Each row from its own random stream, so rows can go to any thread in any order; a band
+        // keeps one row of the light field.
+        let render_band = |v0: usize, band: &mut [u16]| {
+            let mut field_row = vec![0.0f32; if extras.light_field.is_some() { w } else { 0 }];
+            for (k, out_row) in band.chunks_mut(w).enumerate() {
+                let v = v0 + k;
+                pixels.row(&mut stream(seed, &[frame_index, v as u64]), v, &mut field_row, out_row);
+            }
+        };
+        for_each_band(&mut dn, w, threads, &render_band);
+        for s in stars.iter().filter(|s| lit(s)) {
+            self.clear_star(s, &mut star_e);
+        }
         scratch.star_e = star_e;
         Ok(Frame { width: w, height: h, dn })
     }
@@ -496,24 +584,30 @@ impl FrameModel {
 /// `threads` threads (one: in order on this thread). `f` must depend on `v` only, not on the
 /// order: then the result is the same for any thread count.
 pub(crate) fn for_each_row<T: Send>(buf: &mut [T], w: usize, threads: usize, f: &(dyn Fn(usize, &mut [T]) + Sync)) {
+    for_each_band(buf, w, threads, &|v0, band| {
+        for (k, row) in band.chunks_mut(w).enumerate() {
+            f(v0 + k, row);
+        }
+    });
+}
+
+/// `f(v0, band)` for bands of whole rows of the row-major `buf` (rows of `w`), one band per
+/// thread of `threads` (one: the whole buffer on this thread); `v0` is the band's first row.
+/// `f`'s result for a row must not depend on the band it is in: then it is the same for any
+/// thread count.
+pub(crate) fn for_each_band<T: Send>(buf: &mut [T], w: usize, threads: usize, f: &(dyn Fn(usize, &mut [T]) + Sync)) {
     if w == 0 {
         return;
     }
     let h = buf.len() / w;
     if threads <= 1 || h < 2 {
-        for (v, row) in buf.chunks_mut(w).enumerate() {
-            f(v, row);
-        }
+        f(0, buf);
         return;
     }
     let band = h.div_ceil(threads);
     std::thread::scope(|s| {
         for (b, rows) in buf.chunks_mut(band * w).enumerate() {
-            s.spawn(move || {
-                for (k, row) in rows.chunks_mut(w).enumerate() {
-                    f(b * band + k, row);
-                }
-            });
+            s.spawn(move || f(b * band, rows));
         }
     });
 }
@@ -535,8 +629,7 @@ const MIN_ROWS_PER_THREAD: usize = 128;
 /// which a glared frame needs for its million draws).
 fn shot<R: Rng>(rng: &mut R, mean_e: f64) -> f64 {
     if mean_e >= SHOT_NORMAL_FROM_E {
-        let z: f64 = rng.sample(StandardNormal);
-        (mean_e + mean_e.sqrt() * z).max(0.0)
+        (mean_e + mean_e.sqrt() * normal(rng)).max(0.0)
     } else {
         sample_poisson(rng, mean_e)
     }
@@ -558,8 +651,9 @@ fn one_draw_for_any_mean(read_e: f64) -> bool {
     2.0 / (3f64.powf(1.5) * read_e) <= SHOT_NORMAL_MAX_SKEW
 }
 
-/// Pixels whose normal draws are made together, at most.
-const RUN: usize = 256;
+/// Pixels a row is processed in at a time (their normals drawn together, then their arithmetic
+/// in loops the compiler vectorises).
+const BLOCK: usize = 256;
 
 /// The per-frame inputs of the pixel loop of [`FrameModel::render_on`].
 struct PixelLoop<'a> {
@@ -568,7 +662,9 @@ struct PixelLoop<'a> {
     gain: Option<&'a [f32]>,
     offset_e: Option<&'a [f32]>,
     light_dn: Option<&'a [f32]>,
+    light_field: Option<&'a GlareField>,
     charge_e: Option<&'a [f32]>,
+    charge_rows: Option<&'a [bool]>,
     gain_e_per_dn: f64,
     adc_max_dn: f64,
     /// Background and dark electrons.
@@ -579,153 +675,240 @@ struct PixelLoop<'a> {
     one_draw_any_mean: bool,
 }
 
-/// `$self.row_for::<G, O, L, C>(...)` for the inputs present, one loop per combination (the
-/// per-pixel tests of absent inputs cost a fifth of a frame).
+/// `$self.$method::<G, O, L, C>(...)` for the inputs present (`$present`, four flags), one loop
+/// per combination (the per-pixel tests of absent inputs cost a fifth of a frame).
 macro_rules! dispatch_row {
-    ($self:ident, $args:tt, $(($g:literal, $o:literal, $l:literal, $c:literal)),*) => {
-        match ($self.gain.is_some(), $self.offset_e.is_some(), $self.light_dn.is_some(), $self.charge_e.is_some()) {
-            $(($g, $o, $l, $c) => dispatch_row!(@call $self, $g, $o, $l, $c, $args),)*
+    ($self:ident, $present:expr, $method:ident, $args:tt) => {
+        dispatch_row!(@match $self, $present, $method, $args,
+            (false, false, false, false), (false, false, false, true), (false, false, true, false),
+            (false, false, true, true), (false, true, false, false), (false, true, false, true),
+            (false, true, true, false), (false, true, true, true), (true, false, false, false),
+            (true, false, false, true), (true, false, true, false), (true, false, true, true),
+            (true, true, false, false), (true, true, false, true), (true, true, true, false),
+            (true, true, true, true))
+    };
+    (@match $self:ident, $present:expr, $method:ident, $args:tt, $(($g:literal, $o:literal, $l:literal, $c:literal)),*) => {
+        match $present {
+            $(($g, $o, $l, $c) => dispatch_row!(@call $self, $method, $g, $o, $l, $c, $args),)*
         }
     };
-    (@call $self:ident, $g:literal, $o:literal, $l:literal, $c:literal, ($($a:expr),*)) => {
-        $self.row_for::<$g, $o, $l, $c, _>($($a),*)
+    (@call $self:ident, $method:ident, $g:literal, $o:literal, $l:literal, $c:literal, ($($a:expr),*)) => {
+        $self.$method::<$g, $o, $l, $c, _>($($a),*)
     };
 }
 
 impl PixelLoop<'_> {
-    /// Row `v` into `out`, drawing from `rng` (the row's own stream).
-    fn row<R: Rng>(&self, rng: &mut R, v: usize, out: &mut [u16]) {
-        dispatch_row!(
-            self,
-            (rng, v, out),
-            (false, false, false, false),
-            (false, false, false, true),
-            (false, false, true, false),
-            (false, false, true, true),
-            (false, true, false, false),
-            (false, true, false, true),
-            (false, true, true, false),
-            (false, true, true, true),
-            (true, false, false, false),
-            (true, false, false, true),
-            (true, false, true, false),
-            (true, false, true, true),
-            (true, true, false, false),
-            (true, true, false, true),
-            (true, true, true, false),
-            (true, true, true, true)
-        )
+    /// Row `v` into `out`, drawing from `rng` (the row's own stream); `field_buf` holds the light
+    /// field's row (a row long with a field, else empty).
+    fn row<R: Rng>(&self, rng: &mut R, v: usize, field_buf: &mut [f32], out: &mut [u16]) {
+        // Every pixel's light (shot noise) and read noise are one normal draw when that is exact
+        // enough (the default sensor), or there is no light with shot noise: the blocked loop.
+        let light = self.light_dn.is_some() || self.light_field.is_some();
+        let one_normal = self.read_e > 0.0 && (self.one_draw_any_mean || (!light && !self.shot_floor));
+        // A row without charge skips the map (adding its zeros would change no pixel).
+        let charge = self.charge_e.is_some() && self.charge_rows.is_none_or(|rows| rows[v]);
+        let present = (self.gain.is_some(), self.offset_e.is_some(), light, charge);
+        // The light field's row, made here (the map's row otherwise).
+        let field_row = self.light_field.map(|field| {
+            field.row(v, field_buf);
+            &*field_buf
+        });
+        if one_normal {
+            dispatch_row!(self, present, row_blocks, (rng, v, field_row, out))
+        } else {
+            dispatch_row!(self, present, row_pixels, (rng, v, field_row, out))
+        }
     }
 
-    /// The pixel loop with PRNU gain (`G`), DSNU/hot-pixel offsets (`O`), extra light (`L`) and
-    /// particle charge (`C`) present or not. Per pixel, in this order (the draws too):
-    /// 1. star electrons × gain, Poisson when `star_shot` (stars' pixels only);
-    /// 2. the light with shot noise: the extra light, plus the floor when `shot_floor`
-    ///    (otherwise the floor is added as it is). With a mean λ > 0 it is one normal draw of
-    ///    variance λ + σ², read noise included, when λ ≥ 1000 e⁻ or [`one_draw_for_any_mean`];
-    ///    else [`shot`] then the read noise;
-    /// 3. offset, charge, the read noise if not drawn yet, the ADC.
+    /// The inputs of row `v`: stars, gain, offset, light (`field_row` when given, else the
+    /// map's row), charge (empty when absent).
     #[inline(always)]
-    fn row_for<const G: bool, const O: bool, const L: bool, const C: bool, R: Rng>(
+    fn inputs<'r, const G: bool, const O: bool, const L: bool, const C: bool>(
+        &'r self,
+        v: usize,
+        field_row: Option<&'r [f32]>,
+    ) -> RowInputs<'r> {
+        let base = v * self.width;
+        let range = base..base + self.width;
+        fn pick(on: bool, map: Option<&[f32]>, range: std::ops::Range<usize>) -> &[f32] {
+            match map {
+                Some(m) if on => &m[range],
+                _ => &[],
+            }
+        }
+        RowInputs {
+            star: &self.star_e[range.clone()],
+            gain: pick(G, self.gain, range.clone()),
+            offset: pick(O, self.offset_e, range.clone()),
+            light: match field_row {
+                Some(row) if L => row,
+                _ => pick(L, self.light_dn, range.clone()),
+            },
+            charge: pick(C, self.charge_e, range),
+        }
+    }
+
+    /// The row in blocks of [`BLOCK`] pixels, when one normal draw per pixel carries its light's
+    /// shot noise and the read noise (`row`'s test). Per block, in this order (the draws too):
+    /// 1. a normal for every pixel; every pixel's electrons in single precision: the floor (plus
+    ///    the extra light, when `L`), the normal scaled by the root of the read noise's variance
+    ///    plus the light's (shot noise on the floor when `shot_floor`, otherwise none), the offset
+    ///    (`O`) and the charge (`C`);
+    /// 2. the stars' pixels, left to right: the star electrons × gain (`G`, in single
+    ///    precision), a Poisson draw when `star_shot`, added;
+    /// 3. the ADC.
+    #[inline(always)]
+    fn row_blocks<const G: bool, const O: bool, const L: bool, const C: bool, R: Rng>(
         &self,
         rng: &mut R,
         v: usize,
+        field_row: Option<&[f32]>,
         out: &mut [u16],
     ) {
-        let base = v * self.width;
-        let range = base..base + out.len();
-        let star = &self.star_e[range.clone()];
-        let gain = if G { &self.gain.unwrap_or(&[])[range.clone()] } else { &[][..] };
-        let offset = if O { &self.offset_e.unwrap_or(&[])[range.clone()] } else { &[][..] };
-        let light = if L { &self.light_dn.unwrap_or(&[])[range.clone()] } else { &[][..] };
-        let charge = if C { &self.charge_e.unwrap_or(&[])[range] } else { &[][..] };
+        let row = self.inputs::<G, O, L, C>(v, field_row);
+        let gain_e_per_dn = self.gain_e_per_dn as f32;
+        let max = self.adc_max_dn as f32;
+        let (shot_floor, plain_floor) =
+            if self.shot_floor { (self.floor_e as f32, 0.0) } else { (0.0, self.floor_e as f32) };
+        let read_var = (self.read_e * self.read_e) as f32;
+        let (mut e, mut star_mean) = ([0.0f32; BLOCK], [0.0f32; BLOCK]);
+        for (b, out) in out.chunks_mut(BLOCK).enumerate() {
+            let (lo, n) = (b * BLOCK, out.len());
+            let (e, star_mean) = (&mut e[..n], &mut star_mean[..n]);
+            // The stars' mean electrons × gain, for the whole block: the gain read in order (read
+            // at the stars' pixels alone, its cache misses cost 4 % of a frame).
+            let star = &row.star[lo..lo + n];
+            if G {
+                for ((m, &s), &g) in star_mean.iter_mut().zip(star).zip(&row.gain[lo..lo + n]) {
+                    *m = s * g;
+                }
+            } else {
+                star_mean.copy_from_slice(star);
+            }
+            crate::sim::normal::fill_standard_normal(rng, e);
+            fn block(x: &[f32], lo: usize, n: usize) -> &[f32] {
+                if x.is_empty() {
+                    x
+                } else {
+                    &x[lo..lo + n]
+                }
+            }
+            let (light, offset, charge) = (block(row.light, lo, n), block(row.offset, lo, n), block(row.charge, lo, n));
+            for k in 0..n {
+                let shot_mean = if L { shot_floor + light[k].max(0.0) * gain_e_per_dn } else { shot_floor };
+                let mut x = plain_floor + shot_mean + (shot_mean + read_var).sqrt() * e[k];
+                if O {
+                    x += offset[k];
+                }
+                if C {
+                    x += charge[k];
+                }
+                e[k] = x;
+            }
+            // Eight pixels tested at once (most have no star), then one by one.
+            for (eight, e) in star_mean.chunks(8).zip(e.chunks_mut(8)) {
+                if !eight.iter().fold(false, |any, &m| any | (m > 0.0)) {
+                    continue;
+                }
+                for (&mean, e) in eight.iter().zip(e) {
+                    if mean > 0.0 {
+                        let mean = f64::from(mean);
+                        let star = if self.star_shot { sample_poisson(rng, mean) } else { mean };
+                        *e += star as f32;
+                    }
+                }
+            }
+            for (o, &x) in out.iter_mut().zip(e.iter()) {
+                *o = adc(x, gain_e_per_dn, max);
+            }
+        }
+    }
+
+    /// The row pixel by pixel, when the light's shot noise needs its own draw (a read noise
+    /// under 12.2 e⁻, or none). Per pixel, in this order (the draws too):
+    /// 1. star electrons × gain, Poisson when `star_shot` (stars' pixels only);
+    /// 2. the light with shot noise: the extra light, plus the floor when `shot_floor`
+    ///    (otherwise the floor is added as it is). With a mean λ > 0 it is one normal draw of
+    ///    variance λ + σ², read noise included, when λ ≥ 1000 e⁻; else [`shot`] then the read
+    ///    noise;
+    /// 3. offset, charge, the read noise if not drawn yet, the ADC.
+    #[inline(always)]
+    fn row_pixels<const G: bool, const O: bool, const L: bool, const C: bool, R: Rng>(
+        &self,
+        rng: &mut R,
+        v: usize,
+        field_row: Option<&[f32]>,
+        out: &mut [u16],
+    ) {
+        let row = self.inputs::<G, O, L, C>(v, field_row);
         let (floor_e, read_e, read_var) = (self.floor_e, self.read_e, self.read_e * self.read_e);
         let (gain_e_per_dn, max) = (self.gain_e_per_dn, self.adc_max_dn);
-        // The light with shot noise and the floor added as it is, at pixel i.
-        let light_at = |i: usize| match (L, self.shot_floor) {
-            (true, true) => (floor_e + f64::from(light[i]).max(0.0) * gain_e_per_dn, 0.0),
-            (true, false) => (f64::from(light[i]).max(0.0) * gain_e_per_dn, floor_e),
-            (false, true) => (floor_e, 0.0),
-            (false, false) => (0.0, floor_e),
-        };
-        // The ADC, `SensorModel::digitize` byte for byte with its constants hoisted and no branch
-        // (so its loop vectorises): at or above `max` gives `max`; zero, negative or NaN gives 0;
-        // the rest its whole part, cast through i32 (the value is in [0, max], max < 65,536). A
-        // reciprocal with a division only near whole numbers measured slower: 10.3 against 9.0 ms.
-        let adc = |e: f64| (e / gain_e_per_dn).max(0.0).min(max) as i32 as u16;
-        // A pixel that draws exactly one normal (its light and read noise together, or the read
-        // noise alone) and no star: every pixel off the stars when this holds.
-        let one_normal_off_stars = read_e > 0.0 && (self.one_draw_any_mean || (!L && !self.shot_floor));
-        let mut z = [0.0f64; RUN];
-        let mut i = 0;
-        while i < out.len() {
-            if one_normal_off_stars && star[i] <= 0.0 {
-                // A run of such pixels: their normals first (the same draws in the same order),
-                // then their arithmetic, in a loop free of calls that the compiler vectorises.
-                let end = (i + RUN).min(out.len());
-                let n = star[i..end].iter().position(|&s| s > 0.0).unwrap_or(end - i);
-                for zk in &mut z[..n] {
-                    *zk = rng.sample(StandardNormal);
-                }
-                // The electrons in place of the normals, then the ADC: two plain loops.
-                for (k, zk) in z[..n].iter_mut().enumerate() {
-                    let p = i + k;
-                    let (shot_mean, plain) = light_at(p);
-                    let read_drawn = shot_mean > 0.0;
-                    let lit = plain + shot_mean + (shot_mean + read_var).sqrt() * *zk;
-                    let mut e = 0.0;
-                    e += if read_drawn { lit } else { plain };
-                    if O {
-                        e += f64::from(offset[p]);
-                    }
-                    if C {
-                        e += f64::from(charge[p]);
-                    }
-                    // Adding 0.0 changes no value (a -0.0 becomes 0.0, the same DN).
-                    e += if read_drawn { 0.0 } else { read_e * *zk };
-                    *zk = e;
-                }
-                for (o, &e) in out[i..i + n].iter_mut().zip(&z[..n]) {
-                    *o = adc(e);
-                }
-                i += n;
-                continue;
-            }
+        for (i, o) in out.iter_mut().enumerate() {
             let mut e = 0.0;
-            let s = star[i];
+            let s = row.star[i];
             if s > 0.0 {
-                let mean_star = f64::from(s) * if G { f64::from(gain[i]) } else { 1.0 };
+                let mean_star = f64::from(s) * if G { f64::from(row.gain[i]) } else { 1.0 };
                 if mean_star > 0.0 {
                     e = if self.star_shot { sample_poisson(rng, mean_star) } else { mean_star };
                 }
             }
+            let light = if L { f64::from(row.light[i]).max(0.0) * gain_e_per_dn } else { 0.0 };
+            let (shot_mean, plain) = if self.shot_floor { (floor_e + light, 0.0) } else { (light, floor_e) };
             let mut read_drawn = false;
-            let (shot_mean, plain) = light_at(i);
-            e += if shot_mean > 0.0 {
-                if shot_mean >= SHOT_NORMAL_FROM_E || self.one_draw_any_mean {
+            e += plain;
+            if shot_mean > 0.0 {
+                if shot_mean >= SHOT_NORMAL_FROM_E {
                     read_drawn = true;
-                    let z: f64 = rng.sample(StandardNormal);
-                    plain + shot_mean + (shot_mean + read_var).sqrt() * z
+                    e += shot_mean + (shot_mean + read_var).sqrt() * normal(rng);
                 } else {
-                    plain + shot(rng, shot_mean)
+                    e += shot(rng, shot_mean);
                 }
-            } else {
-                plain
-            };
+            }
             if O {
-                e += f64::from(offset[i]);
+                e += f64::from(row.offset[i]);
             }
             if C {
-                e += f64::from(charge[i]);
+                e += f64::from(row.charge[i]);
             }
             if read_e > 0.0 && !read_drawn {
-                let z: f64 = rng.sample(StandardNormal);
-                e += read_e * z;
+                e += read_e * normal(rng);
             }
-            out[i] = adc(e);
-            i += 1;
+            *o = (e / gain_e_per_dn).max(0.0).min(max) as i32 as u16;
         }
     }
+}
+
+/// The ADC of `e` electrons, `SensorModel::digitize` in single precision and without a branch
+/// or a conversion instruction, so a loop of it vectorises: at or above `max_dn` gives `max_dn`;
+/// zero, negative or NaN gives 0 (the comparisons are false for NaN); the rest its whole part.
+/// The whole part is taken by adding and subtracting 2²³ (which rounds to the nearest integer,
+/// exactly below 2²³), less one where that rounded up; the integer is then the low bits of
+/// `whole + 2²³` (`tests::the_single_precision_adc_floors_and_clamps`).
+#[inline(always)]
+fn adc(e: f32, gain_e_per_dn: f32, max_dn: f32) -> u16 {
+    const TWO_23: f32 = 8_388_608.0;
+    let dn = e / gain_e_per_dn;
+    let dn = if dn > 0.0 { dn } else { 0.0 };
+    let dn = if dn < max_dn { dn } else { max_dn };
+    let nearest = (dn + TWO_23) - TWO_23;
+    let whole = if nearest > dn { nearest - 1.0 } else { nearest };
+    // max_dn < 65,536 (`SensorModel::validate` caps the ADC at 16 bits).
+    ((whole + TWO_23).to_bits() & 0xffff) as u16
+}
+
+/// One row's per-pixel inputs (empty slices for absent ones).
+struct RowInputs<'a> {
+    star: &'a [f32],
+    gain: &'a [f32],
+    offset: &'a [f32],
+    light: &'a [f32],
+    charge: &'a [f32],
+}
+
+/// A standard normal draw ([`crate::sim::normal`]), in double precision.
+#[inline(always)]
+fn normal<R: Rng>(rng: &mut R) -> f64 {
+    f64::from(crate::sim::normal::standard_normal(rng))
 }
 
 #[cfg(test)]
@@ -792,19 +975,30 @@ mod tests {
                 x_px: 20.0 + 24.5 * f64::from(k),
                 y_px: 1000.0 - 24.3 * f64::from(k),
                 flux_dn: 500.0 + 100.0 * f64::from(k),
-                smear_px: [0.0, 0.0],
+                // Every third smeared across rows (the bands' edges cross some), one off the edge.
+                smear_px: if k % 3 == 0 { [6.0, 9.0] } else { [0.0, 0.0] },
             })
+            .chain([PixelStar { x_px: -2.0, y_px: 341.6, flux_dn: 3000.0, smear_px: [4.0, 3.0] }])
             .collect();
         let light: Vec<f32> = (0..1024 * 1024).map(|p| (p % 1024) as f32 * 0.2).collect();
         let mut charge = vec![0.0f32; 1024 * 1024];
         charge[500 * 1024 + 300] = 5_000.0;
-        let extras = Extras { light_dn: Some(&light), charge_e: Some(&charge) };
+        let extras = Extras { light_dn: Some(&light), charge_e: Some(&charge), ..Default::default() };
         let one = fm.render_on(&stars, &pattern, 3, 9, extras, 1).unwrap();
         for threads in [2, 3, 4] {
             assert_eq!(one, fm.render_on(&stars, &pattern, 3, 9, extras, threads).unwrap(), "{threads} threads");
         }
         assert_eq!(one, fm.render_with(&stars, &pattern, 3, 9, extras).unwrap());
         assert_eq!(one, fm.render_on(&stars, &pattern, 3, 9, extras, 0).unwrap(), "all cores");
+        // The charge's empty rows skipped: the same bytes.
+        let rows: Vec<bool> = (0..1024).map(|v| v == 500).collect();
+        let flagged = Extras { charge_rows: Some(&rows), ..extras };
+        assert_eq!(one, fm.render_on(&stars, &pattern, 3, 9, flagged, 2).unwrap(), "charge rows");
+        // Buffers reused from another frame (other stars) change nothing.
+        let mut scratch = RenderScratch::default();
+        let other = fm.render_into(&stars[5..], &pattern, 4, 1, Extras::default(), 2, &mut scratch).unwrap();
+        scratch.recycle(other);
+        assert_eq!(one, fm.render_into(&stars, &pattern, 3, 9, extras, 3, &mut scratch).unwrap(), "reused buffers");
     }
 
     /// Faint light (below 1000 e⁻) beside a read noise of 12.2 e⁻ or more is one normal draw of
@@ -858,6 +1052,41 @@ mod tests {
     }
 
     /// With the frame-only effects off, a star's pixels are the window model's.
+    #[test]
+    fn the_single_precision_adc_floors_and_clamps() {
+        let sensor = SensorModel { adc_bits: 16, ..Default::default() };
+        let (g, max) = (sensor.gain_e_per_dn as f32, sensor.adc_max_dn() as f32);
+        let mut values = vec![f32::NAN, f32::INFINITY, f32::NEG_INFINITY, -0.0, 0.0, -1.0, 1e-30, 1e12];
+        for k in 0..=70_000u32 {
+            let dn = k as f32;
+            // Whole numbers of DN, and the floats just below and above them.
+            for x in [dn, f32::from_bits(dn.to_bits().saturating_sub(1)), f32::from_bits(dn.to_bits() + 1), dn + 0.5] {
+                values.push(x * g);
+            }
+        }
+        // `SensorModel::digitize`'s branches on the single-precision quotient.
+        let digitize = |e: f32, max: f32| {
+            let dn = e / g;
+            if dn >= max {
+                max as u16
+            } else if dn > 0.0 {
+                dn as u16
+            } else {
+                0
+            }
+        };
+        for e in values {
+            assert_eq!(adc(e, g, max), digitize(e, max), "{e} e-");
+        }
+        for bits in [8, 10, 12] {
+            let s = SensorModel { adc_bits: bits, ..Default::default() };
+            let max = s.adc_max_dn() as f32;
+            for e in [1e9, 1023.99 * g, 1024.0 * g, 255.5 * g, -5.0, f32::NAN] {
+                assert_eq!(adc(e, g, max), digitize(e, max), "{e} e- at {bits} bits");
+            }
+        }
+    }
+
     #[test]
     fn matches_the_window_model() {
         let mut fm = FrameModel::default();
@@ -974,6 +1203,9 @@ mod tests {
             PixelStar { x_px: f64::NAN, y_px: 3.0, flux_dn: 100.0, smear_px: [0.0, 0.0] },
             PixelStar { x_px: -1e9, y_px: 1e9, flux_dn: 100.0, smear_px: [0.0, 0.0] },
             PixelStar { x_px: 5.0, y_px: 5.0, flux_dn: f64::INFINITY, smear_px: [0.0, 0.0] },
+            PixelStar { x_px: -1e300, y_px: 1e300, flux_dn: 100.0, smear_px: [3.0, 1.0] },
+            PixelStar { x_px: 500.0, y_px: 500.0, flux_dn: 100.0, smear_px: [f64::NAN, 1.0] },
+            PixelStar { x_px: -1e12, y_px: 500.0, flux_dn: 100.0, smear_px: [2e12, 0.0] },
         ];
         let f = fm.render(&stars, &FixedPattern::new(&fm), 1, 0).unwrap();
         let g = fm.render(&[], &FixedPattern::new(&fm), 1, 0).unwrap();

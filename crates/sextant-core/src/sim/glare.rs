@@ -11,6 +11,8 @@
 //!   `slope` (default 3) and the three `*_edge_dn` are the model's parameters. The map varies over
 //!   degrees, so it is evaluated every [`GRID_PX`] pixels and interpolated bilinearly (along a
 //!   row, a straight line over each grid cell; rows in bands over threads with [`glare_dn_on`]).
+//!   [`glare_field`] keeps the grid and the blinded spans and makes any row on demand
+//!   ([`GlareField::row`]): the renderer draws the light row by row without a map.
 //! - **Blinding**: a Sun or Moon whose disc reaches the image saturates the pixels within its
 //!   disc radius plus `bloom_radius_px`, and the columns through that disc (charge bloom along
 //!   the readout columns); the Earth's disc saturates every pixel whose line of sight meets it.
@@ -131,6 +133,42 @@ pub fn glare_dn_into(
     threads: usize,
     out: &mut Vec<f32>,
 ) -> Result<bool> {
+    let Some(field) = glare_field(camera, cfg, cones, src, full_scale_dn)? else {
+        return Ok(false);
+    };
+    let (w, h) = (camera.width_px as usize, camera.height_px as usize);
+    // Every pixel is written below (each row whole).
+    out.resize(w * h, 0.0);
+    let threads = if threads == 0 { crate::sim::frame::render_threads(h) } else { threads };
+    crate::sim::frame::for_each_row(out, w, threads, &|v, line| field.row(v, line));
+    Ok(true)
+}
+
+/// The stray light and blinding of a frame, row by row: [`glare_dn`]'s map without the map. The
+/// renderer takes it in place of the map ([`crate::sim::frame::Extras::light_field`]) and makes
+/// each row as it draws it: the 4 MiB map written and read back cost a tenth of a frame.
+#[derive(Clone, Debug, PartialEq)]
+pub struct GlareField {
+    width: usize,
+    /// The coarse grid's nodes (columns `us`, rows `vs`) and their stray light, DN.
+    us: Vec<usize>,
+    vs: Vec<usize>,
+    grid: Vec<f64>,
+    /// Saturated spans per row, `[u_lo, u_hi)`: the Sun's and the Moon's discs with their bloom
+    /// and bloom columns, the Earth's disc.
+    blind: Vec<Vec<(usize, usize)>>,
+    full: f32,
+}
+
+/// The frame's [`GlareField`], or `None` when no pixel gets as much as 0.01 DN and nothing is
+/// blinded ([`glare_dn`]'s case for `None`).
+pub fn glare_field(
+    camera: &Camera,
+    cfg: &GlareConfig,
+    cones: &ExclusionConfig,
+    src: &GlareSources,
+    full_scale_dn: f64,
+) -> Result<Option<GlareField>> {
     cfg.validate()?;
     cones.validate()?;
     let (w, h) = (camera.width_px as usize, camera.height_px as usize);
@@ -191,36 +229,9 @@ pub fn glare_dn_into(
     let (earth, earth_radius) = src.earth_sensor;
     let earth_in_field = earth.angle(&Vector3::z()) - earth_radius < camera.half_diagonal_fov_rad();
     if peak < 0.01 && discs.is_empty() && !earth_in_field {
-        return Ok(false);
+        return Ok(None);
     }
-    // Every pixel is written below (the fill covers each row whole).
-    out.resize(w * h, 0.0);
-    // Bilinear fill, row by row (rows in bands over the cores): along a row, each grid cell's
-    // span is a straight line between its two interpolated nodes.
-    let nu = us.len();
-    let fill_row = |v: usize, line: &mut [f32]| {
-        let jv = (v / GRID_PX).min(vs.len().saturating_sub(2));
-        let jn = (jv + 1).min(vs.len() - 1);
-        let (v0, v1) = (vs[jv], vs[jn]);
-        let tv = if v1 > v0 { (v - v0) as f64 / (v1 - v0) as f64 } else { 0.0 };
-        let at = |i: usize| grid[jv * nu + i] + (grid[jn * nu + i] - grid[jv * nu + i]) * tv;
-        if nu == 1 {
-            line.fill(at(0) as f32);
-            return;
-        }
-        for iu in 0..nu - 1 {
-            let (u0, u1) = (us[iu], us[iu + 1]);
-            let (a, b) = (at(iu), at(iu + 1));
-            let slope = (b - a) / (u1 - u0) as f64;
-            let end = if iu + 2 == nu { u1 + 1 } else { u1 };
-            for (k, px) in line[u0..end].iter_mut().enumerate() {
-                *px = (a + slope * k as f64) as f32;
-            }
-        }
-    };
-    let threads = if threads == 0 { crate::sim::frame::render_threads(h) } else { threads };
-    crate::sim::frame::for_each_row(out, w, threads, &fill_row);
-    let full = full_scale_dn as f32;
+    let mut blind: Vec<Vec<(usize, usize)>> = vec![Vec::new(); h];
     for (uv, r_px) in &discs {
         let (u_lo, u_hi) = ((uv[0] - r_px).floor().max(0.0) as usize, ((uv[0] + r_px).ceil().max(0.0) as usize).min(w));
         // The bloom columns through the disc, the whole height.
@@ -228,18 +239,18 @@ pub fn glare_dn_into(
             (uv[0] - (r_px - cfg.bloom_radius_px).max(1.0)).floor().max(0.0) as usize,
             ((uv[0] + (r_px - cfg.bloom_radius_px).max(1.0)).ceil().max(0.0) as usize).min(w),
         );
-        for v in 0..h {
-            let dv = v as f64 - uv[1];
-            for u in c_lo..c_hi {
-                out[v * w + u] = full;
+        for (v, spans) in blind.iter_mut().enumerate() {
+            if c_lo < c_hi {
+                spans.push((c_lo, c_hi));
             }
+            let dv = v as f64 - uv[1];
             if dv.abs() > *r_px {
                 continue;
             }
-            for u in u_lo..u_hi {
-                if (u as f64 - uv[0]).hypot(dv) <= *r_px {
-                    out[v * w + u] = full;
-                }
+            // The disc's pixels on this row: a run (the disc is convex).
+            let inside: Vec<usize> = (u_lo..u_hi).filter(|&u| (u as f64 - uv[0]).hypot(dv) <= *r_px).collect();
+            if let (Some(&a), Some(&b)) = (inside.first(), inside.last()) {
+                spans.push((a, b + 1));
             }
         }
     }
@@ -265,17 +276,53 @@ pub fn glare_dn_into(
                     continue;
                 }
                 let all = corners.iter().all(|c| *c);
-                for v in vs[j]..v_end {
+                for (v, spans) in blind.iter_mut().enumerate().take(v_end).skip(vs[j]) {
+                    if all {
+                        spans.push((us[i], u_stop));
+                        continue;
+                    }
                     for u in us[i]..u_stop {
-                        if all || inside(u, v)? {
-                            out[v * w + u] = full;
+                        if inside(u, v)? {
+                            spans.push((u, u + 1));
                         }
                     }
                 }
             }
         }
     }
-    Ok(true)
+    Ok(Some(GlareField { width: w, us, vs, grid, blind, full: full_scale_dn as f32 }))
+}
+
+impl GlareField {
+    /// Row `v` of the map into `line` (the frame's width): the grid interpolated bilinearly, a
+    /// straight line over each cell along the row, then the blinded spans at full scale.
+    pub fn row(&self, v: usize, line: &mut [f32]) {
+        let (us, vs, grid) = (&self.us, &self.vs, &self.grid);
+        let nu = us.len();
+        let jv = (v / GRID_PX).min(vs.len().saturating_sub(2));
+        let jn = (jv + 1).min(vs.len() - 1);
+        let (v0, v1) = (vs[jv], vs[jn]);
+        let tv = if v1 > v0 { (v - v0) as f64 / (v1 - v0) as f64 } else { 0.0 };
+        let at = |i: usize| grid[jv * nu + i] + (grid[jn * nu + i] - grid[jv * nu + i]) * tv;
+        if nu == 1 {
+            line.fill(at(0) as f32);
+        } else {
+            for iu in 0..nu - 1 {
+                let (u0, u1) = (us[iu], us[iu + 1]);
+                let (a, b) = (at(iu), at(iu + 1));
+                let slope = (b - a) / (u1 - u0) as f64;
+                let end = if iu + 2 == nu { u1 + 1 } else { u1 };
+                // An i32 count: its conversion vectorises, a usize's does not (the same values).
+                for (px, k) in line[u0..end].iter_mut().zip(0i32..) {
+                    *px = (a + slope * f64::from(k)) as f32;
+                }
+            }
+        }
+        debug_assert_eq!(line.len(), self.width);
+        for &(lo, hi) in &self.blind[v] {
+            line[lo..hi].fill(self.full);
+        }
+    }
 }
 
 #[cfg(test)]
@@ -352,5 +399,44 @@ mod tests {
         let w = 1024;
         assert_eq!(g[512 * w], 1023.0, "left edge inside the Earth");
         assert!(g[512 * w + 1023] < 1023.0);
+    }
+
+    /// The renderer given the field draws the frame the map gives, byte for byte: stray light
+    /// only, a Sun and a Moon in the field (discs, bloom, columns), the Earth's limb across it.
+    #[test]
+    fn a_frame_drawn_from_the_field_is_the_frame_drawn_from_its_map() {
+        use crate::sim::frame::{Extras, FixedPattern, FrameModel, PixelStar};
+        let model = FrameModel::default();
+        let pattern = FixedPattern::new(&model);
+        let stars: Vec<PixelStar> = (0..30)
+            .map(|k| PixelStar {
+                x_px: 30.0 + 33.1 * f64::from(k),
+                y_px: 990.0 - 31.7 * f64::from(k),
+                flux_dn: 800.0,
+                smear_px: [0.0, 0.0],
+            })
+            .collect();
+        let cfg = GlareConfig { enabled: true, ..Default::default() };
+        let cones = ExclusionConfig::default();
+        for src in [
+            GlareSources { sun_sensor: Some(dir(0.0, 40.0)), ..far() },
+            GlareSources { sun_sensor: Some(dir(30.0, 4.0)), moon_sensor: dir(200.0, 3.0), ..far() },
+            GlareSources { earth_sensor: (dir(180.0, 60.0), 58f64.to_radians()), ..far() },
+        ] {
+            let map = glare_dn(&model.camera, &cfg, &cones, &src, 1023.0).unwrap().expect("glare");
+            let field = glare_field(&model.camera, &cfg, &cones, &src, 1023.0).unwrap().expect("glare");
+            let mut row = vec![0.0f32; 1024];
+            for v in [0, 17, 511, 1023] {
+                field.row(v, &mut row);
+                assert_eq!(row[..], map[v * 1024..(v + 1) * 1024]);
+            }
+            let from_map = Extras { light_dn: Some(&map), ..Default::default() };
+            let from_field = Extras { light_field: Some(&field), ..Default::default() };
+            let a = model.render_on(&stars, &pattern, 8, 2, from_map, 1).unwrap();
+            assert_eq!(a, model.render_on(&stars, &pattern, 8, 2, from_field, 1).unwrap());
+            assert_eq!(a, model.render_on(&stars, &pattern, 8, 2, from_field, 3).unwrap(), "3 threads");
+            let both = Extras { light_dn: Some(&map), light_field: Some(&field), ..Default::default() };
+            assert!(model.render_on(&stars, &pattern, 8, 2, both, 1).is_err());
+        }
     }
 }

@@ -236,11 +236,60 @@ pub fn charge_map(hits: &[ParticleHit], camera: &Camera, diffusion_sigma_px: f64
     if hits.is_empty() {
         return None;
     }
+    // A fresh map: its untouched pages stay the system's zero page until written. A renderer
+    // making one a frame keeps a [`ChargeMap`] instead.
+    let mut map = vec![0.0f32; camera.width_px as usize * camera.height_px as usize];
+    lay_hits(hits, camera, diffusion_sigma_px, &mut map, None);
+    Some(map)
+}
+
+/// A [`charge_map`] kept from frame to frame: [`ChargeMap::lay`] clears the pixels the last
+/// frame's hits wrote and lays the new ones, the same values as a fresh map. A fresh 4 MiB map a
+/// frame cost its zeroing (0.45 ms of a 10 ms frame); a reused one zeroed whole, more.
+#[derive(Clone, Debug, Default)]
+pub struct ChargeMap {
+    map: Vec<f32>,
+    /// The pixels written since the map was last all zero.
+    touched: Vec<usize>,
+    /// Per row: whether any of its pixels was written (the others are all zero).
+    rows: Vec<bool>,
+}
+
+impl ChargeMap {
+    /// The charge of `hits` ([`charge_map`]'s values) and which rows hold any (a row flagged
+    /// `false` is all zero: `Extras::charge_rows`), or `None` without hits.
+    pub fn lay(&mut self, hits: &[ParticleHit], camera: &Camera, diffusion_sigma_px: f64) -> Option<(&[f32], &[bool])> {
+        let (w, h) = (camera.width_px as usize, camera.height_px as usize);
+        if self.map.len() == w * h && self.rows.len() == h {
+            for &p in &self.touched {
+                self.map[p] = 0.0;
+            }
+            self.rows.fill(false);
+        } else {
+            self.map = vec![0.0; w * h];
+            self.rows = vec![false; h];
+        }
+        self.touched.clear();
+        if hits.is_empty() {
+            return None;
+        }
+        lay_hits(hits, camera, diffusion_sigma_px, &mut self.map, Some(&mut self.touched));
+        for &p in &self.touched {
+            self.rows[p / w] = true;
+        }
+        Some((&self.map, &self.rows))
+    }
+}
+
+/// Add the charge of `hits` to the frame-sized `map`, recording the pixels written in `touched`.
+fn lay_hits(
+    hits: &[ParticleHit],
+    camera: &Camera,
+    diffusion_sigma_px: f64,
+    map: &mut [f32],
+    mut touched: Option<&mut Vec<usize>>,
+) {
     let (w, h) = (camera.width_px as i64, camera.height_px as i64);
-    // A fresh map each frame, not a reused one: its untouched pages stay the system's zero page,
-    // which the renderer reads from cache. A map zeroed by writing it (as a reused one must be)
-    // measured 6.4 against 1.1 ms above a frame without hits (`render_1024x1024_60_stars_radiation`).
-    let mut map = vec![0.0f32; (w * h) as usize];
     // Weights of the pixels at offsets -2..=2 from the one holding a point at `frac` from its
     // centre (frac in [-0.5, 0.5]).
     let weights = |frac: f64| -> [f64; 5] {
@@ -275,12 +324,15 @@ pub fn charge_map(hits: &[ParticleHit], camera: &Camera, diffusion_sigma_px: f64
                     if uu < 0 || uu >= w {
                         continue;
                     }
-                    map[(vv * w + uu) as usize] += (q * wyj * wxi) as f32;
+                    let p = (vv * w + uu) as usize;
+                    map[p] += (q * wyj * wxi) as f32;
+                    if let Some(t) = touched.as_deref_mut() {
+                        t.push(p);
+                    }
                 }
             }
         }
     }
-    Some(map)
 }
 
 #[cfg(test)]
@@ -376,6 +428,35 @@ mod tests {
         let one = charge_map(&[dot], &cam, 0.0).unwrap();
         assert_eq!(one.iter().filter(|&&e| e > 0.0).count(), 1);
         assert_eq!(one[401 * 1024 + 500], 10_000.0);
+    }
+
+    /// A kept map gives each frame a fresh map's values: frames with other hits (edge tracks
+    /// among them), none, and the first again.
+    #[test]
+    fn a_kept_charge_map_is_a_fresh_one_every_frame() {
+        let cam = Camera::default();
+        let cfg = RadiationConfig { enabled: true, ..Default::default() };
+        let mut kept = ChargeMap::default();
+        let edge = ParticleHit { x_px: 0.2, y_px: 1023.1, length_px: 9.0, angle_rad: 2.0, charge_e: 8000.0 };
+        let frames: Vec<Vec<ParticleHit>> = vec![
+            draw_hits(&cfg, &cam, 0.1, 3000.0, 4, 0).unwrap(),
+            draw_hits(&cfg, &cam, 0.1, 3000.0, 4, 1).unwrap().into_iter().chain([edge]).collect(),
+            Vec::new(),
+            draw_hits(&cfg, &cam, 0.1, 3000.0, 4, 0).unwrap(),
+        ];
+        assert!(frames[0].len() > 20 && frames[1].len() > 20);
+        for (k, hits) in frames.iter().enumerate() {
+            let fresh = charge_map(hits, &cam, 0.3);
+            let laid = kept.lay(hits, &cam, 0.3);
+            assert_eq!(laid.map(|(m, _)| m.to_vec()), fresh, "frame {k}");
+            // A row with charge is flagged (a flagged row may round to zero).
+            if let (Some((_, rows)), Some(fresh)) = (laid, &fresh) {
+                for (v, row) in fresh.chunks(1024).enumerate() {
+                    assert!(rows[v] || row.iter().all(|&e| e == 0.0), "frame {k} row {v}");
+                }
+                assert!(rows.iter().filter(|&&r| r).count() < 1024 / 2, "frame {k}: most rows are empty");
+            }
+        }
     }
 
     #[test]
