@@ -4,9 +4,9 @@
 //! # Model (per pixel, in this order; each effect switchable)
 //! 1. Star electrons: every star's mean signal over a square region of interest around it, from
 //!    the same separable pixel profiles as [`crate::window`] (same sampling), optionally smeared
-//!    along its motion during the exposure (copies at the midpoints of equal steps of at most
-//!    half a pixel and at most the PSF's σ); the pixel's total is multiplied by its PRNU gain and
-//!    drawn Poisson (star shot noise).
+//!    along its motion during the exposure (copies at the midpoints of equal steps, one more
+//!    than its length over half a pixel or the PSF's σ if less); the pixel's total is multiplied
+//!    by its PRNU gain and drawn Poisson (star shot noise).
 //! 2. Background electrons (`background_dn · gain`), constant or Poisson.
 //! 3. Dark current `dark_current_e_per_s · exposure_s`, constant or Poisson (with the background
 //!    shot-noise switch), plus the pixel's DSNU offset. The rate doubles every `dark_doubling_c`
@@ -359,11 +359,17 @@ impl FrameModel {
             && star.smear_px[0].hypot(star.smear_px[1]) <= reach
     }
 
-    /// Sub-positions a smear of `smear_len_px` is drawn at: its length over steps of at most half
-    /// a pixel and at most the PSF's σ (one when there is none).
+    /// Sub-positions a smear of `smear_len_px` is drawn at: one more than its length over steps
+    /// of at most half a pixel and at most the PSF's σ (one when there is none). The one more
+    /// keeps a short smear spread: n midpoints have `1 − 1/n²` of the motion's variance, so a
+    /// half-pixel smear is two copies, not one.
     fn smear_steps(&self, smear_len_px: f64) -> usize {
         let step_px = self.psf.sigma_px.min(0.5);
-        ((smear_len_px / step_px).ceil() as usize).max(1)
+        if smear_len_px > 0.0 {
+            (smear_len_px / step_px).ceil() as usize + 1
+        } else {
+            1
+        }
     }
 
     /// Add the mean star electrons of `star` (one that is [`FrameModel::drawable`]) to `acc`: rows
