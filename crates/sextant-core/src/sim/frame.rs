@@ -206,7 +206,7 @@ pub struct Extras<'a> {
     pub charge_e: Option<&'a [f32]>,
     /// Which rows of `charge_e` hold charge, a flag a row (`None`: any row may). A row flagged
     /// `false` must be all zero and is not read: the map is mostly empty, and reading it whole
-    /// cost 0.4 ms a frame ([`crate::sim::radiation::ChargeMap::lay`] gives both).
+    /// streams 4 MiB a frame ([`crate::sim::radiation::ChargeMap::lay`] gives both).
     pub charge_rows: Option<&'a [bool]>,
 }
 
@@ -372,11 +372,11 @@ impl FrameModel {
         }
     }
 
-    /// Add the mean star electrons of `star` (one that is [`FrameModel::drawable`]) to `acc`: rows
-    /// `row0..` of the frame, row-major (the rest of the star falls on other rows). A smeared star is the sum of copies at the
-    /// midpoints of `smear_steps` equal steps along its motion: the midpoint rule for the
-    /// uniform motion's integral, whose sampling ripple is below 1e-8 of the signal at a spacing
-    /// of σ (2·exp(−2π²σ²/d²) for Gaussians at spacing d).
+    /// Add the mean star electrons of `star` (one that is [`FrameModel::drawable`]) to `acc`:
+    /// rows `row0..` of the frame, row-major (the rest of the star falls on other rows). A
+    /// smeared star is the sum of copies at the midpoints of `smear_steps` equal steps along its
+    /// motion: the midpoint rule for the uniform motion's integral, whose sampling ripple is
+    /// below 1e-8 of the signal at a spacing of σ (2·exp(−2π²σ²/d²) for Gaussians at spacing d).
     fn add_star(&self, star: &PixelStar, disk: &[(f64, f64)], acc: &mut [f32], row0: usize) {
         let (w, h) = (self.camera.width_px as i64, self.camera.height_px as i64);
         let (rows_lo, rows_hi) = (row0 as i64, (row0 + acc.len() / w as usize) as i64);
@@ -536,11 +536,10 @@ impl FrameModel {
         }
         let disk = self.defocus_points();
         let threads = if threads == 0 { render_threads(h) } else { threads };
-        let lit = |s: &PixelStar| self.drawable(s);
         // In bands of rows over the threads, each band every star in the same order: the same
         // sums whatever the thread count.
         let add_stars = |v0: usize, band: &mut [f32]| {
-            for s in stars.iter().filter(|s| lit(s)) {
+            for s in stars.iter().filter(|s| self.drawable(s)) {
                 self.add_star(s, &disk, band, v0);
             }
         };
@@ -578,7 +577,7 @@ impl FrameModel {
             }
         };
         for_each_band(&mut dn, w, threads, &render_band);
-        for s in stars.iter().filter(|s| lit(s)) {
+        for s in stars.iter().filter(|s| self.drawable(s)) {
             self.clear_star(s, &mut star_e);
         }
         scratch.star_e = star_e;
@@ -879,6 +878,8 @@ impl PixelLoop<'_> {
             if read_e > 0.0 && !read_drawn {
                 e += read_e * normal(rng);
             }
+            // `SensorModel::digitize` in double precision, its constants hoisted ([`adc`] is the
+            // blocks' single-precision twin): in [0, max] (max < 65,536) before the cast.
             *o = (e / gain_e_per_dn).max(0.0).min(max) as i32 as u16;
         }
     }
@@ -1057,7 +1058,9 @@ mod tests {
         assert!(fm.render_with_background(&[], &pattern, 3, 7, Some(&[1.0; 10])).is_err());
     }
 
-    /// With the frame-only effects off, a star's pixels are the window model's.
+    /// The single-precision ADC is `SensorModel::digitize`'s rule: every whole DN of a 16-bit ADC
+    /// and the floats either side of it, NaN, infinities, zeros and negatives, and clamping at
+    /// 8, 10 and 12 bits.
     #[test]
     fn the_single_precision_adc_floors_and_clamps() {
         let sensor = SensorModel { adc_bits: 16, ..Default::default() };
@@ -1093,6 +1096,7 @@ mod tests {
         }
     }
 
+    /// With the frame-only effects off, a star's pixels are the window model's.
     #[test]
     fn matches_the_window_model() {
         let mut fm = FrameModel::default();

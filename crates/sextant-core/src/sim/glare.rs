@@ -146,7 +146,9 @@ pub fn glare_dn_into(
 
 /// The stray light and blinding of a frame, row by row: [`glare_dn`]'s map without the map. The
 /// renderer takes it in place of the map ([`crate::sim::frame::Extras::light_field`]) and makes
-/// each row as it draws it: the 4 MiB map written and read back cost a tenth of a frame.
+/// each row as it draws it, so no 4 MiB map is written and read back (the simulator's still
+/// frame with every effect: 8.2 and 8.7 ms with the map, 6.6 ms without, single runs minutes
+/// apart).
 #[derive(Clone, Debug, PartialEq)]
 pub struct GlareField {
     width: usize,
@@ -247,9 +249,9 @@ pub fn glare_field(
             if dv.abs() > *r_px {
                 continue;
             }
-            // The disc's pixels on this row: a run (the disc is convex).
-            let inside: Vec<usize> = (u_lo..u_hi).filter(|&u| (u as f64 - uv[0]).hypot(dv) <= *r_px).collect();
-            if let (Some(&a), Some(&b)) = (inside.first(), inside.last()) {
+            // The disc's pixels on this row: a run (the disc is convex), from its first to its last.
+            let in_disc = |u: &usize| (*u as f64 - uv[0]).hypot(dv) <= *r_px;
+            if let (Some(a), Some(b)) = ((u_lo..u_hi).find(in_disc), (u_lo..u_hi).rfind(in_disc)) {
                 spans.push((a, b + 1));
             }
         }

@@ -244,8 +244,9 @@ pub fn charge_map(hits: &[ParticleHit], camera: &Camera, diffusion_sigma_px: f64
 }
 
 /// A [`charge_map`] kept from frame to frame: [`ChargeMap::lay`] clears the pixels the last
-/// frame's hits wrote and lays the new ones, the same values as a fresh map. A fresh 4 MiB map a
-/// frame cost its zeroing (0.45 ms of a 10 ms frame); a reused one zeroed whole, more.
+/// frame's hits wrote and lays the new ones, the same values as a fresh map. With a fresh 4 MiB
+/// map a frame, `render_1024x1024_60_stars_radiation` took 8.8–10.1 ms (its untouched pages
+/// fault in as they are read), with a kept one 4.0–4.7 ms (`docs/benchmarks.md`).
 #[derive(Clone, Debug, Default)]
 pub struct ChargeMap {
     map: Vec<f32>,
