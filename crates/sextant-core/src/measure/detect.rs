@@ -1196,6 +1196,11 @@ mod tests {
         // Normalised squared errors average 2 (two axes) if the covariance is honest; the
         // statistic of n values has sd 2/sqrt(n) for Gaussian errors (heavier tails allowed).
         let mean_chi2 = chi2.iter().sum::<f64>() / chi2.len() as f64;
+        // docs/frames.md quotes this line (`-- --nocapture`).
+        eprintln!(
+            "isolated stars to V 5.5: {found} of {total} found, {spurious} spurious, mean normalised squared error {mean_chi2:.2} over {}",
+            chi2.len()
+        );
         assert!((mean_chi2 - 2.0).abs() < 0.3, "mean chi2 {mean_chi2} over {}", chi2.len());
     }
 
