@@ -147,9 +147,8 @@ fn render_radiation(c: &mut Criterion) {
         b.iter(|| {
             frame_index += 1;
             let hits = draw_hits(&cfg, &model.camera, model.exposure_s, 300.0, 1, frame_index).expect("hits");
-            let charge = kept.lay(&hits, &model.camera, cfg.diffusion_sigma_px);
-            let extras =
-                Extras { charge_e: charge.map(|c| c.0), charge_rows: charge.map(|c| c.1), ..Default::default() };
+            let (charge_e, charge_rows) = kept.lay(&hits, &model.camera, cfg.diffusion_sigma_px).unzip();
+            let extras = Extras { charge_e, charge_rows, ..Default::default() };
             black_box(model.render_with(black_box(&stars), &pattern, 1, frame_index, extras).expect("render"))
         })
     });

@@ -315,13 +315,8 @@ impl SkySimulator {
         } else {
             Vec::new()
         };
-        let charge = self.charge.lay(&hits, &model.camera, rad.diffusion_sigma_px);
-        let extras = Extras {
-            light_dn: None,
-            light_field: glare.as_ref(),
-            charge_e: charge.map(|c| c.0),
-            charge_rows: charge.map(|c| c.1),
-        };
+        let (charge_e, charge_rows) = self.charge.lay(&hits, &model.camera, rad.diffusion_sigma_px).unzip();
+        let extras = Extras { light_dn: None, light_field: glare.as_ref(), charge_e, charge_rows };
         let frame = model.render_into(
             &pixel,
             &self.pattern,
