@@ -82,3 +82,59 @@ def test_campaign_calls_raise_value_errors_with_the_clis_words(tmp_path):
     assert sextant.campaign_shard(CONFIG, tmp_path / "c", 1, 3) == "written"
     with pytest.raises(ValueError, match="2 of 3 parts missing: shards 0/3, 2/3"):
         sextant.campaign_merge(tmp_path / "c")
+
+
+def test_the_dask_driver_script_runs_on_a_real_scheduler(tmp_path):
+    """campaigns/dask-run.py against `dask scheduler` and two `dask worker` processes on loopback
+    (what a user's cluster is): the CLI's table, byte for byte; an unreachable scheduler is a
+    clear error."""
+    import socket
+    import sys
+    import time
+
+    cli = tmp_path / "cli"
+    subprocess.run([_sextant_bin(), "campaign", str(CONFIG), "--out", str(cli)], check=True, cwd=REPO)
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    address = f"tcp://127.0.0.1:{port}"
+    bindir = pathlib.Path(sys.executable).parent
+    procs = [
+        subprocess.Popen(
+            [str(bindir / "dask"), "scheduler", "--host", "127.0.0.1", "--port", str(port), "--dashboard-address", ":0",
+             "--no-show"],
+            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+        )
+    ]
+    try:
+        time.sleep(1)
+        for _ in range(2):
+            procs.append(
+                subprocess.Popen(
+                    [str(bindir / "dask"), "worker", address, "--nthreads", "1", "--no-dashboard",
+                     "--local-directory", str(tmp_path / "dask-worker")],
+                    stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                )
+            )
+        out = tmp_path / "dask"
+        run = subprocess.run(
+            [sys.executable, str(REPO / "campaigns" / "dask-run.py"), address, str(CONFIG), str(out), "--shards", "4"],
+            capture_output=True, text=True, timeout=300, cwd=REPO,
+        )
+        assert run.returncode == 0, run.stderr
+        assert "merged 24 runs from 4 parts (written 4)" in run.stdout, run.stdout
+        assert (out / "campaign.parquet").read_bytes() == (cli / "campaign.parquet").read_bytes()
+    finally:
+        for p in procs:
+            p.terminate()
+        for p in procs:
+            p.wait(timeout=30)
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        dead = s.getsockname()[1]
+    bad = subprocess.run(
+        [sys.executable, str(REPO / "campaigns" / "dask-run.py"), f"tcp://127.0.0.1:{dead}", str(CONFIG),
+         str(tmp_path / "x"), "--shards", "2", "--timeout", "2"],
+        capture_output=True, text=True, timeout=120, cwd=REPO,
+    )
+    assert bad.returncode == 1 and "cannot reach the scheduler" in bad.stderr, bad.stderr

@@ -128,6 +128,44 @@ impl State {
     }
 }
 
+/// Check the length prefixes of a Schema or Channel record against its body before the `mcap`
+/// crate parses it: its parser allocates each string at its prefix's length, so one damaged
+/// prefix asked for 4 GB and aborted the process (found by the fuzz corpus,
+/// `crates/sextant-cli/tests/fuzz.rs`). Other records have no length prefixes.
+fn check_prefixes(opcode: u8, body: &[u8]) -> std::result::Result<(), String> {
+    let (mut at, fields): (usize, &[&str]) = match opcode {
+        op::SCHEMA => (2, &["name", "encoding", "data"]),
+        op::CHANNEL => (4, &["topic", "message_encoding", "metadata"]),
+        _ => return Ok(()),
+    };
+    // A u32 length and that many bytes inside `bytes` from `at`: the end of the field.
+    let field = |bytes: &[u8], at: usize, name: &str| -> std::result::Result<usize, String> {
+        let prefix = bytes
+            .get(at..at + 4)
+            .ok_or_else(|| format!("record 0x{opcode:02x} ends inside the length of its {name}"))?;
+        let n = u32::from_le_bytes([prefix[0], prefix[1], prefix[2], prefix[3]]) as usize;
+        let left = bytes.len() - (at + 4);
+        if n > left {
+            return Err(format!("record 0x{opcode:02x}: its {name} claims {n} bytes, {left} are left (damaged)"));
+        }
+        Ok(at + 4 + n)
+    };
+    for name in fields {
+        let end = field(body, at, name)?;
+        if *name == "metadata" {
+            // The map's entries: a key and a value string each, within the map's bytes.
+            let map = &body[at + 4..end];
+            let mut p = 0;
+            while p < map.len() {
+                p = field(map, p, "metadata key")?;
+                p = field(map, p, "metadata value")?;
+            }
+        }
+        at = end;
+    }
+    Ok(())
+}
+
 /// Every record inside one chunk record (`bytes` = opcode, length, body), CRC-checked first.
 fn chunk_records(bytes: &[u8], mut f: impl FnMut(Record<'_>)) -> std::result::Result<(), String> {
     let opts = LinearReaderOptions::default()
@@ -148,7 +186,10 @@ fn chunk_records(bytes: &[u8], mut f: impl FnMut(Record<'_>)) -> std::result::Re
                     fed = true;
                 }
             }
-            LinearReadEvent::Record { opcode, data } => f(mcap::parse_record(opcode, data).map_err(|e| e.to_string())?),
+            LinearReadEvent::Record { opcode, data } => {
+                check_prefixes(opcode, data)?;
+                f(mcap::parse_record(opcode, data).map_err(|e| e.to_string())?)
+            }
         }
     }
     Ok(())
@@ -263,7 +304,9 @@ pub fn read_bag(path: &Path, mut f: impl FnMut(BagMessage) -> Flow) -> Result<Re
                     }
                 }
             }
-            op::SCHEMA | op::CHANNEL | op::MESSAGE => match mcap::parse_record(opcode, &body) {
+            op::SCHEMA | op::CHANNEL | op::MESSAGE => match check_prefixes(opcode, &body)
+                .and_then(|()| mcap::parse_record(opcode, &body).map_err(|e| e.to_string()))
+            {
                 Ok(rec) => {
                     if let Some(m) = state.record(rec) {
                         report.messages += 1;
@@ -282,4 +325,43 @@ pub fn read_bag(path: &Path, mut f: impl FnMut(BagMessage) -> Flow) -> Result<Re
         report.problems.push(format!("{} messages on channels never declared were skipped", state.unknown_channel));
     }
     Ok(report)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn string(s: &[u8]) -> Vec<u8> {
+        let mut v = (s.len() as u32).to_le_bytes().to_vec();
+        v.extend_from_slice(s);
+        v
+    }
+
+    /// A Schema record whose name length was damaged to 0xFFFF_FF00 made the `mcap` crate
+    /// allocate 4 GB and abort (fuzz case bag:1207); the prefixes are checked first.
+    #[test]
+    fn damaged_length_prefixes_are_errors_before_any_allocation() {
+        let mut schema = 1u16.to_le_bytes().to_vec();
+        schema.extend(string(b"sensor_msgs/msg/Image"));
+        schema.extend(string(b"ros2msg"));
+        schema.extend(string(b"uint32 height"));
+        assert_eq!(check_prefixes(op::SCHEMA, &schema), Ok(()));
+        let mut bad = schema.clone();
+        bad[2..6].copy_from_slice(&0xFFFF_FF00u32.to_le_bytes());
+        let e = check_prefixes(op::SCHEMA, &bad).unwrap_err();
+        assert!(e.contains("its name claims 4294967040 bytes"), "{e}");
+        assert!(check_prefixes(op::SCHEMA, &schema[..10]).is_err());
+        let mut channel = [1u16.to_le_bytes(), 1u16.to_le_bytes()].concat();
+        channel.extend(string(b"/star_tracker/image"));
+        channel.extend(string(b"cdr"));
+        let map = [string(b"offered_qos_profiles"), string(b"- history: 3")].concat();
+        channel.extend(string(&map));
+        assert_eq!(check_prefixes(op::CHANNEL, &channel), Ok(()));
+        let mut bad = channel.clone();
+        let key_at = channel.len() - map.len();
+        bad[key_at..key_at + 4].copy_from_slice(&0x7FFF_FFFFu32.to_le_bytes());
+        let e = check_prefixes(op::CHANNEL, &bad).unwrap_err();
+        assert!(e.contains("metadata key claims 2147483647 bytes"), "{e}");
+        assert_eq!(check_prefixes(op::MESSAGE, &[0; 3]), Ok(()));
+    }
 }

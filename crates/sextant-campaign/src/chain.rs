@@ -24,7 +24,7 @@ const RATE_AXIS_KEY: u64 = 0x7a7e;
 
 /// A run's attitude: `"random"` (uniform over rotations, drawn from the run's seed) or a table
 /// `{ ra_deg, dec_deg, roll_deg }` (boresight RA and Dec and roll, degrees: `docs/conventions.md`).
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 #[serde(untagged)]
 pub enum AttitudeSpec {
     /// `"random"`.
@@ -47,6 +47,42 @@ pub enum AttitudeSpec {
 pub enum AttitudeName {
     /// Uniform over rotations.
     Random,
+}
+
+/// Read by hand rather than as an untagged enum, so a wrong value is named with what would be
+/// right (serde's untagged error says only that no variant matched).
+impl<'de> Deserialize<'de> for AttitudeSpec {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        struct Spec;
+        impl<'de> serde::de::Visitor<'de> for Spec {
+            type Value = AttitudeSpec;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("\"random\" or a table { ra_deg, dec_deg, roll_deg } (degrees)")
+            }
+            fn visit_str<E: serde::de::Error>(self, s: &str) -> std::result::Result<AttitudeSpec, E> {
+                match s {
+                    "random" => Ok(AttitudeSpec::Named(AttitudeName::Random)),
+                    other => Err(E::custom(format!(
+                        "attitude \"{other}\" is not an attitude: give \"random\" or a table \
+                         {{ ra_deg = .., dec_deg = .., roll_deg = .. }} (degrees)"
+                    ))),
+                }
+            }
+            fn visit_map<A: serde::de::MapAccess<'de>>(self, map: A) -> std::result::Result<AttitudeSpec, A::Error> {
+                #[derive(Deserialize)]
+                #[serde(deny_unknown_fields)]
+                struct Fixed {
+                    ra_deg: f64,
+                    dec_deg: f64,
+                    #[serde(default)]
+                    roll_deg: f64,
+                }
+                let f = Fixed::deserialize(serde::de::value::MapAccessDeserializer::new(map))?;
+                Ok(AttitudeSpec::Fixed { ra_deg: f.ra_deg, dec_deg: f.dec_deg, roll_deg: f.roll_deg })
+            }
+        }
+        d.deserialize_any(Spec)
+    }
 }
 
 impl AttitudeSpec {
@@ -115,7 +151,7 @@ impl RunConfig {
         if v.get("detection").and_then(|d| d.get("algorithm")).is_some() {
             bail!("set the algorithm as `algorithm`, not `detection.algorithm`");
         }
-        let mut cfg: RunConfig = v.try_into().context("run configuration")?;
+        let mut cfg: RunConfig = v.try_into().map_err(sextant_pipeline::toml_error).context("run configuration")?;
         // One algorithm, and the table's `detection.algorithm` column says the same.
         cfg.detection.algorithm = cfg.algorithm;
         cfg.validate()?;

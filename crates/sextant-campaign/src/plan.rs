@@ -19,6 +19,25 @@ use rand::{Rng, RngCore};
 use serde::{Deserialize, Serialize};
 use sextant_core::rng::stream;
 
+/// Most values one axis may expand to (`steps`, `sky_grid`, or a `values` list): each is held in
+/// memory and checked against the run configuration while planning.
+pub const MAX_AXIS_VALUES: u64 = 100_000;
+
+/// Most runs a campaign may have: 10⁹ runs take about 200 core-days at the measured ~56 runs/s
+/// a core; split a larger study into several campaigns.
+pub const MAX_RUNS: u64 = 1_000_000_000;
+
+/// Refuse an axis of `n` values over [`MAX_AXIS_VALUES`], before anything is allocated for it.
+fn check_axis_size(name: &str, what: &str, n: u64) -> Result<()> {
+    if n > MAX_AXIS_VALUES {
+        bail!(
+            "{name}: `{what}` = {n}: at most {MAX_AXIS_VALUES} values an axis (each is held and checked while \
+             planning); a finer axis is a random sample (`sample = \"random\"` with `range`)"
+        );
+    }
+    Ok(())
+}
+
 /// Stream key of run seeds.
 const SEED_KEY: u64 = 0xca3b_5eed;
 /// Stream key of the random sample's axis draws.
@@ -112,6 +131,9 @@ struct Expanded {
     values: Vec<toml::Value>,
     /// A random sample's range.
     range: Option<[f64; 2]>,
+    /// The values were generated (a grid's `steps`, a `sky_grid`): evenly spaced numbers or
+    /// boresights, so the first and last stand for all of them when checking.
+    generated: bool,
 }
 
 /// A checked campaign: its runs, and for each its configuration and seed.
@@ -133,7 +155,8 @@ impl Plan {
 
     /// Parse a campaign file's text.
     pub fn from_toml(text: &str) -> Result<Plan> {
-        let config: CampaignConfig = toml::from_str(text).context("parsing the campaign file")?;
+        let config: CampaignConfig =
+            toml::from_str(text).map_err(sextant_pipeline::toml_error).context("parsing the campaign file")?;
         Plan::new(config)
     }
 
@@ -143,6 +166,8 @@ impl Plan {
         if !config.base.is_table() {
             bail!("campaign: `base` must be a table (the run configuration)");
         }
+        // The base alone first, so that its errors are not blamed on an axis.
+        RunConfig::from_value(config.base.clone()).context("campaign `base`")?;
         let mut axes = Vec::new();
         for (k, a) in config.axes.iter().enumerate() {
             let name = format!("axis {} (`{}`)", k + 1, a.field);
@@ -156,11 +181,12 @@ impl Plan {
             if a.steps.is_some() && a.range.is_none() {
                 bail!("{name}: `steps` goes with `range`");
             }
-            let mut e = Expanded { field: a.field.clone(), values: Vec::new(), range: None };
+            let mut e = Expanded { field: a.field.clone(), values: Vec::new(), range: None, generated: false };
             if let Some(v) = &a.values {
                 if v.is_empty() {
                     bail!("{name}: `values` is empty");
                 }
+                check_axis_size(&name, "values", v.len() as u64)?;
                 e.values = v.clone();
             } else if let Some([lo, hi]) = a.range {
                 if !(lo.is_finite() && hi.is_finite() && hi >= lo) {
@@ -174,6 +200,8 @@ impl Plan {
                     (Sample::Grid, None) => bail!("{name}: a grid needs `steps` with `range`"),
                     (Sample::Grid, Some(s)) if s < 2 => bail!("{name}: `steps` = {s}: need at least 2"),
                     (Sample::Grid, Some(s)) => {
+                        check_axis_size(&name, "steps", u64::from(s))?;
+                        e.generated = true;
                         e.values = (0..s)
                             .map(|i| toml::Value::Float(lo + (hi - lo) * f64::from(i) / f64::from(s - 1)))
                             .collect();
@@ -186,6 +214,8 @@ impl Plan {
                 if n == 0 {
                     bail!("{name}: `sky_grid` = 0");
                 }
+                check_axis_size(&name, "sky_grid", u64::from(n))?;
+                e.generated = true;
                 e.values = sky_grid(n);
             }
             axes.push(e);
@@ -212,6 +242,12 @@ impl Plan {
                 n
             }
         };
+        if runs > MAX_RUNS {
+            bail!(
+                "campaign: {runs} runs, over the limit of {MAX_RUNS} (about 200 core-days); split the study into \
+                 several campaigns or sample it (`sample = \"random\"`, `runs = N`)"
+            );
+        }
         let canonical = toml::to_string(&config).context("campaign: re-serialising the configuration")?;
         let hash = format!("{:016x}", fnv1a64(canonical.as_bytes()));
         let plan = Plan { config, axes, runs, repeats, hash };
@@ -221,6 +257,8 @@ impl Plan {
             let probe: Vec<toml::Value> = if a.values.is_empty() {
                 let [lo, hi] = a.range.unwrap_or([0.0, 0.0]);
                 vec![toml::Value::Float(lo), toml::Value::Float(hi)]
+            } else if a.generated {
+                a.values.iter().take(1).chain(a.values.last()).cloned().collect()
             } else {
                 a.values.clone()
             };
@@ -447,6 +485,39 @@ mod tests {
             let e = format!("{:#}", plan(text).expect_err(text));
             assert!(e.contains(words), "{text}: {e}");
         }
+    }
+
+    /// Issue 31: sizes that aborted the planner (allocation failures) and an error blamed on
+    /// the wrong axis.
+    #[test]
+    fn oversized_campaigns_are_refused_before_anything_is_allocated() {
+        for (text, want) in [
+            (
+                "[[axis]]\nfield = \"rate_deg_s\"\nrange = [0.0, 1.0]\nsteps = 4294967295",
+                "`steps` = 4294967295: at most 100000",
+            ),
+            ("[[axis]]\nfield = \"attitude\"\nsky_grid = 4294967295", "`sky_grid` = 4294967295: at most 100000"),
+            (
+                "repeats = 9223372036854775807\n[[axis]]\nfield = \"rate_deg_s\"\nvalues = [0.0, 1.0, 2.0]",
+                "more than 2^64 runs",
+            ),
+            ("repeats = 2000000000\n[[axis]]\nfield = \"rate_deg_s\"\nvalues = [0.0]", "over the limit of 1000000000"),
+            ("sample = \"random\"\nruns = 1000000001", "over the limit of 1000000000"),
+        ] {
+            let e = format!("{:#}", plan(text).unwrap_err());
+            assert!(e.contains(want), "{text}: {e}");
+        }
+    }
+
+    #[test]
+    fn a_bad_base_is_blamed_on_the_base_with_what_would_be_right() {
+        let text = "[base]\nattitude = \"upside_down\"\n[[axis]]\nfield = \"rate_deg_s\"\nvalues = [0.0]";
+        let e = format!("{:#}", plan(text).unwrap_err());
+        assert!(e.contains("campaign `base`") && !e.contains("axis 1"), "{e}");
+        assert!(e.contains("\"upside_down\"") && e.contains("\"random\" or a table"), "{e}");
+        let big = "[base.model.camera]\nwidth_px = 100000\nheight_px = 100000\n[[axis]]\nfield = \"rate_deg_s\"\nvalues = [0.0]";
+        let e = format!("{:#}", plan(big).unwrap_err());
+        assert!(e.contains("campaign `base`") && e.contains("at most 67108864 pixels"), "{e}");
     }
 
     #[test]

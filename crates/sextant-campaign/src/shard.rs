@@ -47,23 +47,29 @@ impl Shard {
         Shard::new(i, n)
     }
 
-    /// The shard an array job's environment names, if any: Slurm job arrays
-    /// (`SLURM_ARRAY_TASK_ID` − `SLURM_ARRAY_TASK_MIN` of `SLURM_ARRAY_TASK_COUNT`), or a
-    /// Kubernetes Indexed Job (`JOB_COMPLETION_INDEX` of `shards`, which Kubernetes does not
-    /// export: give it as `--shards`). `shards`, when given, must agree with Slurm's count.
+    /// The shard an array job's environment names, if any:
+    /// - a Slurm job array with `shards` N given (`--shards N`, what `campaigns/slurm.sbatch`
+    ///   does): shard `SLURM_ARRAY_TASK_ID` of N, so a retry of some tasks (`--array=3,17`, a
+    ///   smaller array) runs the same shards as the first submission did;
+    /// - a Slurm job array without it: `SLURM_ARRAY_TASK_ID` − `SLURM_ARRAY_TASK_MIN` of
+    ///   `SLURM_ARRAY_TASK_COUNT` (right for a first, whole submission only);
+    /// - a Kubernetes Indexed Job: `JOB_COMPLETION_INDEX` of `shards` (Kubernetes does not export
+    ///   the count: give it as `--shards`).
     pub fn from_env(env: &dyn Fn(&str) -> Option<String>, shards: Option<u64>) -> Result<Option<Shard>> {
         let num = |k: &str| -> Result<Option<u64>> {
             env(k).map(|v| v.trim().parse::<u64>().map_err(|_| anyhow!("{k}={v}: not a whole number"))).transpose()
         };
+        if let (Some(id), Some(n)) = (num("SLURM_ARRAY_TASK_ID")?, shards) {
+            return Shard::new(id, n)
+                .with_context(|| {
+                    format!("SLURM_ARRAY_TASK_ID={id} with --shards {n} (task ids are shard indices 0..{n})")
+                })
+                .map(Some);
+        }
         if let Some(id) = num("SLURM_ARRAY_TASK_ID")? {
             let count = num("SLURM_ARRAY_TASK_COUNT")?
                 .ok_or_else(|| anyhow!("SLURM_ARRAY_TASK_ID is set but SLURM_ARRAY_TASK_COUNT is not"))?;
             let min = num("SLURM_ARRAY_TASK_MIN")?.unwrap_or(0);
-            if let Some(n) = shards {
-                if n != count {
-                    bail!("--shards {n} disagrees with SLURM_ARRAY_TASK_COUNT={count}");
-                }
-            }
             let index =
                 id.checked_sub(min).ok_or_else(|| anyhow!("SLURM_ARRAY_TASK_ID={id} < SLURM_ARRAY_TASK_MIN={min}"))?;
             return Shard::new(index, count)
@@ -275,9 +281,39 @@ pub struct MergeSummary {
     pub report: PathBuf,
 }
 
+/// The parts still to come before `dir` can be merged: `None` when every shard's part is there
+/// (merge it), else a sentence naming how many are missing, e.g. `2 of 100 parts missing:
+/// shards 3/100, 17/100`. Parts appear whole (written to a temporary name, then renamed), so a
+/// job array's last task to finish sees them all: `sextant campaign merge --if-complete`.
+pub fn parts_missing(dir: &Path) -> Result<Option<String>> {
+    match merge_inputs(dir) {
+        Ok(_) => Ok(None),
+        Err(e) if e.downcast_ref::<PartsMissing>().is_some() => Ok(Some(e.to_string())),
+        Err(e) => Err(e),
+    }
+}
+
+/// The error of a merge with parts still missing (see [`parts_missing`]).
+#[derive(Debug)]
+struct PartsMissing(String);
+
+impl std::fmt::Display for PartsMissing {
+    fn fmt(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for PartsMissing {}
+
 /// Merge the parts in `dir`: every index of the campaign present exactly once, from parts of one
 /// shard count; writes `campaign.parquet`, `report.md` and its figures.
 pub fn merge(dir: &Path) -> Result<MergeSummary> {
+    let (plan, parts) = merge_inputs(dir)?;
+    merge_parts(dir, &plan, &parts)
+}
+
+/// The campaign of `dir` and its parts, sorted by index; an error naming what is missing or mixed.
+fn merge_inputs(dir: &Path) -> Result<(Plan, Vec<(Shard, PathBuf)>)> {
     let conf = dir.join("campaign.toml");
     let text = std::fs::read_to_string(&conf)
         .with_context(|| format!("reading {} (is {} a campaign directory?)", conf.display(), dir.display()))?;
@@ -298,11 +334,12 @@ pub fn merge(dir: &Path) -> Result<MergeSummary> {
     }
     parts.sort_by_key(|(s, _)| (s.count, s.index));
     let Some(&(first, _)) = parts.first() else {
-        bail!(
+        return Err(PartsMissing(format!(
             "{}: no parts (run the shards first: sextant campaign CONFIG --out {} --shard I/N)",
             parts_dir.display(),
             dir.display()
-        );
+        ))
+        .into());
     };
     if let Some((other, p)) = parts.iter().find(|(s, _)| s.count != first.count) {
         bail!(
@@ -316,23 +353,29 @@ pub fn merge(dir: &Path) -> Result<MergeSummary> {
     let missing: Vec<u64> = (0..first.count).filter(|i| !parts.iter().any(|(s, _)| s.index == *i)).collect();
     if !missing.is_empty() {
         let list: Vec<String> = missing.iter().take(20).map(|i| format!("{i}/{}", first.count)).collect();
-        bail!(
+        return Err(PartsMissing(format!(
             "{} of {} parts missing: shard{} {}{} (run each with --shard I/N)",
             missing.len(),
             first.count,
             if missing.len() == 1 { "" } else { "s" },
             list.join(", "),
             if missing.len() > 20 { ", ..." } else { "" }
-        );
+        ))
+        .into());
     }
+    Ok((plan, parts))
+}
+
+fn merge_parts(dir: &Path, plan: &Plan, parts: &[(Shard, PathBuf)]) -> Result<MergeSummary> {
+    let first = parts[0].0;
     let runs = plan.runs();
     let n = first.count;
     // The merged order is round robin over the parts (index i is row i / N of part i mod N), so
     // the merge streams: one batch per part in memory, about a row group in all.
     let batch_rows = (table::ROW_GROUP_ROWS / n as usize).clamp(16, 8192);
-    let layout = layout(&plan)?;
+    let layout = layout(plan)?;
     let mut readers = Vec::with_capacity(parts.len());
-    for (shard, path) in &parts {
+    for (shard, path) in parts {
         let r = table::TableReader::open(path, batch_rows)?;
         if r.meta(keys::CAMPAIGN_HASH) != Some(plan.hash()) {
             bail!(
@@ -363,7 +406,7 @@ pub fn merge(dir: &Path) -> Result<MergeSummary> {
     let metadata =
         vec![(keys::CAMPAIGN_HASH.to_string(), plan.hash().to_string()), (keys::RUNS.to_string(), runs.to_string())];
     let mut writer = TableWriter::create(&table_path, layout.schema(), metadata)?;
-    let mut report = Report::new(&plan);
+    let mut report = Report::new(plan);
     let mut start = 0u64;
     while start < runs {
         let end = (start + table::ROW_GROUP_ROWS as u64).min(runs);

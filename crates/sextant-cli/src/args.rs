@@ -3,6 +3,15 @@
 use clap::{Args, Parser, Subcommand};
 use std::path::PathBuf;
 
+/// A number flag: any finite `f64` (`nan` and `inf` are refused with the value named).
+fn finite_f64(s: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(v) if v.is_finite() => Ok(v),
+        Ok(v) => Err(format!("{v} is not a finite number")),
+        Err(_) => Err(format!("'{s}' is not a number")),
+    }
+}
+
 /// Sextant: a star-tracker simulator and centroiding workbench.
 #[derive(Debug, Parser)]
 #[command(name = "sextant", version, about, long_about = None)]
@@ -66,7 +75,9 @@ pub struct CampaignArgs {
     /// whole campaign runs here and is merged.
     #[arg(long, value_name = "I/N")]
     pub shard: Option<String>,
-    /// The number of shards, for a Kubernetes Indexed Job (JOB_COMPLETION_INDEX gives I).
+    /// The number of shards N: with a Slurm job array, task id I runs shard I/N (so a retry of
+    /// some task ids runs the same shards); with a Kubernetes Indexed Job, JOB_COMPLETION_INDEX
+    /// gives I.
     #[arg(long, value_name = "N")]
     pub shards: Option<u64>,
     /// Worker threads (results do not depend on it) [default: SLURM_CPUS_PER_TASK, else all cores].
@@ -86,6 +97,10 @@ pub enum CampaignCommand {
         /// The campaign's output directory.
         #[arg(value_name = "DIR")]
         dir: PathBuf,
+        /// Merge only when every shard's part is there; otherwise say which are missing and exit
+        /// 0 (each task of a job array runs this after its shard: the last to finish merges).
+        #[arg(long)]
+        if_complete: bool,
     },
 }
 
@@ -143,10 +158,10 @@ pub struct RecordArgs {
     #[arg(long, default_value_t = 0)]
     pub split_size_mb: u64,
     /// Start a new file every S seconds.
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, value_parser = finite_f64, default_value_t = 0.0)]
     pub split_duration_s: f64,
     /// Stop after S seconds (default: at Ctrl-C).
-    #[arg(long)]
+    #[arg(long, value_parser = finite_f64)]
     pub duration: Option<f64>,
 }
 
@@ -157,7 +172,7 @@ pub struct PlayArgs {
     #[arg(value_name = "BAG.mcap")]
     pub bag: PathBuf,
     /// Speed factor.
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, value_parser = finite_f64, default_value_t = 1.0)]
     pub rate: f64,
     /// Start over at the end, until Ctrl-C.
     #[arg(long = "loop")]
@@ -166,10 +181,10 @@ pub struct PlayArgs {
     #[arg(long, value_delimiter = ',')]
     pub topics: Vec<String>,
     /// Skip the first S seconds of the bag.
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, value_parser = finite_f64, default_value_t = 0.0)]
     pub start: f64,
     /// Play D seconds of the bag.
-    #[arg(long)]
+    #[arg(long, value_parser = finite_f64)]
     pub duration: Option<f64>,
 }
 
@@ -183,13 +198,13 @@ pub struct SolveArgs {
     pub frame: Option<PathBuf>,
     /// Horizontal field of view of an unknown camera, degrees, known to ±10 % (a lens's nominal
     /// value). Without it (and without --camera) 5..40° is searched.
-    #[arg(long, value_name = "DEG", conflicts_with = "camera")]
+    #[arg(long, value_parser = finite_f64, value_name = "DEG", conflicts_with = "camera")]
     pub fov_deg: Option<f64>,
     /// A CSV of pixel centroids with header `x_px,y_px` (optional third column `flux`).
     #[arg(long, value_name = "STARS.csv", conflicts_with = "benchmark")]
     pub stars: Option<PathBuf>,
     /// Centroid standard deviation assumed for `--stars`, pixels.
-    #[arg(long, default_value_t = 0.05)]
+    #[arg(long, value_parser = finite_f64, default_value_t = 0.05)]
     pub sigma_px: f64,
     /// Run N seeded random attitudes through render, detect, identify, attitude.
     #[arg(long, value_name = "N")]
@@ -210,8 +225,9 @@ pub struct SolveArgs {
     /// With --rate-deg-s: the output directory.
     #[arg(long, value_name = "DIR", default_value = "out/rate_sweep")]
     pub sweep_out: PathBuf,
-    /// Benchmark: false stars (bright, at random pixels) added to every frame's star list.
-    #[arg(long, default_value_t = 0, requires = "benchmark")]
+    /// Benchmark: false stars (bright, at random pixels) added to every frame's star list, at
+    /// most 10000 (identification looks at the brightest 1000 detections).
+    #[arg(long, default_value_t = 0, requires = "benchmark", value_parser = clap::value_parser!(u32).range(..=10_000))]
     pub false_stars: u32,
     /// TOML FrameModel (as for `sextant render`, which writes its `camera.toml`) [default for
     /// --stars and --benchmark: the AST-INPE-like camera].
@@ -221,13 +237,13 @@ pub struct SolveArgs {
     #[arg(long, value_name = "FILE", conflicts_with = "synthetic_catalog")]
     pub catalog: Option<PathBuf>,
     /// Catalog epoch, Julian years.
-    #[arg(long, default_value_t = 1991.25)]
+    #[arg(long, value_parser = finite_f64, default_value_t = 1991.25)]
     pub catalog_epoch: f64,
     /// Use the synthetic sky of `sextant render --synthetic-catalog`.
     #[arg(long)]
     pub synthetic_catalog: bool,
     /// Observation epoch, Julian years.
-    #[arg(long, default_value_t = 2026.0)]
+    #[arg(long, value_parser = finite_f64, default_value_t = 2026.0)]
     pub epoch: f64,
     /// Identification database (known cameras; for an IMAGE without --camera: a directory that
     /// keeps one database per searched field): loaded when the file exists, else built and saved there.
@@ -269,7 +285,7 @@ pub struct CalibrateArgs {
     #[arg(long, default_value = "camera.toml")]
     pub out: PathBuf,
     /// Horizontal field of view, degrees, known to ±10 % (default: 5..40° searched).
-    #[arg(long, value_name = "DEG")]
+    #[arg(long, value_parser = finite_f64, value_name = "DEG")]
     pub fov_deg: Option<f64>,
     /// Directory keeping the identification databases (see `solve --database`).
     #[arg(long, value_name = "DIR")]
@@ -278,10 +294,10 @@ pub struct CalibrateArgs {
     #[arg(long, value_name = "FILE")]
     pub catalog: Option<PathBuf>,
     /// Catalog epoch, Julian years.
-    #[arg(long, default_value_t = 1991.25)]
+    #[arg(long, value_parser = finite_f64, default_value_t = 1991.25)]
     pub catalog_epoch: f64,
     /// Observation epoch, Julian years.
-    #[arg(long, default_value_t = 2026.0)]
+    #[arg(long, value_parser = finite_f64, default_value_t = 2026.0)]
     pub epoch: f64,
     /// Centroiding algorithm.
     #[arg(long, default_value = "gauss_fit")]
@@ -292,13 +308,13 @@ pub struct CalibrateArgs {
 #[derive(Debug, Args)]
 pub struct RenderArgs {
     /// Boresight right ascension, degrees.
-    #[arg(long)]
+    #[arg(long, value_parser = finite_f64)]
     pub ra: f64,
     /// Boresight declination, degrees.
-    #[arg(long)]
+    #[arg(long, value_parser = finite_f64)]
     pub dec: f64,
     /// Roll about the boresight, degrees (0: image up is celestial north).
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, value_parser = finite_f64, default_value_t = 0.0)]
     pub roll: f64,
     /// TOML FrameModel: camera, PSF, sensor, effects, exposure (docs/frames.md) [default: the
     /// AST-INPE-like camera].
@@ -308,17 +324,17 @@ pub struct RenderArgs {
     #[arg(long, value_name = "FILE", conflicts_with = "synthetic_catalog")]
     pub catalog: Option<PathBuf>,
     /// Catalog epoch, Julian years (Hipparcos: 1991.25).
-    #[arg(long, default_value_t = 1991.25)]
+    #[arg(long, value_parser = finite_f64, default_value_t = 1991.25)]
     pub catalog_epoch: f64,
     /// Use a synthetic sky (uniform, real-sky magnitude counts; no real stars) instead of a
     /// catalog file.
     #[arg(long)]
     pub synthetic_catalog: bool,
     /// Observation epoch, Julian years (proper motion is propagated to it).
-    #[arg(long, default_value_t = 2026.0)]
+    #[arg(long, value_parser = finite_f64, default_value_t = 2026.0)]
     pub epoch: f64,
     /// Faintest magnitude rendered.
-    #[arg(long, default_value_t = 7.5)]
+    #[arg(long, value_parser = finite_f64, default_value_t = 7.5)]
     pub mag_limit: f64,
     /// Angular rate of the sensor, rad/s in the sensor frame, `X,Y,Z` (motion smear).
     #[arg(long, value_name = "X,Y,Z", default_value = "0,0,0")]
@@ -349,8 +365,9 @@ pub struct MonteCarloArgs {
     /// Algorithms: a list of names (or paper labels ALG-1..ALG-6), or `all` [default: all].
     #[arg(long, value_name = "LIST")]
     pub algorithms: Option<String>,
-    /// Seed of every random stream [default: 1].
-    #[arg(long)]
+    /// Seed of every random stream, 0 to 2⁶³−1 (the effective config is written as TOML, whose
+    /// integers are signed 64-bit) [default: 1].
+    #[arg(long, value_parser = clap::value_parser!(u64).range(..=i64::MAX as u64))]
     pub seed: Option<u64>,
     /// Worker threads (results do not depend on it) [default: all cores].
     #[arg(long)]
@@ -377,7 +394,7 @@ pub struct MonteCarloArgs {
     #[arg(long, value_name = "PX", help_heading = "Model")]
     pub window_size: Option<usize>,
     /// PSF standard deviation, pixels [default: 0.663].
-    #[arg(long, value_name = "PX", help_heading = "Model")]
+    #[arg(long, value_parser = finite_f64, value_name = "PX", help_heading = "Model")]
     pub psf_sigma: Option<f64>,
     /// Sub-grid per pixel for the synthetic PSF [default: 10].
     #[arg(long, value_name = "N", help_heading = "Model", conflicts_with = "exact_psf")]
@@ -386,35 +403,35 @@ pub struct MonteCarloArgs {
     #[arg(long, help_heading = "Model")]
     pub exact_psf: bool,
     /// Magnitude-0 star signal, DN [default: 10046.34].
-    #[arg(long, value_name = "DN", help_heading = "Model")]
+    #[arg(long, value_parser = finite_f64, value_name = "DN", help_heading = "Model")]
     pub a_ref: Option<f64>,
     /// Electrons per DN [default: 100].
-    #[arg(long, value_name = "E", help_heading = "Model")]
+    #[arg(long, value_parser = finite_f64, value_name = "E", help_heading = "Model")]
     pub gain: Option<f64>,
     /// Background level, DN [default: 56.84].
-    #[arg(long, value_name = "DN", help_heading = "Model")]
+    #[arg(long, value_parser = finite_f64, value_name = "DN", help_heading = "Model")]
     pub background: Option<f64>,
     /// Add shot noise to the background.
     #[arg(long, help_heading = "Model")]
     pub background_shot_noise: bool,
     /// Read noise, electrons rms [default: 108].
-    #[arg(long, value_name = "E", help_heading = "Model")]
+    #[arg(long, value_parser = finite_f64, value_name = "E", help_heading = "Model")]
     pub read_noise: Option<f64>,
     /// ADC resolution, bits [default: 10].
     #[arg(long, value_name = "BITS", help_heading = "Model")]
     pub bits: Option<u32>,
 
     /// Threshold T = b + k sigma of ALG-1/5 [default: 3.5].
-    #[arg(long, value_name = "K", help_heading = "Algorithms")]
+    #[arg(long, value_parser = finite_f64, value_name = "K", help_heading = "Algorithms")]
     pub threshold_k: Option<f64>,
     /// ALG-3 weight width, pixels [default: 0.7].
-    #[arg(long, value_name = "PX", help_heading = "Algorithms")]
+    #[arg(long, value_parser = finite_f64, value_name = "PX", help_heading = "Algorithms")]
     pub iwcog_sigma: Option<f64>,
     /// ALG-3 iterations [default: 10].
     #[arg(long, value_name = "N", help_heading = "Algorithms")]
     pub iwcog_iterations: Option<u32>,
     /// ALG-4/5 exponent q [default: 2].
-    #[arg(long, value_name = "Q", help_heading = "Algorithms")]
+    #[arg(long, value_parser = finite_f64, value_name = "Q", help_heading = "Algorithms")]
     pub iwc_q: Option<f64>,
     /// ALG-4: weigh negative I' as zero instead of |I'|^q.
     #[arg(long, help_heading = "Algorithms")]

@@ -15,7 +15,13 @@ fn threads(a: &CampaignArgs) -> usize {
 }
 
 pub fn run(a: &CampaignArgs) -> Result<()> {
-    if let Some(CampaignCommand::Merge { dir }) = &a.command {
+    if let Some(CampaignCommand::Merge { dir, if_complete }) = &a.command {
+        if *if_complete {
+            if let Some(missing) = sextant_campaign::shard::parts_missing(dir)? {
+                println!("not merged yet: {missing}");
+                return Ok(());
+            }
+        }
         return merge_dir(dir);
     }
     let Some(config) = &a.config else {
@@ -35,7 +41,8 @@ pub fn run(a: &CampaignArgs) -> Result<()> {
     };
     if a.shards.is_some() && shard.is_none() {
         anyhow::bail!(
-            "--shards N needs the shard's index: --shard I/N, or JOB_COMPLETION_INDEX (a Kubernetes Indexed Job)"
+            "--shards N needs the shard's index: --shard I/N, SLURM_ARRAY_TASK_ID (a Slurm job array) or \
+             JOB_COMPLETION_INDEX (a Kubernetes Indexed Job)"
         );
     }
     if a.dry_run {

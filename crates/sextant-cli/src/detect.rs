@@ -1,7 +1,6 @@
 //! `sextant detect`: detection and centroiding only, on any image, one CSV per image.
 
 use crate::args::DetectArgs;
-use crate::imageio::{read_image, LoadedImage};
 use crate::render::load_model;
 use anyhow::{bail, Context, Result};
 use sextant_core::camera::Camera;
@@ -9,6 +8,7 @@ use sextant_core::instrument::InstrumentModel;
 use sextant_core::measure::centroid::AlgorithmId;
 use sextant_core::measure::characterise::characterise;
 use sextant_core::measure::detect::{detect, Detection, DetectionConfig};
+use sextant_pipeline::imageio::{read_image, LoadedImage};
 use std::fmt::Write as _;
 use std::path::Path;
 use std::time::Instant;

@@ -10,7 +10,7 @@
 
 use crate::args::EvalArgs;
 use crate::plot;
-use anyhow::{Context, Result};
+use anyhow::{bail, Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use sextant_core::measure::centroid::AlgorithmId;
 use sextant_core::measure::crlb::crlb;
@@ -122,6 +122,19 @@ pub fn run(a: &EvalArgs) -> Result<()> {
     }
     if replay.refused > replay.first_refusals.len() as u64 {
         eprintln!("warning: {} frame/algorithm pairs refused in all", replay.refused);
+    }
+    // Nothing scored is a failure, not a report of 0/0 (an image encoding the chain cannot read,
+    // frames of another size than the camera's).
+    if replay.refused >= (n * algorithms.len()) as u64 {
+        let first = replay
+            .first_refusals
+            .first()
+            .map(|(fi, alg, reason)| format!("frame {fi} ({}): {reason}", alg.name()))
+            .unwrap_or_default();
+        bail!(
+            "{}: every one of the {n} frames was refused, nothing to score; the first refusal: {first}",
+            a.bag.display()
+        );
     }
     #[cfg(feature = "rerun")]
     if let (Some(r), Some(rrd)) = (rerun, &a.rerun) {

@@ -11,7 +11,6 @@
 //! removed from the detections, and its field searched within ±2 %.
 
 use crate::args::SolveArgs;
-use crate::imageio::read_image;
 use crate::render::{load_catalog, load_model};
 use anyhow::{bail, Context, Result};
 use sextant_core::catalog::Catalog;
@@ -23,6 +22,7 @@ use sextant_core::measure::identify::{
     lost_in_space_fields, Database, FieldSearch, FieldSolution, IdentifyConfig, PixelObservation,
 };
 use sextant_core::sim::frame::FrameModel;
+use sextant_pipeline::imageio::read_image;
 use std::path::Path;
 use std::time::Instant;
 

@@ -11,7 +11,6 @@ mod campaign;
 mod detect;
 mod eval;
 mod field;
-mod imageio;
 mod montecarlo;
 mod plot;
 mod render;

@@ -16,29 +16,46 @@ use std::time::Instant;
 /// Header of `results.csv` (a stable interface: scripts read it).
 pub const RESULTS_HEADER: &str = "algorithm,paper_label,magnitude,runs,valid,centroid_err_mean_px,centroid_err_rms_px,centroid_err_p95_px,mag_err_mean,mag_err_std,crlb_rms_px,seed";
 
-/// Parse `1,2,3` or `START:STOP:STEP`.
+/// Parse magnitudes: `1,2,3` or `START:STOP:STEP`.
 pub fn parse_mags(s: &str) -> Result<Vec<f64>> {
+    parse_values(s, "magnitude", "0:7:0.2")
+}
+
+/// Parse `1,2,3` or `START:STOP:STEP` (inclusive of STOP) of `what` (a word for the errors,
+/// such as "magnitude" or "rate"); `example` is a valid range shown when the text is not one.
+pub fn parse_values(s: &str, what: &str, example: &str) -> Result<Vec<f64>> {
     let s = s.trim();
     if s.contains(':') {
         let parts: Vec<&str> = s.split(':').collect();
         if parts.len() != 3 {
-            bail!("magnitude range '{s}' must be START:STOP:STEP, e.g. 0:7:0.2");
+            bail!("{what} range '{s}' must be START:STOP:STEP, e.g. {example}");
         }
-        let num = |p: &str| {
-            p.trim().parse::<f64>().with_context(|| format!("'{p}' in magnitude range '{s}' is not a number"))
+        let num = |p: &str| match p.trim().parse::<f64>() {
+            Ok(v) if v.is_finite() => Ok(v),
+            _ => bail!("'{p}' in {what} range '{s}' is not a finite number (START:STOP:STEP, e.g. {example})"),
         };
-        Ok(magnitude_range(num(parts[0])?, num(parts[1])?, num(parts[2])?)?)
+        let (start, stop, step) = (num(parts[0])?, num(parts[1])?, num(parts[2])?);
+        if !(step > 0.0) {
+            bail!("{what} range '{s}': the step (the third number) must be above 0, e.g. {example}");
+        }
+        if stop < start {
+            bail!("{what} range '{s}': STOP ({stop}) is below START ({start}); e.g. {example}");
+        }
+        magnitude_range(start, stop, step).map_err(|e| anyhow::anyhow!("{what} range '{s}': {e}"))
     } else {
-        let mags: Vec<f64> = s
+        let values: Vec<f64> = s
             .split(',')
             .map(str::trim)
             .filter(|p| !p.is_empty())
-            .map(|p| p.parse::<f64>().with_context(|| format!("magnitude '{p}' is not a number")))
+            .map(|p| match p.parse::<f64>() {
+                Ok(v) if v.is_finite() => Ok(v),
+                _ => bail!("{what} '{p}' is not a finite number"),
+            })
             .collect::<Result<_>>()?;
-        if mags.is_empty() {
-            bail!("no magnitudes in '{s}'; give a list like 1,2,3 or a range like 0:7:0.2");
+        if values.is_empty() {
+            bail!("no {what}s in '{s}'; give a list like 1,2,3 or a range like {example}");
         }
-        Ok(mags)
+        Ok(values)
     }
 }
 
@@ -47,7 +64,9 @@ pub fn build_config(a: &MonteCarloArgs) -> Result<MonteCarloConfig> {
     let mut cfg = match &a.config {
         Some(path) => {
             let text = std::fs::read_to_string(path).with_context(|| format!("reading config {}", path.display()))?;
-            toml::from_str::<MonteCarloConfig>(&text).with_context(|| format!("parsing config {}", path.display()))?
+            toml::from_str::<MonteCarloConfig>(&text)
+                .map_err(sextant_pipeline::toml_error)
+                .with_context(|| format!("parsing config {}", path.display()))?
         }
         None => MonteCarloConfig::default(),
     };
@@ -463,8 +482,19 @@ mod tests {
         assert_eq!(parse_mags("1,2,3").unwrap(), vec![1.0, 2.0, 3.0]);
         assert_eq!(parse_mags("0:1:0.5").unwrap(), vec![0.0, 0.5, 1.0]);
         assert_eq!(parse_mags("-1:0:1").unwrap(), vec![-1.0, 0.0]);
-        for bad in ["", "1,x", "0:7", "0:7:0", "7:0:1", "a:b:c"] {
+        for bad in ["", "1,x", "0:7", "0:7:0", "7:0:1", "a:b:c", "nan", "0:inf:1", "0:1e12:1e-9"] {
             assert!(parse_mags(bad).is_err(), "{bad}");
         }
+    }
+
+    /// Issue 31: a zero step of `--rate-deg-s` used to be called a "magnitude range step".
+    #[test]
+    fn a_range_error_names_its_quantity_and_what_would_be_right() {
+        let e = parse_values("0:5:0", "rate", "0:5:1").unwrap_err().to_string();
+        assert_eq!(e, "rate range '0:5:0': the step (the third number) must be above 0, e.g. 0:5:1");
+        let e = parse_values("5:0:1", "rate", "0:5:1").unwrap_err().to_string();
+        assert!(e.contains("STOP (0) is below START (5)"), "{e}");
+        let e = parse_values("0:1e12:1e-9", "rate", "0:5:1").unwrap_err().to_string();
+        assert!(e.starts_with("rate range '0:1e12:1e-9': ") && e.contains("at most 100000"), "{e}");
     }
 }

@@ -138,14 +138,14 @@ fn benchmark(
         let t1 = Instant::now();
         let mut obs = observations(&frame, model, algorithm)?;
         let t2 = Instant::now();
+        // As bright as the brightest real star, so it enters every pattern query.
+        let flux = obs.iter().map(|o| o.flux).fold(1.0, f64::max);
         for _ in 0..a.false_stars {
             let uv = [
                 rng.random::<f64>() * f64::from(model.camera.width_px - 1),
                 rng.random::<f64>() * f64::from(model.camera.height_px - 1),
             ];
             let d = model.camera.unproject(uv)?;
-            // As bright as the brightest real star, so it enters every pattern query.
-            let flux = obs.iter().map(|o| o.flux).fold(1.0, f64::max);
             obs.push(Observed {
                 direction_sensor: d.into_inner(),
                 sigma_rad: 0.05 / model.camera.focal_length_px(),
@@ -481,7 +481,7 @@ pub fn run(a: &SolveArgs) -> Result<()> {
     let db = database(a, &catalog, &model)?;
     if let Some(n) = a.benchmark {
         if let Some(rates) = &a.rate_deg_s {
-            let rates = crate::montecarlo::parse_mags(rates).context("--rate-deg-s")?;
+            let rates = crate::montecarlo::parse_values(rates, "rate", "0:5:1").context("--rate-deg-s")?;
             if let Some(bad) = rates.iter().find(|r| !(r.is_finite() && (0.0..=90.0).contains(*r))) {
                 bail!("--rate-deg-s {bad}: rates must be 0 to 90 deg/s");
             }

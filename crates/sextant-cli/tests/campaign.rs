@@ -54,23 +54,35 @@ fn whole(tmp: &Path) -> Vec<u8> {
 fn the_slurm_script_and_the_kubernetes_job_give_the_one_process_table() {
     let tmp = tempfile::tempdir().unwrap();
     let one = whole(tmp.path());
-    // Slurm: the shipped batch script, as sbatch would run it for tasks 1..3 (--array=1-3).
+    // Slurm: the shipped batch script, as sbatch runs it for `--array=0-2 ... 3`, but task 1
+    // first fails (killed) and is retried alone, as `--array=1` (a one-task array: task id 1,
+    // SLURM_ARRAY_TASK_MIN=1, SLURM_ARRAY_TASK_COUNT=1). The last task to finish merges.
     let slurm = tmp.path().join("slurm");
-    for id in [3, 1, 2] {
-        let text = ok(Command::new("bash")
+    let task = |id: u32, min: u32, count: u32| {
+        ok(Command::new("bash")
             .current_dir(repo())
             .arg("campaigns/slurm.sbatch")
             .arg(CONFIG)
             .arg(&slurm)
+            .arg("3")
             .env("SEXTANT", env!("CARGO_BIN_EXE_sextant"))
             .env("SLURM_ARRAY_TASK_ID", id.to_string())
-            .env("SLURM_ARRAY_TASK_MIN", "1")
-            .env("SLURM_ARRAY_TASK_COUNT", "3")
-            .env("SLURM_CPUS_PER_TASK", "1"));
-        assert!(text.contains(&format!("shard {}/3: 8 frames in", id - 1)) && text.contains("on 1 thread:"), "{text}");
+            .env("SLURM_ARRAY_TASK_MIN", min.to_string())
+            .env("SLURM_ARRAY_TASK_COUNT", count.to_string())
+            .env("SLURM_CPUS_PER_TASK", "1"))
+    };
+    for (id, missing) in [(2, "2 of 3 parts missing: shards 0/3, 1/3"), (0, "1 of 3 parts missing: shard 1/3")] {
+        let text = task(id, 0, 3);
+        assert!(text.contains(&format!("shard {id}/3: 8 frames in")) && text.contains("on 1 thread:"), "{text}");
+        assert!(text.contains(&format!("not merged yet: {missing}")), "{text}");
     }
-    ok(sextant().args(["campaign", "merge"]).arg(&slurm));
+    let text = task(1, 1, 1);
+    assert!(text.contains("shard 1/3: 8 frames in") && text.contains("merged 24 runs from 3 parts"), "{text}");
     assert!(merged(&slurm) == one, "the Slurm array's table differs");
+    // A retry of a task whose part is complete skips it and merges again (same bytes).
+    let text = task(2, 2, 1);
+    assert!(text.contains("is complete (8 runs): skipped") && text.contains("merged 24 runs"), "{text}");
+    assert!(merged(&slurm) == one, "the Slurm array's table differs after a second merge");
     // Kubernetes: the manifest's command, once per completion index.
     let yaml = std::fs::read_to_string(repo().join("campaigns/k8s-indexed-job.yaml")).unwrap();
     let job: serde_yaml::Value = serde_yaml::from_str(&yaml).unwrap();

@@ -108,7 +108,7 @@ fn bad_input_gets_a_clear_error() {
     let cases: &[(&[&str], &str)] = &[
         (&["montecarlo", "--algorithms", "centroid", "--out", d], "valid names: cog_threshold, cog"),
         (&["montecarlo", "--mags", "0:7", "--out", d], "START:STOP:STEP"),
-        (&["montecarlo", "--mags", "1,x", "--out", d], "'x' is not a number"),
+        (&["montecarlo", "--mags", "1,x", "--out", d], "magnitude 'x' is not a finite number"),
         (&["montecarlo", "--runs", "0", "--out", d], "montecarlo.runs"),
         (&["montecarlo", "--psf-sigma", "-1", "--out", d], "psf.sigma_px"),
         (&["montecarlo", "--bits", "40", "--out", d], "adc_bits"),
@@ -699,4 +699,64 @@ fn eval_memory_does_not_grow_with_the_bag() {
     }
     eprintln!("peak resident memory: {:.0} MB for 40 frames, {:.0} MB for 200", peaks[0], peaks[1]);
     assert!(peaks[1] < peaks[0] + 100.0, "peak memory grew with the bag: {peaks:?} MB");
+}
+
+/// Issue 31: a bag of frames the chain cannot read used to exit 0 with 0/0 solved, and a bag
+/// whose one chunk was damaged said only "no sensor_msgs/msg/Image frames".
+#[test]
+fn eval_refuses_unreadable_frames_and_names_a_damaged_chunk() {
+    use sextant_bag::{BagWriter, Compression, Qos, WriterOptions};
+    use sextant_msgs::builtin_interfaces::Time;
+    use sextant_msgs::sensor_msgs::Image;
+    use sextant_msgs::std_msgs::Header;
+    let dir = tempfile::tempdir().expect("tempdir");
+    let qos = Qos { reliable: true, transient_local: false, depth: 10 };
+    let write = |path: &Path, encoding: &str, bytes_per_px: u32| {
+        let mut w = BagWriter::create(path, &WriterOptions { compression: Compression::Zstd, chunk_size: 4 << 20 })
+            .expect("bag");
+        w.add_topic::<Image>("/star_tracker/image", qos).expect("topic");
+        for k in 0..3 {
+            let img = Image {
+                header: Header { stamp: Time { sec: k, nanosec: 0 }, frame_id: "star_tracker".into() },
+                height: 16,
+                width: 16,
+                encoding: encoding.into(),
+                is_bigendian: 0,
+                step: 16 * bytes_per_px,
+                data: vec![7; (16 * 16 * bytes_per_px) as usize],
+            };
+            w.write("/star_tracker/image", qos, k as u64 * 1_000_000_000, &img).expect("write");
+        }
+        w.finish().expect("finish");
+    };
+    let rgb = dir.path().join("rgb.mcap");
+    write(&rgb, "rgb8", 3);
+    let out = dir.path().join("eval");
+    let o =
+        sextant(&["eval", rgb.to_str().expect("utf-8"), "--algorithms", "cog", "--out", out.to_str().expect("utf-8")]);
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(e.contains("every one of the 3 frames was refused") && e.contains("'rgb8' is not supported"), "{e}");
+    // Flip four bits in the middle of the one chunk: the chunk's CRC fails, and the error says so.
+    let mono = dir.path().join("mono.mcap");
+    write(&mono, "mono16", 2);
+    let mut bytes = std::fs::read(&mono).expect("read");
+    // The records after the 8-byte magic: opcode, u64 length, body; the chunk's opcode is 0x06.
+    let mut pos = 8;
+    let chunk = loop {
+        let len = u64::from_le_bytes(bytes[pos + 1..pos + 9].try_into().expect("8 bytes")) as usize;
+        if bytes[pos] == 0x06 {
+            break (pos + 9, len);
+        }
+        pos += 9 + len;
+    };
+    let mid = chunk.0 + chunk.1 / 2;
+    for k in 0..4 {
+        bytes[mid + 7 * k] ^= 0x10;
+    }
+    std::fs::write(&mono, &bytes).expect("write");
+    let o = sextant(&["eval", mono.to_str().expect("utf-8"), "--out", out.to_str().expect("utf-8")]);
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(e.contains("no sensor_msgs/msg/Image frames: the file is damaged") && e.contains("damaged chunk"), "{e}");
 }

@@ -23,8 +23,9 @@ use crate::error::{check, Error, Result};
 use nalgebra::{Matrix2, Unit, Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
-/// Lens distortion.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, Default)]
+/// Lens distortion: `{ model = "none" }` or `{ model = "brown_conrady", k1, k2, k3, p1, p2 }`
+/// (all five coefficients). Unknown keys, and coefficients given to `"none"`, are errors.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Default)]
 #[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(rename_all = "snake_case", tag = "model")]
 pub enum Distortion {
@@ -45,6 +46,49 @@ pub enum Distortion {
         /// Second tangential coefficient.
         p2: f64,
     },
+}
+
+/// The table a [`Distortion`] is read from, checked as a whole (serde's internally tagged enum
+/// would let `{ model = "none", k1 = 0.1 }` through).
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct DistortionTable {
+    model: String,
+    k1: Option<f64>,
+    k2: Option<f64>,
+    k3: Option<f64>,
+    p1: Option<f64>,
+    p2: Option<f64>,
+}
+
+impl<'de> Deserialize<'de> for Distortion {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        use serde::de::Error as _;
+        let t = DistortionTable::deserialize(d)?;
+        let named = [("k1", t.k1), ("k2", t.k2), ("k3", t.k3), ("p1", t.p1), ("p2", t.p2)];
+        match t.model.as_str() {
+            "none" => match named.iter().filter(|(_, v)| v.is_some()).map(|(k, _)| *k).collect::<Vec<_>>() {
+                given if given.is_empty() => Ok(Distortion::None),
+                given => Err(D::Error::custom(format!(
+                    "distortion model \"none\" takes no coefficients, but {} given; for a lens with \
+                     distortion use model = \"brown_conrady\" with k1, k2, k3, p1, p2",
+                    given.join(", ")
+                ))),
+            },
+            "brown_conrady" => match named.map(|(_, v)| v) {
+                [Some(k1), Some(k2), Some(k3), Some(p1), Some(p2)] => {
+                    Ok(Distortion::BrownConrady { k1, k2, k3, p1, p2 })
+                }
+                _ => Err(D::Error::custom(format!(
+                    "distortion model \"brown_conrady\" needs all of k1, k2, k3, p1, p2; missing {}",
+                    named.iter().filter(|(_, v)| v.is_none()).map(|(k, _)| *k).collect::<Vec<_>>().join(", ")
+                ))),
+            },
+            other => {
+                Err(D::Error::custom(format!("distortion model \"{other}\" is not one of \"none\", \"brown_conrady\"")))
+            }
+        }
+    }
 }
 
 impl Distortion {
@@ -102,6 +146,15 @@ impl Default for Camera {
     }
 }
 
+/// Largest sensor, pixels (width × height): 2²⁶ = 67,108,864, a 60-megapixel camera fits. A frame
+/// is rendered and detected in memory at about 16 bytes a pixel, so this bounds a frame's memory
+/// to about 1 GB; a larger sensor needs this constant raised (and the memory).
+pub const MAX_SENSOR_PIXELS: u64 = 1 << 26;
+
+/// The fields of view a camera may have across its width, degrees: from a narrow telescope's to
+/// just short of a pinhole's 180°.
+pub const FOV_RANGE_DEG: [f64; 2] = [0.1, 170.0];
+
 /// Newton iterations of the distortion inverse, and the residual (normalised units) accepted.
 const UNDISTORT_ITERATIONS: usize = 20;
 const UNDISTORT_TOLERANCE: f64 = 1e-12;
@@ -122,6 +175,20 @@ impl Camera {
             "camera.pixel_pitch_um",
             self.pixel_pitch_um,
             "finite, > 0",
+        )?;
+        let pixels = u64::from(self.width_px) * u64::from(self.height_px);
+        check(
+            pixels <= MAX_SENSOR_PIXELS,
+            "camera.width_px x camera.height_px",
+            format!("{}x{} ({pixels} pixels)", self.width_px, self.height_px),
+            "at most 67108864 pixels (camera::MAX_SENSOR_PIXELS: a frame takes ~16 bytes a pixel)",
+        )?;
+        let fov = self.horizontal_fov_deg();
+        check(
+            (FOV_RANGE_DEG[0]..=FOV_RANGE_DEG[1]).contains(&fov),
+            "camera field of view (2 atan(width_px x pixel_pitch_um / 2000 focal_length_mm))",
+            format!("{fov:.3e}° from focal_length_mm = {}", self.focal_length_mm),
+            "0.1° to 170° across the width",
         )?;
         if let Some([cx, cy]) = self.principal_point_px {
             check(cx.is_finite() && cy.is_finite(), "camera.principal_point_px", format!("[{cx}, {cy}]"), "finite")?;
@@ -242,6 +309,24 @@ impl Camera {
 
 #[cfg(test)]
 mod tests {
+
+    /// Issue 31: sensors whose frame cannot be held, and fields no star tracker has, are refused
+    /// with the value and the limit.
+    #[test]
+    fn oversized_sensors_and_degenerate_fields_are_refused() {
+        let big = Camera { width_px: 100_000, height_px: 100_000, ..Camera::default() };
+        let e = big.validate().unwrap_err().to_string();
+        assert!(e.contains("100000x100000 (10000000000 pixels)") && e.contains("at most 67108864"), "{e}");
+        let wide = Camera { width_px: u32::MAX, height_px: 1, ..Camera::default() };
+        assert!(wide.validate().is_err());
+        let long = Camera { focal_length_mm: 1e9, ..Camera::default() };
+        let e = long.validate().unwrap_err().to_string();
+        assert!(e.contains("field of view") && e.contains("0.1° to 170°"), "{e}");
+        assert!(Camera { focal_length_mm: 1e-4, ..Camera::default() }.validate().is_err());
+        assert!(Camera { width_px: 8192, height_px: 8192, ..Camera::default() }.validate().is_ok());
+        Camera::default().validate().unwrap();
+    }
+
     use super::*;
     use proptest::prelude::*;
 

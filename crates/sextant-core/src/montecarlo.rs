@@ -84,8 +84,10 @@ pub fn magnitude_range(start: f64, stop: f64, step: f64) -> Result<Vec<f64>> {
         format!("{start}:{stop}"),
         "finite, stop >= start",
     )?;
-    let n = ((stop - start) / step + 1e-3).floor() as usize + 1;
-    check(n <= 100_000, "magnitude range count", n, "at most 100000 values")?;
+    // Counted in f64 and checked before the cast: `1e21 as usize + 1` wrapped to an empty range.
+    let count = ((stop - start) / step + 1e-3).floor() + 1.0;
+    check(count <= 100_000.0, "magnitude range count", count, "at most 100000 values")?;
+    let n = count as usize;
     Ok((0..n).map(|k| ((start + k as f64 * step) * 1e9).round() / 1e9).collect())
 }
 
@@ -669,6 +671,8 @@ mod tests {
         assert_eq!(*m.last().unwrap(), 7.0);
         assert!(magnitude_range(0.0, 7.0, 0.0).is_err());
         assert!(magnitude_range(3.0, 1.0, 0.5).is_err());
+        // 10²¹ values: refused by the count, not wrapped to an empty range.
+        assert!(magnitude_range(0.0, 1e12, 1e-9).is_err());
     }
 
     #[test]

@@ -21,8 +21,9 @@ use serde::{Deserialize, Serialize};
 /// Largest window side (pixels) the fixed-size profile buffers hold.
 pub const MAX_WINDOW_PX: usize = 31;
 
-/// How the expected signal of a pixel is obtained from the PSF density.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+/// How the expected signal of a pixel is obtained from the PSF density: in TOML
+/// `sampling = { sub_grid = N }` or `sampling = "exact"`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 #[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(rename_all = "snake_case")]
 pub enum PixelSampling {
@@ -30,6 +31,51 @@ pub enum PixelSampling {
     SubGrid(u32),
     /// Exact integral of the density over the pixel (erf).
     Exact,
+}
+
+/// Read by hand so a wrong form is named with the right ones (serde's enum error for an empty
+/// `[sampling]` table was "wanted exactly 1 element, found 0 elements").
+impl<'de> Deserialize<'de> for PixelSampling {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        struct Sampling;
+        const FORMS: &str = "sampling = { sub_grid = N } (N sub-pixels a side, e.g. 10) or sampling = \"exact\"";
+        impl<'de> serde::de::Visitor<'de> for Sampling {
+            type Value = PixelSampling;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str(FORMS)
+            }
+            fn visit_str<E: serde::de::Error>(self, s: &str) -> std::result::Result<PixelSampling, E> {
+                match s {
+                    "exact" => Ok(PixelSampling::Exact),
+                    other => Err(E::custom(format!("sampling \"{other}\": give {FORMS}"))),
+                }
+            }
+            fn visit_map<A: serde::de::MapAccess<'de>>(
+                self,
+                mut map: A,
+            ) -> std::result::Result<PixelSampling, A::Error> {
+                use serde::de::Error as _;
+                let mut out = None;
+                while let Some(key) = map.next_key::<String>()? {
+                    match (key.as_str(), out) {
+                        ("sub_grid", None) => out = Some(PixelSampling::SubGrid(map.next_value()?)),
+                        ("exact", None) => {
+                            map.next_value::<serde::de::IgnoredAny>()?;
+                            out = Some(PixelSampling::Exact);
+                        }
+                        (k, None) => {
+                            return Err(A::Error::custom(format!("sampling: unknown key `{k}`; give {FORMS}")))
+                        }
+                        (k, Some(_)) => {
+                            return Err(A::Error::custom(format!("sampling: `{k}` as well: give one of {FORMS}")))
+                        }
+                    }
+                }
+                out.ok_or_else(|| A::Error::custom(format!("sampling is an empty table; give {FORMS}")))
+            }
+        }
+        d.deserialize_any(Sampling)
+    }
 }
 
 impl Default for PixelSampling {
@@ -41,6 +87,7 @@ impl Default for PixelSampling {
 /// A circular Gaussian PSF of standard deviation `sigma_px` (pixels), unit total flux.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
+#[serde(deny_unknown_fields)]
 pub struct GaussianPsf {
     /// Standard deviation of the Gaussian, pixels. Paper: 0.663 px.
     pub sigma_px: f64,

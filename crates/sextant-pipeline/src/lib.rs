@@ -15,7 +15,8 @@
 //! (epoch, orbit, ephemeris) the simulator renders and the estimator corrects for, with [`odometry`] the orbit a GNC simulator gives on `orbit/odometry`; [`gyro`] takes a gyro's rate (`imu`) for
 //! the centroider and the estimator; [`tf`] gives the estimate as TF edges and a
 //! pose with covariance; [`replay`] reads a recorded bag back for the
-//! offline chain (`sextant eval`). Dependency arrows point one way: `nodes/` and `sextant-cli` →
+//! offline chain (`sextant eval`); [`imageio`] reads images from other cameras (PNG, JPEG, TIFF,
+//! FITS) within a pixel limit, for `sextant solve`/`detect`/`calibrate`. Dependency arrows point one way: `nodes/` and `sextant-cli` →
 //! this crate → `sextant-core`; nothing here opens a DDS participant, and the measurement nodes
 //! (centroider, estimator) use only the core's measurement side.
 
@@ -26,6 +27,7 @@ pub mod environment;
 pub mod estimator;
 pub mod evaluator;
 pub mod gyro;
+pub mod imageio;
 pub mod odometry;
 pub mod replay;
 pub mod scenario;
@@ -96,13 +98,35 @@ impl CatalogConfig {
     }
 }
 
+/// A TOML configuration error in a user's words: toml's message for a choice (an enum such as
+/// `algorithm` or `rate_axis`) given as a table, "wanted exactly 1 element, found 0 elements",
+/// becomes what was expected. Every other error is kept as it is (toml's own text names the line
+/// and the field).
+pub fn toml_error(e: toml::de::Error) -> anyhow::Error {
+    let text = e.to_string();
+    match ["wanted exactly 1 element, found 0 elements", "wanted exactly 1 element, more than 1 element"]
+        .iter()
+        .find(|w| text.contains(*w))
+    {
+        Some(w) => anyhow::anyhow!(
+            "{}",
+            text.replace(
+                w,
+                "a table where a choice was expected: give its name as a string, e.g. algorithm = \"gauss_fit\" \
+                 or rate_axis = \"boresight\""
+            )
+        ),
+        None => anyhow::Error::new(e),
+    }
+}
+
 /// A camera file: the TOML `FrameModel` that `sextant render` writes beside its frames and
 /// `sextant calibrate` fits (camera, PSF, sampling, sensor; renderer settings too). Errors name
 /// the file and the field.
 pub fn load_camera_file(path: &std::path::Path) -> Result<sextant_core::sim::frame::FrameModel> {
     let text = std::fs::read_to_string(path).with_context(|| format!("reading camera {}", path.display()))?;
     let model: sextant_core::sim::frame::FrameModel =
-        toml::from_str(&text).with_context(|| format!("parsing camera {}", path.display()))?;
+        toml::from_str(&text).map_err(toml_error).with_context(|| format!("parsing camera {}", path.display()))?;
     model.validate().with_context(|| format!("camera {}", path.display()))?;
     Ok(model)
 }
@@ -111,6 +135,39 @@ pub fn load_camera_file(path: &std::path::Path) -> Result<sextant_core::sim::fra
 mod tests {
     use sextant_core::measure::detect::flags;
     use sextant_msgs::sextant::StarObservation;
+
+    /// Issue 31's camera files: each one was accepted, or refused with serde's words alone.
+    /// Every refusal now names the file, the field, and what would be right.
+    #[test]
+    fn bad_camera_files_say_what_is_wrong_and_what_would_be_right() {
+        let dir = std::env::temp_dir().join(format!("sextant-camera-files-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let cases = [
+            ("[sampling]\n", "sampling is an empty table; give sampling = { sub_grid = N }"),
+            ("sampling = \"bilinear\"\n", "sampling \"bilinear\": give"),
+            ("[psf]\nsigma_px = 0.7\nsigma_y_px = 0.9\n", "unknown field `sigma_y_px`"),
+            ("[camera.distortion]\nmodel = \"none\"\nk1 = 0.1\n", "model \"none\" takes no coefficients, but k1 given"),
+            ("[camera.distortion]\nmodel = \"brown_conrady\"\nk1 = 0.1\n", "missing k2, k3, p1, p2"),
+            ("[camera]\nwidth_px = 100000\nheight_px = 100000\n", "at most 67108864 pixels"),
+            ("[camera]\nwidth_px = 4294967295\n", "at most 67108864 pixels"),
+            ("[camera]\nfocal_length_mm = 1e9\n", "0.1° to 170° across the width"),
+        ];
+        for (k, (text, want)) in cases.iter().enumerate() {
+            let path = dir.join(format!("camera{k}.toml"));
+            std::fs::write(&path, text).unwrap();
+            let e = format!("{:#}", super::load_camera_file(&path).unwrap_err());
+            assert!(e.contains(&path.display().to_string()) && e.contains(want), "{text}: {e}");
+        }
+        // The forms that are right still read.
+        for text in
+            ["sampling = \"exact\"\n", "sampling = { sub_grid = 4 }\n", "[camera.distortion]\nmodel = \"none\"\n"]
+        {
+            let path = dir.join("good.toml");
+            std::fs::write(&path, text).unwrap();
+            super::load_camera_file(&path).unwrap_or_else(|e| panic!("{text}: {e:#}"));
+        }
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 
     /// The wire flags of `sextant_msgs/StarObservation` are the detector's, bit for bit: one
     /// table on each side, tied here so neither can drift.

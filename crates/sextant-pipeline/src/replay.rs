@@ -134,10 +134,20 @@ impl Recording {
         .with_context(|| format!("reading {}", path.display()))?;
         bag.read = read;
         if bag.frames.is_empty() {
+            // Say why, where the reader knows: a damaged file or undecodable images are not an
+            // empty bag.
+            let mut why = Vec::new();
+            if !bag.read.problems.is_empty() {
+                why.push(format!("the file is damaged ({}): {}", bag.read.summary(), bag.read.problems.join("; ")));
+            }
+            if bag.undecodable > 0 {
+                why.push(format!("{} message(s) of a known type could not be decoded", bag.undecodable));
+            }
             bail!(
-                "{}: no sensor_msgs/msg/Image frames{}",
+                "{}: no sensor_msgs/msg/Image frames{}{}",
                 path.display(),
-                image_topic.map(|t| format!(" on {t}")).unwrap_or_default()
+                image_topic.map(|t| format!(" on {t}")).unwrap_or_default(),
+                if why.is_empty() { String::new() } else { format!(": {}", why.join("; ")) }
             );
         }
         bag.frames.sort_by_key(|f| f.stamp_ns);

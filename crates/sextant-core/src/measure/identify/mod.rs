@@ -604,8 +604,36 @@ fn residuals(obs: &[Observed], sol: &AttitudeSolution, used: &[Match]) -> Vec<f6
 /// Fewest clean stars lost in space works with: one pattern of four.
 pub const LOST_IN_SPACE_MIN_STARS: usize = 4;
 
-/// Lost-in-space identification. `None` when no candidate passes verification.
+/// Most detections identification looks at: the brightest [`MAX_OBSERVATIONS`] of a longer list
+/// (ties by index), so its cost is bounded whatever a frame holds. Verification matches every
+/// observation against the field's catalog stars, once per candidate pattern: with 100,000
+/// false stars that was minutes; real frames have tens to a few hundred detections.
+pub const MAX_OBSERVATIONS: usize = 1000;
+
+/// `f` on the brightest [`MAX_OBSERVATIONS`] of `obs` (all of them when there are no more), its
+/// matches' observation indices mapped back to `obs`.
+fn on_brightest(obs: &[Observed], f: impl FnOnce(&[Observed]) -> Option<Identification>) -> Option<Identification> {
+    if obs.len() <= MAX_OBSERVATIONS {
+        return f(obs);
+    }
+    let mut order: Vec<usize> = (0..obs.len()).collect();
+    order.sort_by(|&a, &b| obs[b].flux.total_cmp(&obs[a].flux).then(a.cmp(&b)));
+    order.truncate(MAX_OBSERVATIONS);
+    let brightest: Vec<Observed> = order.iter().map(|&i| obs[i]).collect();
+    let mut id = f(&brightest)?;
+    for m in &mut id.matches {
+        m.0 = order[m.0];
+    }
+    Some(id)
+}
+
+/// Lost-in-space identification. `None` when no candidate passes verification. Looks at the
+/// brightest [`MAX_OBSERVATIONS`] detections.
 pub fn lost_in_space(db: &Database, catalog: &Catalog, obs: &[Observed]) -> Option<Identification> {
+    on_brightest(obs, |obs| lost_in_space_all(db, catalog, obs))
+}
+
+fn lost_in_space_all(db: &Database, catalog: &Catalog, obs: &[Observed]) -> Option<Identification> {
     let cfg = &db.cfg;
     if obs.len() < LOST_IN_SPACE_MIN_STARS || obs.iter().any(|o| !o.direction_sensor.iter().all(|c| c.is_finite())) {
         return None;
@@ -668,7 +696,12 @@ pub fn lost_in_space(db: &Database, catalog: &Catalog, obs: &[Observed]) -> Opti
 }
 
 /// Tracking from `prior`: match and re-solve, `None` with fewer than `min_matches` matches.
+/// Looks at the brightest [`MAX_OBSERVATIONS`] detections.
 pub fn track(db: &Database, catalog: &Catalog, obs: &[Observed], prior: &Attitude) -> Option<Identification> {
+    on_brightest(obs, |obs| track_all(db, catalog, obs, prior))
+}
+
+fn track_all(db: &Database, catalog: &Catalog, obs: &[Observed], prior: &Attitude) -> Option<Identification> {
     let cfg = &db.cfg;
     let (matched, _) = match_stars(catalog, cfg, prior, obs, cfg.tracking_radius_rad);
     if matched.len() < cfg.min_matches {
