@@ -12,7 +12,7 @@ use anyhow::{Context, Result};
 use sextant_msgs::builtin_interfaces::Time;
 use sextant_pipeline::centroider::{Centroider, CentroiderConfig};
 use sextant_pipeline::estimator::{Estimator, EstimatorConfig};
-use sextant_pipeline::evaluator::{attitude_error, EvaluatorConfig};
+use sextant_pipeline::evaluator::attitude_error;
 use sextant_pipeline::scenario::{Scenario, Trajectory};
 use sextant_pipeline::sky_simulator::{SkySimulator, SkySimulatorConfig};
 
@@ -44,7 +44,7 @@ fn main() -> Result<()> {
             let list = cen.process(&f.image)?;
             let sol = est.process(&list);
             cen.set_solution(&sol)?;
-            let e = attitude_error(&f.truth, &list, &sol, &EvaluatorConfig::default())?;
+            let e = attitude_error(&f.truth, &list, &sol)?;
             if e.valid {
                 solved += 1;
                 nees += e.nees;

@@ -406,13 +406,13 @@ fn run_orbit(
     publish_gyro: bool,
     out: &std::path::Path,
 ) -> Result<()> {
-    use sextant_core::time::{parse_utc, ScenarioClock};
+    use sextant_core::world::time::{parse_utc, ScenarioClock};
     use sextant_pipeline::odometry::odometry_from_state;
     // The orbit, propagated here: the simulator's and the estimator's preset, given to them as
     // odometry (they run with an external orbit).
     let epoch = parse_utc("2026-03-20T12:00:00")?;
     let clock = ScenarioClock::new(epoch);
-    let orbit = sextant_core::orbit::sun_synchronous(epoch, 550.0, 10.5)?;
+    let orbit = sextant_core::world::orbit::sun_synchronous(epoch, 550.0, 10.5)?;
     let j = Matrix3::from_diagonal(&Vector3::new(10.0, 12.0, 8.0));
     let (kp, kd) = (20.0, 20.0);
     let max_rate_rad_s = 2f64.to_radians();

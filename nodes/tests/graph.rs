@@ -672,7 +672,7 @@ fn a_geostationary_tracker_sees_the_aberrated_sky_and_the_estimator_corrects_it(
             t.aberration_velocity_icrf_m_s.y,
             t.aberration_velocity_icrf_m_s.z,
         );
-        let beta = v / sextant_core::aberration::SPEED_OF_LIGHT_M_S;
+        let beta = v / sextant_core::world::aberration::SPEED_OF_LIGHT_M_S;
         expected_bias += (beta * a.boresight_icrf().angle(&v_icrf).sin()).asin() * sextant_core::units::ARCSEC_PER_RAD;
     }
     expected_bias /= truths.len() as f64;

@@ -148,6 +148,13 @@ fn images_received(domain: u16, run: &ImageRun, dir: &std::path::Path) -> (u64, 
 
 /// At 10 and 30 Hz the paced frames reach a default subscriber (issue 13's aim: 99 % reliable, 95 %
 /// best effort; docs/nodes.md has the figures).
+///
+/// What a Python subscriber on a 2-core machine receives depends on whether its threads get a core
+/// when the datagrams arrive: in a loaded CI run one case in several fell 1-10 frames short
+/// (281 of 300 at 30 Hz best effort once, against 294-299 on an idle machine). A case that falls
+/// short is run once more, and both counts are printed; it fails when the second run falls short
+/// too. A real regression does not pass that way: unpaced frames reached 0-8 of 100, and the
+/// fragment-repair bug 75-96 (docs/nodes.md).
 #[test]
 fn images_reach_a_default_rclpy_subscriber_at_10_and_30_hz() {
     let _one_graph_at_a_time = serial();
@@ -158,14 +165,27 @@ fn images_reach_a_default_rclpy_subscriber_at_10_and_30_hz() {
     let mut report = Vec::new();
     for (rate, frames) in [(10, 100), (30, 300)] {
         for best_effort in [false, true] {
-            let run = ImageRun { rate_hz: rate, frames, best_effort, sim: &[], env: &[] };
-            let (got, log) = images_received(61, &run, dir.path());
-            let share = got as f64 / f64::from(frames);
             let need = if best_effort { 0.95 } else { 0.99 };
             let qos = if best_effort { "best effort" } else { "reliable" };
-            report.push(format!("{rate} Hz {qos}: {got}/{frames}"));
-            eprintln!("rclpy default subscriber, {rate} Hz, {qos}: {got} of {frames} frames");
-            assert!(share >= need, "{rate} Hz {qos}: {got} of {frames} frames (need {need})\n{log}");
+            let run = ImageRun { rate_hz: rate, frames, best_effort, sim: &[], env: &[] };
+            let mut tries = Vec::new();
+            let mut last_log = String::new();
+            for _attempt in 0..2 {
+                let (got, log) = images_received(61, &run, dir.path());
+                eprintln!("rclpy default subscriber, {rate} Hz, {qos}: {got} of {frames} frames");
+                tries.push(got);
+                last_log = log;
+                if got as f64 / f64::from(frames) >= need {
+                    break;
+                }
+            }
+            let counts = tries.iter().map(u64::to_string).collect::<Vec<_>>().join(" then ");
+            report.push(format!("{rate} Hz {qos}: {counts}/{frames}"));
+            let got = *tries.last().unwrap();
+            assert!(
+                got as f64 / f64::from(frames) >= need,
+                "{last_log}\n{rate} Hz {qos}: {counts} of {frames} frames in two runs (need {need} of them)"
+            );
         }
     }
     eprintln!("images received by a default rclpy subscriber: {}", report.join(", "));
@@ -512,7 +532,7 @@ fn an_rclpy_odometry_drives_the_orbit_of_the_simulator_and_the_estimator() {
     let solutions = json["solutions"].as_array().cloned().unwrap_or_default();
     assert!(solutions.len() >= 8, "{json}\n{stderr}\n{logs}");
     assert!(!truths.is_empty(), "{logs}");
-    let accel = -p * (sextant_core::orbit::EARTH_MU_M3_S2 / p.norm().powi(3));
+    let accel = -p * (sextant_core::world::orbit::EARTH_MU_M3_S2 / p.norm().powi(3));
     for t in &truths {
         let dt = t.header.stamp.as_secs_f64();
         let (want_p, want_v) = (p + v * dt + accel * (0.5 * dt * dt), v + accel * dt);

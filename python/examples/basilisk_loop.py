@@ -185,10 +185,10 @@ def run(source: str, duration_s: float, noise_arcsec=None, seed: int = 1) -> dic
         valid = True
         if source == "sextant":
             q = quat_xyzw_from_dcm(c_bn.T)
-            image, _ = sextant.render(
+            image, truth = sextant.render(
                 inertial_from_sensor_xyzw=q, seed=seed, frame_index=k, rate_sensor_rad_s=tuple(omega)
             )
-            stars = sextant.detect(image)
+            stars = sextant.detect(image, model_toml=truth["model_toml"])
             sol = solver.solve(stars)
             valid = bool(sol["valid"])
             if valid:

@@ -13,7 +13,9 @@ image, truth = sextant.render(83.8, -1.2, 0.0, seed=1)  # Orion's belt, the defa
 print(f"frame {image.shape}, {len(truth['catalog_id'])} stars on it")
 
 # %%
-stars = sextant.detect(image, algorithm="gauss_fit")
+# The camera it was rendered with (truth["model_toml"]); with no model_toml, detect estimates
+# the camera from the frame, as for a photograph (see solve_real_image.py).
+stars = sextant.detect(image, algorithm="gauss_fit", model_toml=truth["model_toml"])
 clean = stars["flags"] == 0
 print(f"{len(stars['flags'])} detections, {clean.sum()} clean")
 

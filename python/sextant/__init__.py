@@ -2,8 +2,12 @@
 
     import sextant
     image, truth = sextant.render(83.8, -1.2, 0.0, seed=1)   # uint16 frame and its truth
-    stars = sextant.detect(image, algorithm="gauss_fit")       # dict of arrays, one per detection
+    stars = sextant.detect(image, model_toml=truth["model_toml"])  # dict of arrays, one per detection
     solution = sextant.solve(stars)                            # dict: valid, quaternion, covariance, ...
+
+    photo, info = sextant.read_image("orion_belt.jpg")        # any camera's image (PNG, JPEG, TIFF, FITS)
+    solution = sextant.solve(photo, fov_deg=10, bits=info["bits"])  # field hint, or none at all
+    camera = sextant.calibrate(["orion_belt.jpg"])["camera_toml"]   # the camera file `sextant calibrate` writes
 
 Conventions (pixels, frames, quaternions, units) are the project's (docs/conventions.md); the
 reference is docs/python.md. Errors are ValueError with the library's own messages.
@@ -14,6 +18,10 @@ from ._sextant import (  # noqa: F401
     Solver,
     __version__,
     algorithms,
+    calibrate,
+    database_dir,
+    read_image,
+    solve_image,
     campaign_merge,
     campaign_runs,
     campaign_shard,
@@ -30,6 +38,10 @@ __all__ = [
     "BagMessages",
     "Solver",
     "algorithms",
+    "calibrate",
+    "database_dir",
+    "read_image",
+    "solve_image",
     "campaign_merge",
     "campaign_runs",
     "campaign_shard",

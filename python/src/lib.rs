@@ -13,23 +13,25 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use sextant_core::attitude::Attitude;
 use sextant_core::catalog::Catalog;
-use sextant_core::image::{Frame, Window};
+use sextant_core::image::Window;
 use sextant_core::measure::centroid::{centroid as core_centroid, AlgorithmId, CentroidConfig};
-use sextant_core::measure::detect::{detect_with_background, DetectionConfig};
+use sextant_core::measure::detect::detect_with_background;
 use sextant_core::measure::identify::{lost_in_space, Database, IdentifyConfig, Observed};
 use sextant_core::sim::frame::{FixedPattern, FrameModel};
 use sextant_core::sim::sky::stars_in_view;
+use sextant_pipeline::image_solve;
 use sextant_pipeline::CatalogConfig;
 use std::path::PathBuf;
 
 mod bag;
+mod image;
 
-fn value_error(e: impl std::fmt::Display) -> PyErr {
+pub(crate) fn value_error(e: impl std::fmt::Display) -> PyErr {
     PyValueError::new_err(e.to_string())
 }
 
 /// The frame model of `model_toml` (the `sextant render --camera` TOML format), or the default.
-fn model_from(model_toml: Option<&str>) -> PyResult<FrameModel> {
+pub(crate) fn model_from(model_toml: Option<&str>) -> PyResult<FrameModel> {
     let model: FrameModel = match model_toml {
         Some(text) => toml::from_str(text).map_err(|e| value_error(format!("model_toml: {e}")))?,
         None => FrameModel::default(),
@@ -40,7 +42,7 @@ fn model_from(model_toml: Option<&str>) -> PyResult<FrameModel> {
 
 /// `synthetic`, `hipparcos` (the compiled-in Hipparcos catalog to V 7.5, propagated to 2026.0)
 /// or a CSV path in the `data/hipparcos.csv` format.
-fn catalog_from(name: &str) -> PyResult<Catalog> {
+pub(crate) fn catalog_from(name: &str) -> PyResult<Catalog> {
     CatalogConfig::named(name).load().map_err(|e| value_error(format!("{e:#}")))
 }
 
@@ -114,33 +116,52 @@ fn render<'py>(
         Array2::from_shape_vec((on_image.len(), 3), dirs).map_err(value_error)?.into_pyarray(py),
     )?;
     d.set_item("inertial_from_sensor_xyzw", attitude.to_xyzw().to_vec())?;
+    d.set_item("model_toml", toml::to_string(&model).map_err(value_error)?)?;
     Ok((image.into_pyarray(py), d))
 }
 
-/// Detect and centroid the stars of `image` (uint16, height × width, the camera's size). Returns
-/// a dict of arrays, one entry per detection, brightest first: `x_px`, `y_px`, `flux_dn`,
-/// `magnitude`, `snr`, `covariance_px2` (n × 2 × 2), `direction_sensor` (n × 3), `flags` (the
-/// `StarObservation.FLAG_*` bits; 0 = clean), `peak_u`, `peak_v`, `peak_dn`, `pixel_count`.
-/// Unmeasured detections have NaN positions.
+/// Detect and centroid the stars of `image` (uint16, height × width). The camera is
+/// `model_toml`'s (the image must have its size), or, when none is given, estimated from the
+/// frame as `sextant detect IMAGE` does (PSF, background and noise; directions for a horizontal
+/// field of `fov_deg`, default 15°). Returns a dict of arrays, one entry per detection,
+/// brightest first: `x_px`, `y_px`, `flux_dn`, `magnitude`, `snr`, `covariance_px2` (n × 2 × 2),
+/// `direction_sensor` (n × 3), `flags` (the `StarObservation.FLAG_*` bits; 0 = clean),
+/// `peak_u`, `peak_v`, `peak_dn`, `pixel_count`; and `camera` (`"given"` or `"estimated"`),
+/// `psf_sigma_px`, `model_toml` (the camera given, else None). Unmeasured detections have NaN
+/// positions.
 #[pyfunction]
-#[pyo3(signature = (image, *, algorithm = "gauss_fit", model_toml = None))]
+#[pyo3(signature = (image, *, algorithm = "gauss_fit", model_toml = None, fov_deg = None, bits = 16))]
 fn detect<'py>(
     py: Python<'py>,
     image: PyReadonlyArray2<'py, u16>,
     algorithm: &str,
     model_toml: Option<&str>,
+    fov_deg: Option<f64>,
+    bits: u32,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let model = model_from(model_toml)?.instrument();
+    let given = model_toml.map(|t| model_from(Some(t))).transpose()?;
     let alg: AlgorithmId = algorithm.parse().map_err(value_error)?;
-    let cfg = DetectionConfig { algorithm: alg, ..Default::default() };
-    let shape = image.shape();
-    let (h, w) = (shape[0], shape[1]);
-    let dn: Vec<u16> = match image.as_slice() {
-        Ok(s) => s.to_vec(),
-        Err(_) => image.as_array().iter().copied().collect(),
-    };
-    let frame = Frame { width: w, height: h, dn };
-    let (dets, _) = py.allow_threads(|| detect_with_background(&frame, &model, &cfg)).map_err(value_error)?;
+    let img = image::loaded(&image, bits)?;
+    if let Some(f) = fov_deg.filter(|f| !(f.is_finite() && *f > 0.0 && *f < 180.0)) {
+        return Err(value_error(format!("fov_deg = {f}: a horizontal field of view in degrees, in (0, 180)")));
+    }
+    let im = image_solve::model_for(&img, "image", given.as_ref().map(|m| (m, "model_toml")), alg, fov_deg)
+        .map_err(|e| value_error(format!("{e:#}")))?;
+    let (dets, _) =
+        py.allow_threads(|| detect_with_background(&img.frame, &im.model, &im.detection)).map_err(value_error)?;
+    let out = detections_dict(py, &dets)?;
+    out.set_item("algorithm", alg.name())?;
+    out.set_item("camera", if given.is_some() { "given" } else { "estimated" })?;
+    out.set_item("psf_sigma_px", im.model.psf.sigma_px)?;
+    out.set_item("model_toml", model_toml)?;
+    Ok(out)
+}
+
+/// The per-detection arrays of [`detect`].
+fn detections_dict<'py>(
+    py: Python<'py>,
+    dets: &[sextant_core::measure::detect::Detection],
+) -> PyResult<Bound<'py, PyDict>> {
     let n = dets.len();
     let m = |f: &dyn Fn(&sextant_core::measure::detect::StarMeasurement) -> f64| -> Array1<f64> {
         dets.iter().map(|d| d.measured().map_or(f64::NAN, f)).collect()
@@ -172,7 +193,6 @@ fn detect<'py>(
     out.set_item("peak_v", dets.iter().map(|d| d.peak_px[1] as u32).collect::<Array1<u32>>().into_pyarray(py))?;
     out.set_item("peak_dn", dets.iter().map(|d| d.peak_dn).collect::<Array1<u16>>().into_pyarray(py))?;
     out.set_item("pixel_count", dets.iter().map(|d| d.pixel_count as u32).collect::<Array1<u32>>().into_pyarray(py))?;
-    out.set_item("algorithm", alg.name())?;
     Ok(out)
 }
 
@@ -226,6 +246,15 @@ impl Solver {
         let get = |k: &str| -> PyResult<Bound<'py, PyAny>> {
             stars.get_item(k)?.ok_or_else(|| value_error(format!("stars has no '{k}' (pass what detect returns)")))
         };
+        if let Some(c) = stars.get_item("camera")? {
+            if c.extract::<String>()? == "estimated" {
+                return Err(value_error(
+                    "these detections come from a camera estimated from the frame (detect without model_toml): \
+                     their directions assume a nominal field; solve the image itself with \
+                     sextant.solve(image, fov_deg=...) (or no hint), or detect with the camera's model_toml",
+                ));
+            }
+        }
         let dirs: PyReadonlyArray2<'py, f64> = get("direction_sensor")?.extract()?;
         let flags: Vec<u32> = get("flags")?.extract()?;
         let flux: Vec<f64> = get("flux_dn")?.extract()?;
@@ -282,17 +311,35 @@ impl Solver {
     }
 }
 
-/// `Solver(catalog=..., model_toml=...).solve(stars)` in one call (builds the database each time:
-/// keep a `Solver` for many frames).
+/// Solve `stars_or_image`. Detections (what `detect` returns for a given camera):
+/// `Solver(catalog=..., model_toml=...).solve(stars)` in one call (builds the database each
+/// time: keep a `Solver` for many frames). An image (uint16 array): `solve_image` with
+/// `fov_deg`, `model_toml`, `algorithm` and `database_dir`.
 #[pyfunction]
-#[pyo3(signature = (stars, *, catalog = "hipparcos", model_toml = None))]
+#[pyo3(signature = (stars_or_image, *, catalog = "hipparcos", model_toml = None, fov_deg = None, algorithm = "gauss_fit", database_dir = None, bits = 16))]
+#[allow(clippy::too_many_arguments)]
 fn solve<'py>(
     py: Python<'py>,
-    stars: &Bound<'py, PyDict>,
+    stars_or_image: &Bound<'py, PyAny>,
     catalog: &str,
     model_toml: Option<&str>,
+    fov_deg: Option<f64>,
+    algorithm: &str,
+    database_dir: Option<PathBuf>,
+    bits: u32,
 ) -> PyResult<Bound<'py, PyDict>> {
-    Solver::new(py, catalog, model_toml)?.solve(py, stars)
+    if let Ok(stars) = stars_or_image.downcast::<PyDict>() {
+        if fov_deg.is_some() {
+            return Err(value_error(
+                "fov_deg is for an image of an unknown camera: pass the image, or detections with their model_toml",
+            ));
+        }
+        return Solver::new(py, catalog, model_toml)?.solve(py, stars);
+    }
+    let image: PyReadonlyArray2<'py, u16> = stars_or_image
+        .extract()
+        .map_err(|_| value_error("stars_or_image: the dict detect returns, or an image (a 2-D uint16 numpy array)"))?;
+    image::solve_image(py, image, fov_deg, model_toml, catalog, algorithm, database_dir, bits)
 }
 
 /// The paper's Monte Carlo (`sextant montecarlo`): `runs` synthetic 7x7 windows per magnitude
@@ -414,6 +461,10 @@ fn _sextant(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(detect, m)?)?;
     m.add_function(wrap_pyfunction!(centroid, m)?)?;
     m.add_function(wrap_pyfunction!(solve, m)?)?;
+    m.add_function(wrap_pyfunction!(image::read_image, m)?)?;
+    m.add_function(wrap_pyfunction!(image::solve_image, m)?)?;
+    m.add_function(wrap_pyfunction!(image::calibrate, m)?)?;
+    m.add_function(wrap_pyfunction!(image::database_dir, m)?)?;
     m.add_function(wrap_pyfunction!(montecarlo, m)?)?;
     m.add_function(wrap_pyfunction!(bag::read_bag, m)?)?;
     m.add_function(wrap_pyfunction!(campaign_runs, m)?)?;

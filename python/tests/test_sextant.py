@@ -36,7 +36,8 @@ def test_render_gives_a_uint16_frame_and_its_truth_on_the_image():
 
 def test_detections_match_the_truth_within_their_covariance():
     image, truth = sextant.render(83.8, -1.2, 0.0, seed=4)
-    stars = sextant.detect(image, algorithm="gauss_fit")
+    stars = sextant.detect(image, algorithm="gauss_fit", model_toml=truth["model_toml"])
+    assert stars["camera"] == "given"
     clean = stars["flags"] == 0
     assert clean.sum() > 20
     assert stars["covariance_px2"].shape == (len(stars["flags"]), 2, 2)
@@ -55,7 +56,7 @@ def test_detections_match_the_truth_within_their_covariance():
 
 def test_solve_recovers_the_rendered_attitude():
     image, truth = sextant.render(120.0, 35.0, 20.0, seed=5)
-    solution = sextant.solve(sextant.detect(image))
+    solution = sextant.solve(sextant.detect(image, model_toml=truth["model_toml"]))
     assert solution["valid"], solution
     err = _quat_angle_arcsec(solution["inertial_from_sensor_xyzw"], truth["inertial_from_sensor_xyzw"])
     assert err < 30.0, err
@@ -71,10 +72,15 @@ def test_solve_recovers_the_rendered_attitude():
 def test_a_solver_is_reused_and_an_empty_sky_says_why():
     solver = sextant.Solver(catalog="synthetic")
     image, truth = sextant.render(10.0, -40.0, 0.0, catalog="synthetic", seed=6)
-    assert solver.solve(sextant.detect(image))["valid"]
+    model = truth["model_toml"]
+    assert solver.solve(sextant.detect(image, model_toml=model))["valid"]
     dark = np.full((1024, 1024), 57, dtype=np.uint16)
-    none = solver.solve(sextant.detect(dark))
+    none = solver.solve(sextant.detect(dark, model_toml=model))
     assert not none["valid"] and "too few to identify" in none["reason"]
+    # Detections of an estimated camera have directions for a nominal field: refused, with the
+    # way to solve such an image.
+    with pytest.raises(ValueError, match="estimated from the frame.*sextant.solve\\(image"):
+        solver.solve(sextant.detect(image))
 
 
 def test_centroid_finds_a_window_star():
@@ -89,8 +95,12 @@ def test_centroid_finds_a_window_star():
 def test_errors_are_value_errors_with_the_librarys_words():
     with pytest.raises(ValueError, match="unknown"):
         sextant.detect(np.zeros((1024, 1024), dtype=np.uint16), algorithm="nope")
-    with pytest.raises(ValueError, match="frame"):
-        sextant.detect(np.zeros((10, 20), dtype=np.uint16))
+    with pytest.raises(ValueError, match="20x10 pixels, model_toml says 1024x1024"):
+        sextant.detect(np.zeros((10, 20), dtype=np.uint16), model_toml=sextant.default_model_toml())
+    with pytest.raises(ValueError, match="fov_deg = 0"):
+        sextant.detect(np.zeros((64, 64), dtype=np.uint16), fov_deg=0.0)
+    with pytest.raises(ValueError, match="bits = 17"):
+        sextant.detect(np.zeros((64, 64), dtype=np.uint16), bits=17)
     with pytest.raises(ValueError, match="not finite|finite"):
         sextant.render(float("nan"), 0.0, 0.0)
     with pytest.raises(ValueError, match="model_toml"):

@@ -10,8 +10,8 @@
 
 use nalgebra::Vector3;
 use rand::Rng;
-use sextant_core::aberration::{apparent_from_catalog, catalog_from_apparent, SPEED_OF_LIGHT_M_S};
 use sextant_core::units::ARCSEC_PER_RAD;
+use sextant_core::world::aberration::{apparent_from_catalog, catalog_from_apparent, SPEED_OF_LIGHT_M_S};
 use std::io::Write;
 use std::process::{Command, Stdio};
 
@@ -78,7 +78,7 @@ fn aberration_matches_erfa_ab() {
 
 /// What aberration does to a star tracker's attitude, end to end on the core library: frames
 /// rendered from the apparent sky of a LEO spacecraft on 2026 March 20 (the Earth's velocity from
-/// `sextant_core::ephemeris`, plus 7.6 km/s of orbital velocity at right angles to it), detected
+/// `sextant_core::world::ephemeris`, plus 7.6 km/s of orbital velocity at right angles to it), detected
 /// and identified lost in space, solved against the catalog (no correction) and against the
 /// apparent catalog (`Catalog::apparent`, the correction). Uncorrected, the whole field moves
 /// towards the apex, so the attitude is off by β sin θ (θ: the boresight's angle from the apex);
@@ -86,13 +86,13 @@ fn aberration_matches_erfa_ab() {
 #[test]
 fn aberration_biases_the_attitude_by_beta_sin_theta_unless_corrected() {
     use sextant_core::attitude::Attitude;
-    use sextant_core::ephemeris::earth_heliocentric;
     use sextant_core::measure::detect::DetectionConfig;
     use sextant_core::measure::identify::{lost_in_space, Database, IdentifyConfig, Observed};
     use sextant_core::measure::observe;
     use sextant_core::measure::wahba::attitude_error_arcsec;
     use sextant_core::sim::frame::{FixedPattern, FrameModel};
     use sextant_core::sim::sky::stars_in_view;
+    use sextant_core::world::ephemeris::earth_heliocentric;
 
     let earth = earth_heliocentric(2_461_120.5).expect("2026-03-20");
     let across = earth.velocity_m_s.cross(&Vector3::z()).normalize();

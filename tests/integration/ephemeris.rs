@@ -1,4 +1,4 @@
-//! The Earth's low-precision ephemeris (`sextant_core::ephemeris`) against ERFA's `epv00` (pyerfa,
+//! The Earth's low-precision ephemeris (`sextant_core::world::ephemeris`) against ERFA's `epv00` (pyerfa,
 //! installed with astropy; the Earth's heliocentric and barycentric position and velocity in ICRF
 //! axes, good to a few km and mm/s), on 120 dates spread over 2000–2049: the Sun's direction,
 //! the velocity, and what the velocity's error does to the annual aberration of a star.
@@ -7,9 +7,9 @@
 //! budget (module documentation) is tens of arcseconds and tens of m/s.
 
 use nalgebra::Vector3;
-use sextant_core::aberration::apparent_from_catalog;
-use sextant_core::ephemeris::{earth_heliocentric, AU_M};
 use sextant_core::units::ARCSEC_PER_RAD;
+use sextant_core::world::aberration::apparent_from_catalog;
+use sextant_core::world::ephemeris::{earth_heliocentric, AU_M};
 use std::process::Command;
 
 const ERFA: &str = r#"

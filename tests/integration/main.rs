@@ -7,6 +7,7 @@ mod aberration;
 mod ephemeris;
 mod frames;
 mod identification;
+mod layout;
 mod paper_findings;
 mod radiation;
 mod regress_montecarlo;

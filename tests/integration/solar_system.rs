@@ -10,12 +10,12 @@
 
 use nalgebra::Vector3;
 use serde_json::{json, Value};
-use sextant_core::aberration::apparent_from_catalog;
-use sextant_core::orbit::{OrbitState, Sgp4Orbit};
-use sextant_core::solar_system::Ephemeris;
-use sextant_core::spk::Spk;
-use sextant_core::time::{parse_utc, tdb_jd};
 use sextant_core::units::ARCSEC_PER_RAD;
+use sextant_core::world::aberration::apparent_from_catalog;
+use sextant_core::world::orbit::{OrbitState, Sgp4Orbit};
+use sextant_core::world::solar_system::Ephemeris;
+use sextant_core::world::spk::Spk;
+use sextant_core::world::time::{parse_utc, tdb_jd};
 use std::process::Command;
 use std::sync::{Arc, OnceLock};
 
@@ -43,7 +43,7 @@ fn geocentric_dates() -> Vec<String> {
     let start = parse_utc("2000-01-03T00:00:00").expect("date");
     (0..120)
         .map(|k| {
-            let e = sextant_core::time::ScenarioClock::new(start)
+            let e = sextant_core::world::time::ScenarioClock::new(start)
                 .at(f64::from(k) * 151.7 * 86_400.0 + f64::from(k % 7) * 3_333.0);
             iso(e)
         })
@@ -53,10 +53,10 @@ fn geocentric_dates() -> Vec<String> {
 fn satellite_dates() -> Vec<String> {
     // Two days around the TLE's epoch, every 37 minutes: many orbits, every orbit phase.
     let start = parse_utc("2026-06-20T12:00:00").expect("date");
-    (0..80).map(|k| iso(sextant_core::time::ScenarioClock::new(start).at(f64::from(k) * 37.0 * 60.0))).collect()
+    (0..80).map(|k| iso(sextant_core::world::time::ScenarioClock::new(start).at(f64::from(k) * 37.0 * 60.0))).collect()
 }
 
-fn iso(e: sextant_core::time::Epoch) -> String {
+fn iso(e: sextant_core::world::time::Epoch) -> String {
     let (y, mo, d, h, mi, s, ns) = e.to_gregorian_utc();
     format!("{y:04}-{mo:02}-{d:02}T{h:02}:{mi:02}:{s:02}.{:06}", ns / 1000)
 }

@@ -15,6 +15,7 @@ use sextant_core::measure::wahba::attitude_error_arcsec;
 use sextant_core::rng::stream;
 use sextant_core::sim::frame::{FixedPattern, FrameModel};
 use sextant_core::sim::sky::stars_in_view;
+use sextant_pipeline::score;
 use std::collections::BTreeMap;
 use std::sync::{Arc, Mutex};
 
@@ -226,17 +227,12 @@ pub struct RunScores {
     pub nees: Option<f64>,
     /// The identification's chance probability (identified runs).
     pub false_probability: Option<f64>,
-    /// Clean detections within 2 px of a true star on the image.
+    /// Clean detections within `sextant_pipeline::score::CENTROID_MATCH_RADIUS_PX` (1.5 px) of a
+    /// true star on the image.
     pub centroids_matched: u32,
     /// RMS distance of those to their true star, px.
     pub centroid_err_rms_px: Option<f64>,
 }
-
-/// Radius within which a detection is the true star there, px.
-const MATCH_RADIUS_PX: f64 = 2.0;
-/// A match is the true star when its catalog id is that of a true star within this of the
-/// observation, px.
-const RIGHT_ID_RADIUS_PX: f64 = 3.0;
 
 /// Built things runs share, by a key of what they depend on, built on first use. At most
 /// [`SHARED_MAX`] are kept (all dropped when one more is needed): a random sample over a camera
@@ -337,7 +333,7 @@ impl Chain {
         for m in &clean {
             let nearest =
                 on_image.iter().map(|t| (t.x_px - m.x_px).hypot(t.y_px - m.y_px)).fold(f64::INFINITY, f64::min);
-            if nearest <= MATCH_RADIUS_PX {
+            if nearest <= score::CENTROID_MATCH_RADIUS_PX {
                 sq.push(nearest * nearest);
             }
         }
@@ -369,7 +365,7 @@ impl Chain {
         let right = id.matches.iter().all(|&(oi, hip)| {
             stars.iter().any(|t| {
                 let d = obs[oi].direction_sensor.angle(&nalgebra_vec(t.direction_sensor));
-                t.hip == hip && d * f <= RIGHT_ID_RADIUS_PX
+                t.hip == hip && score::names_the_right_star(d * f)
             })
         });
         if !right {
@@ -380,8 +376,7 @@ impl Chain {
         let (cb, roll) = attitude_error_arcsec(&id.solution.attitude, &truth);
         scores.cross_boresight_err_arcsec = Some(cb);
         scores.roll_err_arcsec = Some(roll);
-        let phi = (truth.sensor_from_inertial() * id.solution.attitude.inertial_from_sensor()).scaled_axis();
-        scores.nees = id.solution.covariance_rad2.try_inverse().map(|p_inv| (phi.transpose() * p_inv * phi)[0]);
+        scores.nees = score::attitude_nees(&truth, &id.solution.attitude, &id.solution.covariance_rad2);
         Ok(scores)
     }
 }

@@ -15,8 +15,6 @@ use crate::report::Report;
 use crate::table::{self, keys, Layout, Row, TableWriter};
 use anyhow::{anyhow, bail, Context, Result};
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::Mutex;
 
 /// One shard of N.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -244,28 +242,19 @@ fn run_chunk(
     threads: usize,
     progress: &(dyn Fn(u64) + Sync),
 ) -> Result<Vec<Row>> {
-    let next = AtomicUsize::new(0);
-    let slots: Mutex<Vec<Option<Result<Row>>>> = Mutex::new((0..indices.len()).map(|_| None).collect());
-    std::thread::scope(|s| {
-        for _ in 0..threads.min(indices.len()) {
-            s.spawn(|| loop {
-                let k = next.fetch_add(1, Ordering::Relaxed);
-                let Some(&index) = indices.get(k) else { break };
-                let row = run_row(plan, chain, index);
-                let failed = row.is_err();
-                if let Ok(mut slots) = slots.lock() {
-                    slots[k] = Some(row);
-                }
-                progress(1);
-                if failed {
-                    // The other threads finish their runs; no new ones start.
-                    next.store(indices.len(), Ordering::Relaxed);
-                }
-            });
-        }
-    });
-    let slots = slots.into_inner().map_err(|_| anyhow!("a run thread panicked"))?;
-    slots.into_iter().map(|r| r.unwrap_or_else(|| Err(anyhow!("a run was not done")))).collect()
+    // A failed run starts no new ones (the runs in flight finish); the first failure in run
+    // order is the one reported.
+    let rows = sextant_core::parallel::map_items(
+        indices.len(),
+        threads,
+        &|k| {
+            let row = run_row(plan, chain, indices[k]);
+            progress(1);
+            row
+        },
+        &|row| row.is_err(),
+    );
+    rows.into_iter().map(|r| r.unwrap_or_else(|| Err(anyhow!("a run was not done")))).collect()
 }
 
 /// What a merge found.

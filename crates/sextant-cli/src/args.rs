@@ -245,8 +245,10 @@ pub struct SolveArgs {
     /// Observation epoch, Julian years.
     #[arg(long, value_parser = finite_f64, default_value_t = 2026.0)]
     pub epoch: f64,
-    /// Identification database (known cameras; for an IMAGE without --camera: a directory that
-    /// keeps one database per searched field): loaded when the file exists, else built and saved there.
+    /// Identification database (known cameras; for an IMAGE: a directory that keeps one database
+    /// per searched field and catalog, by default the user's cache directory
+    /// $SEXTANT_DATABASE_DIR, $XDG_CACHE_HOME/sextant/databases or ~/.cache/sextant/databases):
+    /// loaded when the file exists, else built and saved there.
     #[arg(long, value_name = "FILE")]
     pub database: Option<PathBuf>,
     /// Centroiding algorithm for frames.
@@ -287,7 +289,8 @@ pub struct CalibrateArgs {
     /// Horizontal field of view, degrees, known to ±10 % (default: 5..40° searched).
     #[arg(long, value_parser = finite_f64, value_name = "DEG")]
     pub fov_deg: Option<f64>,
-    /// Directory keeping the identification databases (see `solve --database`).
+    /// Directory keeping the identification databases [default: the user's cache directory, as
+    /// for `solve --database`].
     #[arg(long, value_name = "DIR")]
     pub database: Option<PathBuf>,
     /// Star catalog CSV [default: the compiled-in Hipparcos].

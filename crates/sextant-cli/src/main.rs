@@ -10,7 +10,6 @@ mod calibrate;
 mod campaign;
 mod detect;
 mod eval;
-mod field;
 mod montecarlo;
 mod plot;
 mod render;

@@ -17,6 +17,10 @@ use sextant_core::measure::{observe, observe_moving};
 use sextant_core::rng::stream;
 use sextant_core::sim::frame::{FixedPattern, FrameModel};
 use sextant_core::sim::sky::{stars_in_view, TrueStar};
+use sextant_pipeline::image_solve::{solve_field, CameraKnowledge, DatabaseCache};
+use sextant_pipeline::imageio::read_image;
+use sextant_pipeline::score;
+use std::path::Path;
 use std::time::Instant;
 
 use sextant_core::units::ARCSEC_PER_RAD;
@@ -131,8 +135,8 @@ fn benchmark(
     let bar = indicatif::ProgressBar::new(u64::from(n));
     for k in 0..n {
         let truth = Attitude::random(&mut rng);
-        let stars: Vec<_> =
-            stars_in_view(catalog, model, &truth, [0.0; 3], 7.5, 6.0)?.iter().map(|t| t.pixel_star()).collect();
+        let true_stars = stars_in_view(catalog, model, &truth, [0.0; 3], 7.5, 6.0)?;
+        let stars: Vec<_> = true_stars.iter().map(|t| t.pixel_star()).collect();
         let t0 = Instant::now();
         let frame = model.render(&stars, &pattern, a.seed, u64::from(k))?;
         let t1 = Instant::now();
@@ -158,21 +162,18 @@ fn benchmark(
         t_detect += (t2 - t1).as_secs_f64();
         t_id += (t3 - t2).as_secs_f64();
         match id {
-            Some(id) => {
+            // The shared rules (sextant_pipeline::score): solved when every match is the true
+            // star of its id (a false star matched is a wrong identification).
+            Some(id) if right_matches(&id, &obs, &true_stars, model.camera.focal_length_px()) => {
                 let (cb, roll) = attitude_error_arcsec(&id.solution.attitude, &truth);
-                if cb.hypot(roll) < 60.0 {
-                    solved += 1;
-                    cb2.push(cb * cb);
-                    roll2.push(roll * roll);
-                    let phi =
-                        (truth.sensor_from_inertial() * id.solution.attitude.inertial_from_sensor()).scaled_axis();
-                    if let Some(p_inv) = id.solution.covariance_rad2.try_inverse() {
-                        nees.push((phi.transpose() * p_inv * phi)[0]);
-                    }
-                } else {
-                    wrong += 1;
+                solved += 1;
+                cb2.push(cb * cb);
+                roll2.push(roll * roll);
+                if let Some(e) = score::attitude_nees(&truth, &id.solution.attitude, &id.solution.covariance_rad2) {
+                    nees.push(e);
                 }
             }
+            Some(_) => wrong += 1,
             None if obs.len() < 4 => too_few += 1,
             None => none += 1,
         }
@@ -230,7 +231,17 @@ struct Outcomes {
 }
 
 /// χ²(3) at 99.9 %.
-const NEES_999: f64 = 16.27;
+/// Whether every match of `id` (observation index, HIP) is the true star of that HIP within
+/// [`score::RIGHT_ID_RADIUS_PX`] of the observation (by angle times the focal length).
+fn right_matches(id: &Identification, obs: &[Observed], stars: &[TrueStar], f_px: f64) -> bool {
+    id.matches.iter().all(|&(oi, hip)| {
+        stars.iter().any(|t| {
+            let mut truth_dir = obs[oi].direction_sensor;
+            truth_dir.copy_from_slice(&t.direction_sensor);
+            t.hip == hip && score::names_the_right_star(obs[oi].direction_sensor.angle(&truth_dir) * f_px)
+        })
+    })
+}
 
 impl Outcomes {
     /// Score `id` against the truth: every match `(observation, HIP)` must be the true star of
@@ -244,15 +255,7 @@ impl Outcomes {
         f_px: f64,
     ) -> bool {
         let Some(id) = id else { return false };
-        let right = id.matches.iter().all(|&(oi, hip)| {
-            stars.iter().any(|t| {
-                let mut truth_dir = obs[oi].direction_sensor;
-                truth_dir.copy_from_slice(&t.direction_sensor);
-                let d = obs[oi].direction_sensor.angle(&truth_dir);
-                t.hip == hip && d * f_px <= 3.0
-            })
-        });
-        if !right {
+        if !right_matches(&id, obs, stars, f_px) {
             self.wrong_id += 1;
             return false;
         }
@@ -261,10 +264,8 @@ impl Outcomes {
         self.beyond_60 += u32::from(cb.hypot(roll) >= 60.0);
         self.cross_boresight2.push(cb * cb);
         self.roll2.push(roll * roll);
-        let phi = (truth.sensor_from_inertial() * id.solution.attitude.inertial_from_sensor()).scaled_axis();
-        if let Some(p_inv) = id.solution.covariance_rad2.try_inverse() {
-            let nees = (phi.transpose() * p_inv * phi)[0];
-            self.inconsistent += u32::from(nees > NEES_999);
+        if let Some(nees) = score::attitude_nees(truth, &id.solution.attitude, &id.solution.covariance_rad2) {
+            self.inconsistent += u32::from(nees > score::NEES_999_3DOF);
             self.nees.push(nees);
         }
         true
@@ -467,10 +468,47 @@ fn rate_sweep(
     Ok(())
 }
 
+/// `sextant solve IMAGE [--fov-deg F | --camera FILE]` for a camera nobody described, or one a
+/// camera file describes: the CLI's door to [`sextant_pipeline::image_solve`], which the Python
+/// package's `solve_image` calls too (field ranges, databases and their cache are documented
+/// there).
+fn solve_image(a: &SolveArgs, path: &Path) -> Result<()> {
+    let algorithm: AlgorithmId = a.algorithm.parse()?;
+    let catalog = load_catalog(a.catalog.as_deref(), a.synthetic_catalog, a.catalog_epoch, a.epoch)?;
+    let model = a.camera.as_deref().map(|c| load_model(Some(c))).transpose()?;
+    let knowledge = match &model {
+        Some(m) => CameraKnowledge::Known(m),
+        None => CameraKnowledge::Unknown(a.fov_deg),
+    };
+    let name = path.display().to_string();
+    let img = read_image(path)?;
+    for n in &img.notes {
+        eprintln!("{name}: {n}");
+    }
+    let cache = DatabaseCache::at_or_default(a.database.as_deref());
+    let solved = solve_field(&img, &name, &catalog, knowledge, algorithm, &cache, &mut |n| eprintln!("{n}"))?;
+    let Some(s) = &solved.solution else {
+        bail!("{}", solved.failure().unwrap_or_default());
+    };
+    report(&s.identification, solved.solve_s);
+    println!("field of view {:.4}° (horizontal), focal length {:.2} px", s.horizontal_fov_deg, s.focal_length_px);
+    if let Some(m) = &model {
+        // The boresight is the optical axis (through the principal point); where the camera
+        // file moves it off the centre, also say where the image centre looks.
+        let [w, h] = solved.size_px;
+        let centre = [(f64::from(w) - 1.0) * 0.5, (f64::from(h) - 1.0) * 0.5];
+        let d = s.identification.solution.attitude.inertial_from_sensor() * m.camera.unproject(centre)?.into_inner();
+        let ra = d.y.atan2(d.x).to_degrees().rem_euclid(360.0);
+        let dec = d.z.clamp(-1.0, 1.0).asin().to_degrees();
+        println!("image centre RA {ra:.5}°, Dec {dec:.5}° (the boresight is the optical axis, at the principal point)");
+    }
+    Ok(())
+}
+
 /// Entry point of `sextant solve`.
 pub fn run(a: &SolveArgs) -> Result<()> {
     if let Some(image) = &a.frame {
-        return crate::field::solve_image(a, image);
+        return solve_image(a, image);
     }
     let model = load_model(a.camera.as_deref())?;
     let algorithm: AlgorithmId = a.algorithm.parse()?;

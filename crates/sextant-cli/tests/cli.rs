@@ -456,16 +456,20 @@ fn solve_rejects_bad_input_clearly() {
         "{}",
         stderr(&o)
     );
-    // A damaged database in the directory is reported.
+    // A damaged database in the directory (a cache) is reported, rebuilt and replaced.
     let store = dir.path().join("store");
     std::fs::create_dir_all(&store).expect("dir");
     let o = solve_frame_with(&store);
     assert!(o.status.success(), "{}", stderr(&o));
-    for entry in std::fs::read_dir(&store).expect("dir") {
-        std::fs::write(entry.expect("entry").path(), b"SXDB\x01\x00\x00\x00short").expect("damage");
+    let files: Vec<_> = std::fs::read_dir(&store).expect("dir").map(|e| e.expect("entry").path()).collect();
+    let good: Vec<_> = files.iter().map(|f| std::fs::read(f).expect("read")).collect();
+    for f in &files {
+        std::fs::write(f, b"SXDB\x01\x00\x00\x00short").expect("damage");
     }
     let o = solve_frame_with(&store);
-    assert!(!o.status.success() && stderr(&o).contains("truncated"), "{}", stderr(&o));
+    assert!(o.status.success() && stderr(&o).contains("truncated") && stderr(&o).contains("rebuilt"), "{}", stderr(&o));
+    let again: Vec<_> = files.iter().map(|f| std::fs::read(f).expect("read")).collect();
+    assert_eq!(again, good, "the damaged files are replaced by the databases they were");
     // Three stars cannot be identified: a clear "no attitude", not a guess.
     let few = dir.path().join("few.csv");
     std::fs::write(&few, "x_px,y_px\n100,100\n200,300\n500,500\n").expect("write");

@@ -8,12 +8,12 @@
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use nalgebra::Vector3;
-use sextant_core::aberration::apparent_from_catalog;
-use sextant_core::ephemeris::earth_heliocentric;
-use sextant_core::orbit::{sun_synchronous, Sgp4Orbit};
-use sextant_core::solar_system::Ephemeris;
-use sextant_core::spk::Spk;
-use sextant_core::time::{parse_utc, ScenarioClock};
+use sextant_core::world::aberration::apparent_from_catalog;
+use sextant_core::world::ephemeris::earth_heliocentric;
+use sextant_core::world::orbit::{sun_synchronous, Sgp4Orbit};
+use sextant_core::world::solar_system::Ephemeris;
+use sextant_core::world::spk::Spk;
+use sextant_core::world::time::{parse_utc, ScenarioClock};
 use std::hint::black_box;
 use std::sync::Arc;
 

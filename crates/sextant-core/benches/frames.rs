@@ -78,7 +78,7 @@ fn render(c: &mut Criterion) {
 /// 25° off: the glare map (stray light from all three) and its render.
 fn render_glare(c: &mut Criterion) {
     use sextant_core::sim::glare::{glare_dn, GlareConfig, GlareSources};
-    use sextant_core::solar_system::ExclusionConfig;
+    use sextant_core::world::solar_system::ExclusionConfig;
     let model = FrameModel::default();
     let pattern = FixedPattern::new(&model);
     let stars = sixty_stars(&model, 12);

@@ -163,13 +163,13 @@ impl Catalog {
 
     /// The same stars at their apparent places for an observer moving at
     /// `observer_velocity_m_s` (ICRF axes, relative to the solar-system barycentre): every
-    /// direction aberrated ([`crate::aberration::apparent_from_catalog`]) and the cone index
+    /// direction aberrated ([`crate::world::aberration::apparent_from_catalog`]) and the cone index
     /// rebuilt. The sky a moving star tracker sees, and the reference its attitude must be solved
     /// against to be the true one. Errors for a velocity not below the speed of light.
     pub fn apparent(&self, observer_velocity_m_s: Vector3<f64>) -> Result<Catalog> {
         let mut moved = Vec::with_capacity(self.directions.len());
         for (d, &i) in self.directions.iter().zip(&self.by_dec) {
-            moved.push((i, crate::aberration::apparent_from_catalog(*d, observer_velocity_m_s)?));
+            moved.push((i, crate::world::aberration::apparent_from_catalog(*d, observer_velocity_m_s)?));
         }
         Ok(Catalog::indexed(self.stars.clone(), moved, self.catalog_epoch_jyear, self.epoch_jyear))
     }
@@ -276,7 +276,7 @@ mod tests {
         let v = Vector3::new(0.0, 29_800.0, 7_500.0);
         let apparent = cat.apparent(v).unwrap();
         let apex = v.normalize();
-        let beta = v.norm() / crate::aberration::SPEED_OF_LIGHT_M_S;
+        let beta = v.norm() / crate::world::aberration::SPEED_OF_LIGHT_M_S;
         // Same stars, each moved by β sin θ (first order) towards the apex.
         let (mut hits, mut moved) = (Vec::new(), Vec::new());
         cat.cone(&Vector3::x(), 0.3, 9.0, &mut hits);

@@ -6,7 +6,8 @@
 //!
 //! | room | modules | what |
 //! |---|---|---|
-//! | shared models | [`aberration`], [`ephemeris`], [`spk`], [`solar_system`], [`orbit`], [`time`], [`attitude`], [`camera`], [`catalog`], [`psf`], [`sensor`], [`instrument`], [`window`], [`image`], [`units`], [`rng`], [`error`] | conventions (pixels, frames, quaternions, magnitudes), the optics and noise models, pixel containers |
+//! | [`world`] (the spacecraft's world) | [`world::time`], [`world::earth`], [`world::orbit`], [`world::ephemeris`], [`world::spk`], [`world::solar_system`], [`world::aberration`] | time scales, the orbit, the Sun, Moon and Earth, aberration: what the simulator renders and the estimator corrects for |
+//! | shared models | [`attitude`], [`camera`], [`catalog`], [`psf`], [`sensor`], [`instrument`], [`window`], [`image`], [`units`], [`rng`], [`error`] | conventions (pixels, frames, quaternions, magnitudes), the optics and noise models, pixel containers |
 //! | [`measure`] (flight code) | background, detection, centroiding, Cramér–Rao bound, identification, Wahba | what runs on the spacecraft; never imports `sim` |
 //! | [`sim`] (simulator) | synthetic windows, full frames, sensor effects, the sky in view | what makes the images |
 //! | [`montecarlo`] | the AST-INPE study's experiment | `sim` windows through `measure` algorithms, scored against the bound |
@@ -26,25 +27,21 @@
 //! assert!((c.x_px - truth.x_px).hypot(c.y_px - truth.y_px) < 0.2);
 //! ```
 
-pub mod aberration;
 pub mod attitude;
 pub mod camera;
 pub mod catalog;
-pub mod ephemeris;
 pub mod error;
 pub mod image;
 pub mod instrument;
 pub mod measure;
 pub mod montecarlo;
-pub mod orbit;
+pub mod parallel;
 pub mod psf;
 pub mod rng;
 pub mod sensor;
 pub mod sim;
-pub mod solar_system;
-pub mod spk;
-pub mod time;
 pub mod units;
 pub mod window;
+pub mod world;
 
 pub use error::{Error, Result};

@@ -18,7 +18,6 @@ use crate::rng::stream;
 use crate::sim::window::{RenderWindow, StarTruth};
 use crate::window::WindowModel;
 use serde::{Deserialize, Serialize};
-use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// Runs per work item handed to a thread.
 const CHUNK_RUNS: u32 = 500;
@@ -367,40 +366,20 @@ fn run_chunk(cfg: &MonteCarloConfig, magnitude: f64, runs: std::ops::Range<u32>)
     out
 }
 
-/// `work(item)` for every `item` in `0..items` on `threads` threads (0 = 1), results in item
-/// order (threads take items in turn: same results for any thread count).
+/// `work(item)` for every `item` in `0..items` on `threads` threads ([`crate::parallel::map_items`]:
+/// results in item order, the same for any thread count).
 fn parallel_items<T: Send>(items: usize, threads: usize, work: &(dyn Fn(usize) -> T + Sync)) -> Result<Vec<T>> {
-    let next = AtomicUsize::new(0);
-    let threads = threads.clamp(1, items.max(1));
-    let worker = |_: usize| {
-        let mut done: Vec<(usize, T)> = Vec::new();
-        loop {
-            let item = next.fetch_add(1, Ordering::Relaxed);
-            if item >= items {
-                break;
-            }
-            done.push((item, work(item)));
-        }
-        done
-    };
-    let mut all: Vec<(usize, T)> = if threads == 1 {
-        worker(0)
-    } else {
-        std::thread::scope(|s| {
-            let handles: Vec<_> = (0..threads).map(|t| s.spawn(move || worker(t))).collect();
-            handles.into_iter().flat_map(|h| h.join().unwrap_or_default()).collect()
-        })
-    };
-    all.sort_by_key(|(item, _)| *item);
+    let all = crate::parallel::map_items(items, threads, work, &|_| false);
+    let finished = all.iter().filter(|r| r.is_some()).count();
     // A worker that panicked would leave items missing: never report partial statistics.
-    if all.len() != items {
+    if finished != items {
         return Err(crate::error::Error::InvalidConfig {
             field: "montecarlo",
-            value: format!("{} of {} work items finished", all.len(), items),
+            value: format!("{finished} of {items} work items finished"),
             expected: "every work item to finish (a worker thread panicked)",
         });
     }
-    Ok(all.into_iter().map(|(_, t)| t).collect())
+    Ok(all.into_iter().flatten().collect())
 }
 
 /// Work items in flight at once per thread: results are merged in item order a wave at a time,
@@ -699,10 +678,10 @@ mod tests {
         let total = std::sync::atomic::AtomicU64::new(0);
         let cfg = MonteCarloConfig { magnitudes: vec![7.0], ..small() };
         let r = run(&cfg, 2, &|n| {
-            total.fetch_add(n, Ordering::Relaxed);
+            total.fetch_add(n, std::sync::atomic::Ordering::Relaxed);
         })
         .unwrap();
-        assert_eq!(total.load(Ordering::Relaxed), 1_200);
+        assert_eq!(total.load(std::sync::atomic::Ordering::Relaxed), 1_200);
         for c in &r.cells {
             assert_eq!(c.valid + c.failures.iter().sum::<u32>(), c.runs, "{:?}", c.algorithm);
         }

@@ -128,7 +128,7 @@ impl Centroider {
         let detection = DetectionConfig { algorithm, ..cfg.detection };
         detection.validate()?;
         let model = match &cfg.camera_file {
-            Some(path) if !path.as_os_str().is_empty() => crate::load_camera_file(path)?.instrument(),
+            Some(path) if !path.as_os_str().is_empty() => crate::load_instrument_file(path)?,
             _ => cfg.model,
         };
         model.validate()?;

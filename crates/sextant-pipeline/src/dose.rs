@@ -15,8 +15,8 @@
 
 use crate::environment::Environment;
 use anyhow::{ensure, Result};
-use sextant_core::orbit::sub_satellite_point_deg;
 use sextant_core::sim::radiation::RadiationConfig;
+use sextant_core::world::orbit::sub_satellite_point_deg;
 use sextant_msgs::builtin_interfaces::Time;
 
 /// The integration step, s.

@@ -2,7 +2,7 @@
 //! epoch, an orbit, an ephemeris, and what a frame's stamp means in them.
 //!
 //! A stamp `t` (the ROS `builtin_interfaces/Time` of a frame, simulation time) is the instant
-//! `epoch_utc + t` seconds (SI seconds, leap seconds counted: `sextant_core::time`). Off by
+//! `epoch_utc + t` seconds (SI seconds, leap seconds counted: `sextant_core::world::time`). Off by
 //! default: without `[environment] enabled = true` the frames are those of a star tracker at
 //! rest at the catalog's places, as before issue 15.
 //!
@@ -16,11 +16,11 @@
 
 use anyhow::{ensure, Context, Result};
 use serde::{Deserialize, Serialize};
-use sextant_core::orbit::{Orbit, OrbitConfig, OrbitState};
 use sextant_core::sim::sky::Vantage;
-use sextant_core::solar_system::{BodyAngles, Ephemeris, Exclusion, ExclusionConfig, SkyBodies};
-use sextant_core::spk::Spk;
-use sextant_core::time::{parse_utc, Epoch, ScenarioClock};
+use sextant_core::world::orbit::{Orbit, OrbitConfig, OrbitState};
+use sextant_core::world::solar_system::{BodyAngles, Ephemeris, Exclusion, ExclusionConfig, SkyBodies};
+use sextant_core::world::spk::Spk;
+use sextant_core::world::time::{parse_utc, Epoch, ScenarioClock};
 use sextant_msgs::builtin_interfaces::Time;
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -259,7 +259,7 @@ mod tests {
         let env = EnvironmentConfig { enabled: true, ..Default::default() }.build().unwrap().unwrap();
         let a = env.at(Time::default()).unwrap();
         let b = env.at(Time::from_secs_f64(60.0).unwrap()).unwrap();
-        assert!((sextant_core::time::seconds_between(a.epoch, b.epoch) - 60.0).abs() < 1e-9);
+        assert!((sextant_core::world::time::seconds_between(a.epoch, b.epoch) - 60.0).abs() < 1e-9);
         // 550 km: 7.59 km/s, so a minute is ~455 km along the orbit.
         let moved_km = (b.state.position_m - a.state.position_m).norm() / 1e3;
         assert!((moved_km - 455.0).abs() < 5.0, "{moved_km}");
@@ -274,7 +274,7 @@ mod tests {
     #[test]
     fn the_presets_spend_the_documented_fractions_of_an_orbit_blinded() {
         use nalgebra::Vector3;
-        use sextant_core::orbit::OrbitConfig;
+        use sextant_core::world::orbit::OrbitConfig;
         let ra_dec = |ra: f64, dec: f64| {
             let (a, d) = (ra.to_radians(), dec.to_radians());
             Vector3::new(d.cos() * a.cos(), d.cos() * a.sin(), d.sin())
@@ -303,9 +303,9 @@ mod tests {
                 let angles = env.angles(&m, &boresight);
                 eclipsed += u32::from(angles.sun_eclipsed);
                 match env.excluded_by(&m, &boresight).map(|e| e.body) {
-                    Some(sextant_core::solar_system::Body::Sun) => sun += 1,
-                    Some(sextant_core::solar_system::Body::Earth) => earth += 1,
-                    Some(sextant_core::solar_system::Body::Moon) => moon += 1,
+                    Some(sextant_core::world::solar_system::Body::Sun) => sun += 1,
+                    Some(sextant_core::world::solar_system::Body::Earth) => earth += 1,
+                    Some(sextant_core::world::solar_system::Body::Moon) => moon += 1,
                     None => {}
                 }
             }

@@ -124,7 +124,7 @@ impl Estimator {
     /// An estimator over `catalog`.
     pub fn new(mut cfg: EstimatorConfig, catalog: Catalog) -> Result<Estimator> {
         if let Some(path) = cfg.camera_file.as_ref().filter(|p| !p.as_os_str().is_empty()) {
-            cfg.camera = crate::load_camera_file(path)?.camera;
+            cfg.camera = crate::load_instrument_file(path)?.camera;
         }
         cfg.camera.validate()?;
         ensure!(
@@ -219,7 +219,7 @@ impl Estimator {
     ) -> Result<(
         Option<sextant_core::measure::identify::Identification>,
         Option<Vector3<f64>>,
-        Option<sextant_core::solar_system::Exclusion>,
+        Option<sextant_core::world::solar_system::Exclusion>,
     )> {
         let moment = env.at(stamp)?;
         let (corrected, velocity) = match found {
@@ -548,8 +548,8 @@ mod tests {
     #[test]
     fn an_estimator_that_knows_the_orbit_removes_the_aberration_bias() {
         use crate::environment::EnvironmentConfig;
-        use sextant_core::aberration::SPEED_OF_LIGHT_M_S;
         use sextant_core::units::ARCSEC_PER_RAD;
+        use sextant_core::world::aberration::SPEED_OF_LIGHT_M_S;
         let cat = default_synthetic_catalog().unwrap();
         let environment = EnvironmentConfig { enabled: true, ..Default::default() };
         let sim_cfg = SkySimulatorConfig { environment: environment.clone(), ..Default::default() };

@@ -27,7 +27,7 @@ pub struct EvaluatorConfig {
 
 impl Default for EvaluatorConfig {
     fn default() -> Self {
-        EvaluatorConfig { mag_limit: 6.0, match_radius_px: 1.5, buffer_frames: 256 }
+        EvaluatorConfig { mag_limit: 6.0, match_radius_px: crate::score::CENTROID_MATCH_RADIUS_PX, buffer_frames: 256 }
     }
 }
 
@@ -102,7 +102,7 @@ impl Evaluator {
             p.centroid_done = true;
         }
         if let (Some(stars), Some(att)) = (&p.stars, &p.attitude) {
-            match attitude_error(truth, stars, att, &self.cfg) {
+            match attitude_error(truth, stars, att) {
                 Ok(e) => out.attitude.push(e),
                 Err(e) => log::warn!("frame at {:.3} s: {e:#}", t.as_secs_f64()),
             }
@@ -332,7 +332,7 @@ pub fn error_axes_arcsec(truth: &SkyTruth, att: &AttitudeSolution) -> Result<Opt
     }
     let t = attitude_from_msg(&truth.inertial_from_sensor)?;
     let e = attitude_from_msg(&att.inertial_from_sensor)?;
-    let phi: Vector3<f64> = (t.sensor_from_inertial() * e.inertial_from_sensor()).scaled_axis() * ARCSEC_PER_RAD;
+    let phi: Vector3<f64> = crate::score::error_axes_rad(&t, &e) * ARCSEC_PER_RAD;
     Ok(Some([phi.x, phi.y, phi.z]))
 }
 
@@ -370,12 +370,7 @@ pub fn centroid_error(truth: &SkyTruth, stars: &StarObservations, cfg: &Evaluato
 }
 
 /// Score an attitude solution. Errors for a malformed truth quaternion.
-pub fn attitude_error(
-    truth: &SkyTruth,
-    stars: &StarObservations,
-    att: &AttitudeSolution,
-    cfg: &EvaluatorConfig,
-) -> Result<AttitudeError> {
+pub fn attitude_error(truth: &SkyTruth, stars: &StarObservations, att: &AttitudeSolution) -> Result<AttitudeError> {
     let mut out = AttitudeError {
         header: Header { stamp: truth.header.stamp, frame_id: "icrf".into() },
         algorithm: att.algorithm.clone(),
@@ -397,16 +392,16 @@ pub fn attitude_error(
     out.total_arcsec = phi.norm() * ARCSEC_PER_RAD;
     let p = Matrix3::from_row_slice(&att.covariance_rad2);
     out.nees = p.try_inverse().map(|pi| (phi.transpose() * pi * phi)[(0, 0)]).unwrap_or(f64::NAN);
+    // The shared rule (crate::score): each matched star on the true star of its id.
     // Identification check: each matched star must sit on the true star of that catalog id.
     for (&oi, &id) in att.matched_observation_index.iter().zip(&att.matched_catalog_id) {
         let Some(s) = stars.stars.get(oi as usize) else {
             out.wrong_identification = true;
             continue;
         };
-        let ok = truth
-            .stars
-            .iter()
-            .any(|t| t.catalog_id == id && (s.u_px - t.u_px).hypot(s.v_px - t.v_px) <= cfg.match_radius_px * 2.0);
+        let ok = truth.stars.iter().any(|t| {
+            t.catalog_id == id && crate::score::names_the_right_star((s.u_px - t.u_px).hypot(s.v_px - t.v_px))
+        });
         out.wrong_identification |= !ok;
     }
     Ok(out)
@@ -513,13 +508,8 @@ mod tests {
         assert!((e.cross_boresight_arcsec - 10.0).abs() < 1e-9 && e.roll_arcsec.abs() < 1e-9);
         assert!((e.nees - 1.0).abs() < 1e-9, "{}", e.nees);
         assert!(e.wrong_identification, "id 9 is not at star 1");
-        let good = attitude_error(
-            &truth(),
-            &stars,
-            &AttitudeSolution { matched_catalog_id: vec![7, 8], ..att },
-            &EvaluatorConfig::default(),
-        )
-        .unwrap();
+        let good =
+            attitude_error(&truth(), &stars, &AttitudeSolution { matched_catalog_id: vec![7, 8], ..att }).unwrap();
         assert!(!good.wrong_identification);
     }
 

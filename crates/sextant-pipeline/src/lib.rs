@@ -16,7 +16,7 @@
 //! the centroider and the estimator; [`tf`] gives the estimate as TF edges and a
 //! pose with covariance; [`replay`] reads a recorded bag back for the
 //! offline chain (`sextant eval`); [`imageio`] reads images from other cameras (PNG, JPEG, TIFF,
-//! FITS) within a pixel limit, for `sextant solve`/`detect`/`calibrate`. Dependency arrows point one way: `nodes/` and `sextant-cli` →
+//! FITS) within a pixel limit and [`image_solve`] detects, solves and calibrates them, for `sextant solve`/`detect`/`calibrate` and the Python package alike. Dependency arrows point one way: `nodes/` and `sextant-cli` →
 //! this crate → `sextant-core`; nothing here opens a DDS participant, and the measurement nodes
 //! (centroider, estimator) use only the core's measurement side.
 
@@ -27,10 +27,12 @@ pub mod environment;
 pub mod estimator;
 pub mod evaluator;
 pub mod gyro;
+pub mod image_solve;
 pub mod imageio;
 pub mod odometry;
 pub mod replay;
 pub mod scenario;
+pub mod score;
 pub mod sky_simulator;
 pub mod tf;
 
@@ -131,10 +133,84 @@ pub fn load_camera_file(path: &std::path::Path) -> Result<sextant_core::sim::fra
     Ok(model)
 }
 
+/// The keys of a camera file that only the renderer reads (`FrameModel`'s beyond the
+/// instrument's: exposure, sensor effects, render size, defocus, rolling shutter). The measurement
+/// side ([`load_instrument_file`]) accepts and ignores them; `tests::renderer_keys_are_the_frame_models`
+/// keeps the list equal to `FrameModel`'s fields.
+pub const RENDERER_KEYS: [&str; 5] = ["effects", "exposure_s", "render_half_px", "defocus_radius_px", "row_time_s"];
+
+/// A camera file read by the measurement side (the centroider, the estimator): the instrument it
+/// describes (camera, PSF, sampling, sensor) and nothing of the renderer, so measurement code
+/// never builds the simulator's `FrameModel`. The renderer's keys ([`RENDERER_KEYS`]) are
+/// skipped; any other unknown key is refused, as `load_camera_file` refuses it.
+pub fn load_instrument_file(path: &std::path::Path) -> Result<sextant_core::instrument::InstrumentModel> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("reading camera {}", path.display()))?;
+    let mut table: toml::Table =
+        toml::from_str(&text).map_err(toml_error).with_context(|| format!("parsing camera {}", path.display()))?;
+    for k in RENDERER_KEYS {
+        table.remove(k);
+    }
+    let model: sextant_core::instrument::InstrumentModel = toml::Value::Table(table)
+        .try_into()
+        .map_err(toml_error)
+        .with_context(|| format!("parsing camera {}", path.display()))?;
+    model.validate().with_context(|| format!("camera {}", path.display()))?;
+    Ok(model)
+}
+
 #[cfg(test)]
 mod tests {
     use sextant_core::measure::detect::flags;
     use sextant_msgs::sextant::StarObservation;
+
+    /// The measurement nodes' logic (centroider, estimator, and the gyro and TF helpers they use)
+    /// never names the simulator outside its tests: the core's
+    /// `measure_code_never_imports_the_simulator` promise, carried up to the nodes.
+    #[test]
+    fn measurement_nodes_never_import_the_simulator() {
+        let src = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+        for f in ["centroider.rs", "estimator.rs", "gyro.rs", "tf.rs"] {
+            let text = std::fs::read_to_string(src.join(f)).unwrap();
+            let code = text.split("#[cfg(test)]").next().unwrap();
+            for (i, line) in code.lines().enumerate() {
+                let l = line.trim_start();
+                if l.starts_with("//") {
+                    continue;
+                }
+                assert!(
+                    !(l.contains("sim::") || l.contains("FrameModel") || l.contains("load_camera_file")),
+                    "{f}:{}: measurement code names the simulator: {line}",
+                    i + 1
+                );
+            }
+        }
+    }
+
+    /// The measurement side reads the instrument of every camera file the renderer reads, and
+    /// the renderer's keys are exactly `FrameModel`'s beyond the instrument's.
+    #[test]
+    fn renderer_keys_are_the_frame_models_and_the_instrument_is_the_same() {
+        use sextant_core::sim::frame::FrameModel;
+        let model = FrameModel { exposure_s: 0.2, defocus_radius_px: 0.5, ..FrameModel::default() };
+        let text = toml::to_string(&model).unwrap();
+        let table: toml::Table = toml::from_str(&text).unwrap();
+        let instrument_keys = ["camera", "psf", "sampling", "sensor"];
+        let mut renderer: Vec<&str> =
+            table.keys().map(String::as_str).filter(|k| !instrument_keys.contains(k)).collect();
+        renderer.sort_unstable();
+        let mut listed = super::RENDERER_KEYS.to_vec();
+        listed.sort_unstable();
+        assert_eq!(renderer, listed);
+        let dir = tempfile::tempdir().unwrap();
+        let file = dir.path().join("camera.toml");
+        std::fs::write(&file, &text).unwrap();
+        assert_eq!(super::load_instrument_file(&file).unwrap(), model.instrument());
+        assert_eq!(super::load_camera_file(&file).unwrap().instrument(), model.instrument());
+        // A top-level key of neither side (before the first table header) is refused.
+        std::fs::write(&file, format!("sensr = 1\n{text}")).unwrap();
+        let e = format!("{:#}", super::load_instrument_file(&file).unwrap_err());
+        assert!(e.contains("sensr"), "{e}");
+    }
 
     /// Issue 31's camera files: each one was accepted, or refused with serde's words alone.
     /// Every refusal now names the file, the field, and what would be right.

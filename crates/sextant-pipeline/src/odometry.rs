@@ -15,7 +15,7 @@
 
 use anyhow::{ensure, Result};
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
-use sextant_core::orbit::OrbitState;
+use sextant_core::world::orbit::OrbitState;
 use sextant_msgs::builtin_interfaces::Time;
 use sextant_msgs::nav_msgs::Odometry;
 
@@ -121,7 +121,7 @@ mod tests {
         use crate::sky_simulator::{SkySimulator, SkySimulatorConfig};
         use sextant_core::attitude::Attitude;
         use sextant_core::catalog::default_synthetic_catalog;
-        use sextant_core::orbit::OrbitConfig;
+        use sextant_core::world::orbit::OrbitConfig;
         let cat = default_synthetic_catalog().unwrap();
         let preset = EnvironmentConfig { enabled: true, ..Default::default() };
         let external = EnvironmentConfig { orbit: OrbitConfig::External { max_age_s: 1.0 }, ..preset.clone() };

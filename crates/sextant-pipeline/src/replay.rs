@@ -284,7 +284,7 @@ impl Chains<'_> {
                     let solve_ms = t0.elapsed().as_secs_f64() * 1e3;
                     results.push(Some(FrameResult {
                         centroid: truth.as_ref().map(|t| centroid_error(t, &stars, &ecfg)),
-                        attitude: truth.as_ref().and_then(|t| attitude_error(t, &stars, &solution, &ecfg).ok()),
+                        attitude: truth.as_ref().and_then(|t| attitude_error(t, &stars, &solution).ok()),
                         stars,
                         centroid_ms,
                         solve_ms,
@@ -353,7 +353,7 @@ pub fn run(
         })
         .collect::<Result<Vec<_>>>()?;
     let external =
-        environment.enabled && matches!(environment.orbit, sextant_core::orbit::OrbitConfig::External { .. });
+        environment.enabled && matches!(environment.orbit, sextant_core::world::orbit::OrbitConfig::External { .. });
     let mut chains = Chains {
         rec,
         algorithms,

@@ -12,11 +12,11 @@ use anyhow::{ensure, Result};
 use serde::{Deserialize, Serialize};
 use sextant_core::attitude::Attitude;
 use sextant_core::catalog::Catalog;
-use sextant_core::orbit::sub_satellite_point_deg;
 use sextant_core::sim::frame::{Extras, FixedPattern, FrameModel, RenderScratch};
 use sextant_core::sim::glare::{glare_field, GlareConfig, GlareSources};
 use sextant_core::sim::radiation::{draw_hits, ChargeMap, RadiationConfig};
 use sextant_core::sim::sky::{stars_seen_from, Vantage};
+use sextant_core::world::orbit::sub_satellite_point_deg;
 use sextant_msgs::builtin_interfaces::Time;
 use sextant_msgs::sensor_msgs::{CameraInfo, Image};
 use sextant_msgs::sextant::{SkyTruth, TrueStar};
@@ -444,7 +444,7 @@ mod tests {
         let moved_px =
             a.stars.iter().zip(&r.stars).map(|(x, y)| (x.u_px - y.u_px).hypot(x.v_px - y.v_px)).fold(0.0, f64::max);
         let v = &b.aberration_velocity_icrf_m_s;
-        let beta_px = (v.x.hypot(v.y).hypot(v.z) / sextant_core::aberration::SPEED_OF_LIGHT_M_S).asin()
+        let beta_px = (v.x.hypot(v.y).hypot(v.z) / sextant_core::world::aberration::SPEED_OF_LIGHT_M_S).asin()
             * SkySimulatorConfig::default().model.camera.focal_length_px();
         assert!(
             moved_px > 0.2 * beta_px && moved_px <= beta_px * 1.001,

@@ -26,7 +26,7 @@
 
 use crate::camera::Camera;
 use crate::error::{check, Result};
-use crate::solar_system::ExclusionConfig;
+use crate::world::solar_system::ExclusionConfig;
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
@@ -139,8 +139,8 @@ pub fn glare_dn_into(
     let (w, h) = (camera.width_px as usize, camera.height_px as usize);
     // Every pixel is written below (each row whole).
     out.resize(w * h, 0.0);
-    let threads = if threads == 0 { crate::sim::frame::render_threads(h) } else { threads };
-    crate::sim::frame::for_each_row(out, w, threads, &|v, line| field.row(v, line));
+    let threads = if threads == 0 { crate::sim::rows::render_threads(h) } else { threads };
+    crate::sim::rows::for_each_row(out, w, threads, &|v, line| field.row(v, line));
     Ok(true)
 }
 

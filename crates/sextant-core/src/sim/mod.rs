@@ -16,5 +16,6 @@ pub mod glare;
 pub mod normal;
 pub mod poisson;
 pub mod radiation;
+pub mod rows;
 pub mod sky;
 pub mod window;

@@ -51,7 +51,7 @@ impl TrueStar {
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Vantage {
     /// The observer's velocity relative to the solar-system barycentre, ICRF axes, m/s: stars
-    /// are drawn at their aberrated places ([`crate::aberration`]). `None`: catalog places.
+    /// are drawn at their aberrated places ([`crate::world::aberration`]). `None`: catalog places.
     pub observer_velocity_m_s: Option<Vector3<f64>>,
     /// The Earth's disc seen from the spacecraft: (unit direction of its centre, ICRF; angular
     /// radius with the atmosphere margin, rad). Stars behind it are not drawn.
@@ -102,7 +102,7 @@ pub fn stars_seen_from(
     let smear_rad = omega.norm() * model.exposure_s * 0.5;
     // Aberration moves a star by at most asin(v/c) (~1.1e-4 rad): the catalog cone grows by it.
     let aberration_rad = match vantage.observer_velocity_m_s {
-        Some(v) => (v.norm() / crate::aberration::SPEED_OF_LIGHT_M_S).min(1.0).asin() * 1.01,
+        Some(v) => (v.norm() / crate::world::aberration::SPEED_OF_LIGHT_M_S).min(1.0).asin() * 1.01,
         None => 0.0,
     };
     let radius = cam.half_diagonal_fov_rad() + margin_px.max(0.0) / f + smear_rad + aberration_rad;
@@ -116,7 +116,7 @@ pub fn stars_seen_from(
     let mut occulted = 0;
     for hit in hits {
         let seen_icrf = match vantage.observer_velocity_m_s {
-            Some(v) => crate::aberration::apparent_from_catalog(hit.direction_icrf, v)?,
+            Some(v) => crate::world::aberration::apparent_from_catalog(hit.direction_icrf, v)?,
             None => hit.direction_icrf,
         };
         let d_stamp = sensor_from_inertial * seen_icrf;

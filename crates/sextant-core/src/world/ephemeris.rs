@@ -1,7 +1,7 @@
 //! Low-precision ephemerides of the Earth and the Moon: the Earth's heliocentric position and
-//! velocity, for the direction of the Sun and the annual aberration ([`crate::aberration`]), and
+//! velocity, for the direction of the Sun and the annual aberration ([`crate::world::aberration`]), and
 //! the Moon's geocentric position ([`moon_geocentric_low_precision`]). A JPL file read by
-//! [`crate::spk`] replaces both where accuracy matters ([`crate::solar_system`]).
+//! [`crate::world::spk`] replaces both where accuracy matters ([`crate::world::solar_system`]).
 //!
 //! The Earth–Moon barycentre (EMB) on the mean Keplerian orbit of E. M. Standish, "Keplerian
 //! Elements for Approximate Positions of the Major Planets" (JPL Solar System Dynamics, Table 1,
@@ -27,8 +27,7 @@ use nalgebra::{Rotation3, Vector3};
 /// The astronomical unit, m (IAU 2012, exact).
 pub const AU_M: f64 = 149_597_870_700.0;
 
-/// Julian date of J2000.0 (2000 January 1, 12h TDB).
-pub const J2000_JD: f64 = 2_451_545.0;
+pub use crate::world::time::J2000_JD;
 
 /// Obliquity of the ecliptic at J2000, radians (84381.448″, IAU 1976).
 pub const OBLIQUITY_J2000_RAD: f64 = 84_381.448 / 3600.0 * std::f64::consts::PI / 180.0;
@@ -105,9 +104,9 @@ pub fn earth_heliocentric(tdb_jd: f64) -> Result<EarthState> {
 /// coordinates": six terms in longitude, four in latitude, five in parallax; stated accuracy
 /// 0.3° in longitude, 0.2° in latitude, 0.003° in parallax, i.e. ~0.2 % in distance), in the
 /// mean ecliptic and equinox of date, rotated to GCRF by the obliquity of date and the IAU 1976
-/// precession (`crate::orbit::gcrf_from_mean_of_date`).
+/// precession (`crate::world::earth::gcrf_from_mean_of_date`).
 ///
-/// Good enough for an exclusion cone of several degrees; a JPL file (`crate::spk`, DE421) is
+/// Good enough for an exclusion cone of several degrees; a JPL file (`crate::world::spk`, DE421) is
 /// the accurate source. `tests/integration/solar_system.rs` measures this model against DE421.
 pub fn moon_geocentric_low_precision(tdb_jd: f64) -> Result<Vector3<f64>> {
     let t = julian_centuries(tdb_jd)?;
@@ -126,14 +125,14 @@ pub fn moon_geocentric_low_precision(tdb_jd: f64) -> Result<Vector3<f64>> {
         + 0.0095 * c(259.3, -413_335.36)
         + 0.0078 * c(235.7, 890_534.22)
         + 0.0028 * c(269.9, 954_397.74);
-    let distance_m = crate::orbit::EARTH_EQUATORIAL_RADIUS_M / parallax_deg.to_radians().sin();
+    let distance_m = crate::world::earth::EARTH_EQUATORIAL_RADIUS_M / parallax_deg.to_radians().sin();
     let (lon, lat) = (lon_deg.to_radians(), lat_deg.to_radians());
     let ecliptic = Vector3::new(lat.cos() * lon.cos(), lat.cos() * lon.sin(), lat.sin()) * distance_m;
     // Obliquity of date (IAU 1976, linear term), then the precession to GCRF.
     let obliquity = (84_381.448 - 46.815 * t) / 3600.0 * std::f64::consts::PI / 180.0;
     let equator_of_date = Rotation3::from_axis_angle(&Vector3::x_axis(), obliquity) * ecliptic;
     // TDB for TT: 1.7 ms is nothing to the precession.
-    Ok(crate::orbit::gcrf_from_mean_of_date(tdb_jd) * equator_of_date)
+    Ok(crate::world::earth::gcrf_from_mean_of_date(tdb_jd) * equator_of_date)
 }
 
 /// The eccentric anomaly `E` with `E - e sin E = M` (Newton's method from `E = M`; converges in a

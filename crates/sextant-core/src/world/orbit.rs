@@ -4,7 +4,7 @@
 //! - An [`OrbitState`] is **geocentric, GCRF axes** (the ICRF's axes, centred on the Earth;
 //!   the 0.02″ frame bias between GCRF and the mean J2000 frame is neglected), SI units:
 //!   `position_m`, `velocity_m_s`.
-//! - Times are hifitime [`Epoch`]s (`crate::time`).
+//! - Times are hifitime [`Epoch`]s (`crate::world::time`).
 //!
 //! Three sources:
 //! - [`KeplerOrbit`]: two-body Keplerian elements at an epoch, with the J2 secular drift of the
@@ -23,17 +23,12 @@
 //! sun-synchronous LEO and a geostationary orbit.
 
 use crate::error::{check, Error, Result};
-use crate::time::{gmst_rad, Epoch};
+use crate::world::time::{gmst_rad, Epoch};
 use nalgebra::{Rotation3, Vector3};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::TAU;
 
-/// The Earth's gravitational parameter GM, m³/s² (WGS-84 / IERS 2010).
-pub const EARTH_MU_M3_S2: f64 = 3.986_004_418e14;
-/// The Earth's equatorial radius, m (WGS-84).
-pub const EARTH_EQUATORIAL_RADIUS_M: f64 = 6_378_137.0;
-/// The Earth's second zonal harmonic J2 (EGM-96, unnormalised).
-pub const EARTH_J2: f64 = 1.082_626_68e-3;
+pub use crate::world::earth::{gcrf_from_mean_of_date, EARTH_EQUATORIAL_RADIUS_M, EARTH_J2, EARTH_MU_M3_S2};
 /// The Earth's rotation rate, rad/s (IERS).
 pub const EARTH_ROTATION_RAD_S: f64 = 7.292_115_0e-5;
 /// The mean Sun's motion in right ascension, rad/s (360° per tropical year of 365.2421897 days):
@@ -161,14 +156,14 @@ impl KeplerOrbit {
 
     /// The state at `at` (any instant; the model has no range limit).
     pub fn state(&self, at: Epoch) -> OrbitState {
-        let dt_s = crate::time::seconds_between(self.epoch, at);
+        let dt_s = crate::world::time::seconds_between(self.epoch, at);
         let el = &self.elements;
         let raan = el.raan_rad + self.raan_rate_rad_s * dt_s;
         let argp = el.arg_perigee_rad + self.arg_perigee_rate_rad_s * dt_s;
         let m = (el.mean_anomaly_rad + self.mean_motion_rad_s * dt_s).rem_euclid(TAU);
         let e = el.eccentricity;
         let a = el.semi_major_axis_m;
-        let big_e = crate::ephemeris::solve_kepler(m, e);
+        let big_e = crate::world::ephemeris::solve_kepler(m, e);
         let (sin_e, cos_e) = big_e.sin_cos();
         let root = (1.0 - e * e).sqrt();
         let e_dot = self.mean_motion_rad_s / (1.0 - e * cos_e);
@@ -215,7 +210,7 @@ impl Sgp4Orbit {
 
     /// The state at `at`, GCRF axes; an error if SGP4 diverges (a decayed orbit).
     pub fn state(&self, at: Epoch) -> Result<OrbitState> {
-        let minutes = crate::time::seconds_between(self.tle_epoch, at) / 60.0;
+        let minutes = crate::world::time::seconds_between(self.tle_epoch, at) / 60.0;
         let p = self
             .constants
             .propagate(sgp4::MinutesSinceEpoch(minutes))
@@ -226,24 +221,6 @@ impl Sgp4Orbit {
             velocity_m_s: gcrf_from_teme * (Vector3::from(p.velocity) * 1e3),
         })
     }
-}
-
-/// The rotation from the mean equator and equinox of date to GCRF (the IAU 1976 precession,
-/// Lieske et al. 1977; frame bias neglected), `tt_jd` a Julian date in TT.
-pub fn gcrf_from_mean_of_date(tt_jd: f64) -> Rotation3<f64> {
-    let t = (tt_jd - crate::ephemeris::J2000_JD) / 36_525.0;
-    let arcsec = (1.0f64 / 3600.0).to_radians();
-    let zeta = (2306.2181 * t + 0.301_88 * t * t + 0.017_998 * t * t * t) * arcsec;
-    let z = (2306.2181 * t + 1.094_68 * t * t + 0.018_203 * t * t * t) * arcsec;
-    let theta = (2004.3109 * t - 0.426_65 * t * t - 0.041_833 * t * t * t) * arcsec;
-    // mean-of-date from J2000 = R3(-z) R2(theta) R3(-zeta) in passive rotations, i.e. the
-    // active rotations below; GCRF from mean-of-date is its transpose.
-    // (passive R3(a) is the active rotation by -a about z). The mean pole of date so leans towards
-    // RA 0h in J2000 axes, as precession raises the declination of stars there.
-    let date_from_j2000 = Rotation3::from_axis_angle(&Vector3::z_axis(), z)
-        * Rotation3::from_axis_angle(&Vector3::y_axis(), -theta)
-        * Rotation3::from_axis_angle(&Vector3::z_axis(), zeta);
-    date_from_j2000.inverse()
 }
 
 /// The sub-satellite point of a GCRF position at `at`: (geocentric latitude, longitude east of
@@ -325,7 +302,7 @@ impl ExternalOrbit {
         let Some((t0, s)) = self.latest else {
             return Err(Error::Orbit { reason: "no external orbit state yet (orbit/odometry)".into() });
         };
-        let dt = crate::time::seconds_between(t0, at);
+        let dt = crate::world::time::seconds_between(t0, at);
         if dt.abs() > self.max_age_s {
             return Err(Error::Orbit {
                 reason: format!(
@@ -472,7 +449,7 @@ pub fn sun_synchronous(epoch: Epoch, altitude_km: f64, ltan_hours: f64) -> Resul
     // The node turns at -k cos i ([`KeplerOrbit::new`]): the inclination that makes it the Sun's rate.
     let inclination_rad = (-SUN_SYNCHRONOUS_NODE_RATE_RAD_S / j2_rate_rad_s(a, 0.0)).acos();
     // The mean Sun's right ascension at the epoch: the Sun's direction from the analytic ephemeris.
-    let sun = crate::ephemeris::earth_heliocentric(crate::time::tdb_jd(epoch))?.sun_direction();
+    let sun = crate::world::ephemeris::earth_heliocentric(crate::world::time::tdb_jd(epoch))?.sun_direction();
     let sun_ra = sun.y.atan2(sun.x);
     let raan_rad = (sun_ra + (ltan_hours - 12.0) / 24.0 * TAU).rem_euclid(TAU);
     let elements = KeplerElements {
@@ -487,7 +464,7 @@ pub fn sun_synchronous(epoch: Epoch, altitude_km: f64, ltan_hours: f64) -> Resul
 }
 
 /// The geostationary preset: circular, equatorial, at the radius of one sidereal day's period,
-/// over `longitude_deg` east at `epoch` (UT1 = UTC, `crate::time`).
+/// over `longitude_deg` east at `epoch` (UT1 = UTC, `crate::world::time`).
 pub fn geostationary(epoch: Epoch, longitude_deg: f64) -> Result<KeplerOrbit> {
     check(longitude_deg.is_finite(), "orbit.longitude_deg", longitude_deg, "a finite longitude")?;
     let a = (EARTH_MU_M3_S2 / (EARTH_ROTATION_RAD_S * EARTH_ROTATION_RAD_S)).cbrt();
@@ -506,7 +483,7 @@ pub fn geostationary(epoch: Epoch, longitude_deg: f64) -> Result<KeplerOrbit> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::time::parse_utc;
+    use crate::world::time::parse_utc;
 
     fn epoch() -> Epoch {
         parse_utc("2026-03-20T12:00:00").expect("date")
@@ -527,21 +504,21 @@ mod tests {
         let s0 = orbit.state(epoch());
         let h0 = s0.position_m.cross(&s0.velocity_m_s);
         for k in 1..20 {
-            let s = orbit.state(crate::time::ScenarioClock::new(epoch()).at(f64::from(k) * 517.0));
+            let s = orbit.state(crate::world::time::ScenarioClock::new(epoch()).at(f64::from(k) * 517.0));
             assert!((energy(&s) / energy(&s0) - 1.0).abs() < 1e-12);
             assert!((s.position_m.cross(&s.velocity_m_s) - h0).norm() / h0.norm() < 1e-12);
         }
         // Vis-viva fixes the energy: -mu / 2a.
         assert!((energy(&s0) + EARTH_MU_M3_S2 / (2.0 * 8.0e6)).abs() / energy(&s0).abs() < 1e-12);
         // One period later it is back where it started.
-        let back = orbit.state(crate::time::ScenarioClock::new(epoch()).at(orbit.period_s()));
+        let back = orbit.state(crate::world::time::ScenarioClock::new(epoch()).at(orbit.period_s()));
         assert!((back.position_m - s0.position_m).norm() < 1e-3, "{}", (back.position_m - s0.position_m).norm());
     }
 
     #[test]
     fn the_velocity_is_the_derivative_of_the_position_with_j2_drift() {
         let orbit = sun_synchronous(epoch(), 550.0, 10.5).expect("preset");
-        let clock = crate::time::ScenarioClock::new(epoch());
+        let clock = crate::world::time::ScenarioClock::new(epoch());
         let h = 0.01;
         for t in [0.0, 1000.0, 40_000.0] {
             let (a, b) = (orbit.state(clock.at(t - h)), orbit.state(clock.at(t + h)));
@@ -573,7 +550,7 @@ mod tests {
     fn the_geostationary_preset_keeps_its_longitude() {
         let e = epoch();
         let orbit = geostationary(e, -75.0).expect("preset");
-        let clock = crate::time::ScenarioClock::new(e);
+        let clock = crate::world::time::ScenarioClock::new(e);
         for t in [0.0, 21_600.0, 86_164.0] {
             let s = orbit.state(clock.at(t));
             let (lat, lon) = sub_satellite_point_deg(&s.position_m, clock.at(t));
@@ -585,7 +562,7 @@ mod tests {
     #[test]
     fn precession_moves_the_pole_of_date_towards_ra_0h_at_50_arcsec_a_year() {
         // 26 years after J2000: the pole has moved by theta ~ 2004.3"/century x 0.26.
-        let tt_jd = crate::ephemeris::J2000_JD + 26.0 * 365.25;
+        let tt_jd = crate::world::ephemeris::J2000_JD + 26.0 * 365.25;
         let pole = gcrf_from_mean_of_date(tt_jd) * Vector3::z();
         let theta_arcsec = 2004.3109 * 0.26;
         assert!((pole.x.asin().to_degrees() * 3600.0 - theta_arcsec).abs() < 1.0, "{pole}");
@@ -601,7 +578,7 @@ mod tests {
     fn an_external_state_is_carried_under_gravity_within_its_age() {
         let e = epoch();
         let kepler = sun_synchronous(e, 550.0, 10.5).expect("preset");
-        let clock = crate::time::ScenarioClock::new(e);
+        let clock = crate::world::time::ScenarioClock::new(e);
         let mut ext = ExternalOrbit::new(1.0).unwrap();
         assert!(ext.state(e).unwrap_err().to_string().contains("no external orbit state"));
         ext.set(clock.at(100.0), kepler.state(clock.at(100.0))).unwrap();

@@ -4,7 +4,7 @@
 //! - **UTC for input and output**: a scenario epoch is written as an ISO 8601 UTC date
 //!   (`2026-06-21T12:00:00` or with an explicit ` UTC`/`Z`), leap seconds included (hifitime's
 //!   table, the IERS announcements to its release).
-//! - **TDB where the physics needs it**: the ephemerides (`crate::ephemeris`, `crate::spk`) take a
+//! - **TDB where the physics needs it**: the ephemerides (`crate::world::ephemeris`, `crate::world::spk`) take a
 //!   Julian date or seconds past J2000 in TDB ([`tdb_jd`], [`tdb_seconds_j2000`]).
 //! - **UT1 ≈ UTC** for the Earth's rotation angle ([`gmst_rad`]): |UT1 − UTC| < 0.9 s is 14″ of
 //!   Earth rotation, below what it is used for (geographic boxes such as the South Atlantic
@@ -17,6 +17,9 @@
 use crate::error::{Error, Result};
 pub use hifitime::Epoch;
 use hifitime::{TimeScale, Unit};
+
+/// Julian date of J2000.0 (2000 January 1, 12h TDB).
+pub const J2000_JD: f64 = 2_451_545.0;
 
 /// Parse a UTC date such as `2026-06-21T12:00:00`, `2026-06-21T12:00:00.5 UTC` or
 /// `2026-06-21T12:00:00Z`. A date in another time scale (`... TAI`, `... TDB`) is accepted too,
@@ -38,7 +41,7 @@ pub fn tdb_jd(epoch: Epoch) -> f64 {
 
 /// Seconds past J2000 (2000-01-01 12:00 TDB) in TDB: the "ephemeris time" of SPK files.
 pub fn tdb_seconds_j2000(epoch: Epoch) -> f64 {
-    (epoch.to_jde_tdb_days() - crate::ephemeris::J2000_JD) * 86_400.0
+    (epoch.to_jde_tdb_days() - J2000_JD) * 86_400.0
 }
 
 /// SI seconds from `from` to `to` (leap seconds counted, whatever scale either is in).
@@ -51,7 +54,7 @@ pub fn seconds_between(from: Epoch, to: Epoch) -> f64 {
 /// Greenwich mean sidereal time, radians in [0, 2π), with UT1 = UTC (module documentation):
 /// the IAU 1982 expression's linear part, 280.46061837° + 360.98564736629° per day from J2000.
 pub fn gmst_rad(epoch: Epoch) -> f64 {
-    let days = epoch.to_jde_utc_days() - crate::ephemeris::J2000_JD;
+    let days = epoch.to_jde_utc_days() - J2000_JD;
     (280.460_618_37 + 360.985_647_366_29 * days).rem_euclid(360.0).to_radians()
 }
 

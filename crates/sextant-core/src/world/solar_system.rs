@@ -6,22 +6,22 @@
 //!   metres.
 //! - With a JPL file ([`Ephemeris::Jpl`], DE421) the Sun and the Moon are **astrometric**: where
 //!   the light that arrives now left them (light time iterated; no aberration, which is applied
-//!   to every direction alike by [`crate::aberration`], no gravitational deflection). The
+//!   to every direction alike by [`crate::world::aberration`], no gravitational deflection). The
 //!   aberration velocity is the spacecraft's velocity relative to the solar-system barycentre.
 //! - With [`Ephemeris::Analytic`] (no file needed) they are geometric, from the Earth–Moon
 //!   barycentre's Keplerian orbit and the Almanac's low-precision Moon
-//!   ([`crate::ephemeris`]), and the velocity is relative to the Sun. Accuracy, measured against
+//!   ([`crate::world::ephemeris`]), and the velocity is relative to the Sun. Accuracy, measured against
 //!   DE421 in `tests/integration/solar_system.rs`: the Sun to ~30″, the Moon to ~0.3°, the
 //!   velocity to ~30 m/s (0.02″ of aberration).
 //! - The Earth is a sphere of the equatorial radius (6378.137 km; the polar radius is 21 km
 //!   less, at most 0.2° of limb seen from 550 km) plus an atmosphere margin a caller chooses
 //!   (stars are lost through the atmosphere well above the solid limb).
 
-use crate::aberration::SPEED_OF_LIGHT_M_S;
 use crate::error::{check, Result};
-use crate::orbit::{OrbitState, EARTH_EQUATORIAL_RADIUS_M};
-use crate::spk::{Spk, EARTH, MOON, SSB, SUN};
-use crate::time::{tdb_jd, tdb_seconds_j2000, Epoch};
+use crate::world::aberration::SPEED_OF_LIGHT_M_S;
+use crate::world::orbit::{OrbitState, EARTH_EQUATORIAL_RADIUS_M};
+use crate::world::spk::{Spk, EARTH, MOON, SSB, SUN};
+use crate::world::time::{tdb_jd, tdb_seconds_j2000, Epoch};
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
@@ -31,7 +31,7 @@ use std::sync::Arc;
 pub enum Ephemeris {
     /// Analytic theories (module documentation): no file, 1800–2050 AD.
     Analytic,
-    /// A JPL development ephemeris (DE421: 1900–2050 AD) read by [`crate::spk`].
+    /// A JPL development ephemeris (DE421: 1900–2050 AD) read by [`crate::world::spk`].
     Jpl(Arc<Spk>),
 }
 
@@ -60,8 +60,8 @@ impl Ephemeris {
         let jd = tdb_jd(at);
         match self {
             Ephemeris::Analytic => {
-                let earth = crate::ephemeris::earth_heliocentric(jd)?;
-                let moon = crate::ephemeris::moon_geocentric_low_precision(jd)?;
+                let earth = crate::world::ephemeris::earth_heliocentric(jd)?;
+                let moon = crate::world::ephemeris::moon_geocentric_low_precision(jd)?;
                 Ok(SkyBodies {
                     tdb_jd: jd,
                     sun_m: -earth.position_m - spacecraft.position_m,
@@ -261,8 +261,8 @@ impl ExclusionConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::orbit::{sun_synchronous, OrbitState};
-    use crate::time::{parse_utc, ScenarioClock};
+    use crate::world::orbit::{sun_synchronous, OrbitState};
+    use crate::world::time::{parse_utc, ScenarioClock};
 
     #[test]
     fn the_earth_fills_its_angular_radius_and_hides_what_is_behind_it() {

@@ -8,13 +8,13 @@
 //! axis, its Earth–Moon barycentre 16-day records.
 //!
 //! Conventions:
-//! - Time: TDB seconds past J2000 ("ephemeris time", `crate::time::tdb_seconds_j2000`).
+//! - Time: TDB seconds past J2000 ("ephemeris time", `crate::world::time::tdb_seconds_j2000`).
 //! - Frame: only segments in frame 1 (J2000, which the DE files use for the ICRF) are accepted.
 //! - Units: the file's km and km/s, converted to m and m/s at this module's boundary.
 //! - NAIF body codes: [`SSB`] 0, [`EMB`] 3, [`SUN`] 10, [`MOON`] 301, [`EARTH`] 399.
 //!
 //! The core does no IO: [`Spk::parse`] takes the bytes, the caller reads the file
-//! (`sextant_core::ephemeris` documents where DE421 comes from). Both byte orders
+//! (`sextant_core::world::ephemeris` documents where DE421 comes from). Both byte orders
 //! (`LTL-IEEE`, `BIG-IEEE`) are read. `tests/integration/solar_system.rs` compares positions with
 //! skyfield reading the same file.
 

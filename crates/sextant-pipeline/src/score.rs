@@ -1,0 +1,67 @@
+//! Scoring against the truth: one set of rules for every door that scores (the live evaluator and
+//! `sextant eval` through [`crate::evaluator`], campaigns, `sextant solve --benchmark` and its rate
+//! sweep), so a "solved", a "wrong id" or a NEES means the same thing in each of their reports.
+//!
+//! - A detection **is** a true star when it lies within [`CENTROID_MATCH_RADIUS_PX`] of it
+//!   (nearest pairs first, each used once: [`crate::evaluator::pair_nearest`]).
+//! - An identification is **right** when every match names the true star of that catalog id
+//!   within [`RIGHT_ID_RADIUS_PX`] of the matched observation; one match that is not makes the
+//!   frame a wrong identification, whatever the attitude error.
+//! - The attitude error is the rotation from the truth to the estimate in sensor axes (x, y
+//!   cross-boresight, z roll: `docs/conventions.md`); its NEES under the solution's covariance is
+//!   χ² with 3 degrees of freedom for an honest covariance (mean 3, 99.9 % below
+//!   [`NEES_999_3DOF`]).
+//!
+//! Before these were shared, campaigns matched centroids within 2 px (the evaluator 1.5 px) and
+//! `solve --benchmark` called a solution wrong when it was 60″ off rather than by its matches;
+//! the evaluator's rules were kept (its figures are the graph's, `sextant eval`'s and the docs').
+
+use nalgebra::{Matrix3, Vector3};
+use sextant_core::attitude::Attitude;
+
+/// A detection within this of a true star is that star, px.
+pub const CENTROID_MATCH_RADIUS_PX: f64 = 1.5;
+/// A match names the right star when the true star of its catalog id is within this of the
+/// matched observation, px.
+pub const RIGHT_ID_RADIUS_PX: f64 = 3.0;
+/// The 99.9 % point of χ² with 3 degrees of freedom: a NEES above it is an inconsistent
+/// covariance at that confidence.
+pub const NEES_999_3DOF: f64 = 16.27;
+
+/// The rotation from `truth` to `estimate` in sensor axes (x, y cross-boresight, z roll), rad.
+pub fn error_axes_rad(truth: &Attitude, estimate: &Attitude) -> Vector3<f64> {
+    (truth.sensor_from_inertial() * estimate.inertial_from_sensor()).scaled_axis()
+}
+
+/// The normalised squared error of `estimate` against `truth` under `covariance_rad2` (sensor
+/// axes); `None` when the covariance is singular.
+pub fn attitude_nees(truth: &Attitude, estimate: &Attitude, covariance_rad2: &Matrix3<f64>) -> Option<f64> {
+    let phi = error_axes_rad(truth, estimate);
+    covariance_rad2.try_inverse().map(|p_inv| (phi.transpose() * p_inv * phi)[0])
+}
+
+/// Whether a match of an observation `distance_px` (by position, or by angle times the focal
+/// length in pixels) from the true star of its catalog id names the right star.
+pub fn names_the_right_star(distance_px: f64) -> bool {
+    distance_px <= RIGHT_ID_RADIUS_PX
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_ten_arcsecond_error_under_a_ten_arcsecond_sigma_has_nees_one() {
+        let truth = Attitude::from_ra_dec_roll_deg(10.0, 20.0, 30.0).unwrap();
+        let e = 10.0 / sextant_core::units::ARCSEC_PER_RAD;
+        let est = Attitude::from_unit_quaternion(
+            truth.inertial_from_sensor() * nalgebra::UnitQuaternion::from_scaled_axis(Vector3::new(e, 0.0, 0.0)),
+        );
+        let axes = error_axes_rad(&truth, &est);
+        assert!((axes.x - e).abs() < 1e-12 && axes.y.abs() < 1e-12 && axes.z.abs() < 1e-12, "{axes}");
+        let nees = attitude_nees(&truth, &est, &Matrix3::from_diagonal_element(e * e)).unwrap();
+        assert!((nees - 1.0).abs() < 1e-9, "{nees}");
+        assert_eq!(attitude_nees(&truth, &est, &Matrix3::zeros()), None);
+        assert!(names_the_right_star(3.0) && !names_the_right_star(3.01));
+    }
+}
