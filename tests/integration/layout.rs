@@ -1,6 +1,7 @@
-//! The layout's promises that a program can check: inside every crate of the workspace, module
-//! imports point one way (no import circle: a module that uses another is not used by it, through
-//! any chain), read from the source itself.
+//! The layout's promises that a program can check, read from the source itself: inside every
+//! crate of the workspace, module imports point one way (no import circle: a module that uses
+//! another is not used by it, through any chain); no source file over 900 lines; the measurement
+//! nodes' logic never names the simulator.
 //!
 //! A module is a file (`src/a/b.rs` is `a::b`, `src/a/mod.rs` is `a`); its imports are the
 //! `crate::…` and `super::…` paths of its non-comment lines before its first `#[cfg(test)]` (test
@@ -227,4 +228,34 @@ fn no_source_file_is_over_900_lines() {
     }
     assert!(seen > 50, "only {seen} files");
     assert!(long.is_empty(), "files over 900 lines:\n{}", long.join("\n"));
+}
+
+/// The lines of `file` before its first `#[cfg(test)]`, comments left out, with their numbers.
+fn code_lines(file: &Path) -> Vec<(usize, String)> {
+    let text = std::fs::read_to_string(file).unwrap();
+    let code = text.split("#[cfg(test)]").next().unwrap_or("").to_string();
+    code.lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim_start().starts_with("//"))
+        .map(|(i, l)| (i + 1, l.to_string()))
+        .collect()
+}
+
+/// The measurement nodes' logic (the centroider, the estimator, and the gyro and TF helpers they
+/// use) never names the simulator outside its tests: the core's
+/// `measure_code_never_imports_the_simulator` promise, carried up to the nodes. Camera files
+/// reach them as an `InstrumentModel` (`load_instrument_file`), not the renderer's `FrameModel`.
+#[test]
+fn measurement_nodes_never_import_the_simulator() {
+    let src = workspace().join("crates/sextant-pipeline/src");
+    for f in ["centroider.rs", "estimator.rs", "gyro.rs", "tf.rs"] {
+        let lines = code_lines(&src.join(f));
+        assert!(lines.len() > 50, "{f}: only {} lines read", lines.len());
+        for (n, line) in lines {
+            assert!(
+                !(line.contains("sim::") || line.contains("FrameModel") || line.contains("load_camera_file")),
+                "{f}:{n}: measurement code names the simulator: {line}"
+            );
+        }
+    }
 }

@@ -163,29 +163,6 @@ mod tests {
     use sextant_core::measure::detect::flags;
     use sextant_msgs::sextant::StarObservation;
 
-    /// The measurement nodes' logic (centroider, estimator, and the gyro and TF helpers they use)
-    /// never names the simulator outside its tests: the core's
-    /// `measure_code_never_imports_the_simulator` promise, carried up to the nodes.
-    #[test]
-    fn measurement_nodes_never_import_the_simulator() {
-        let src = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
-        for f in ["centroider.rs", "estimator.rs", "gyro.rs", "tf.rs"] {
-            let text = std::fs::read_to_string(src.join(f)).unwrap();
-            let code = text.split("#[cfg(test)]").next().unwrap();
-            for (i, line) in code.lines().enumerate() {
-                let l = line.trim_start();
-                if l.starts_with("//") {
-                    continue;
-                }
-                assert!(
-                    !(l.contains("sim::") || l.contains("FrameModel") || l.contains("load_camera_file")),
-                    "{f}:{}: measurement code names the simulator: {line}",
-                    i + 1
-                );
-            }
-        }
-    }
-
     /// The measurement side reads the instrument of every camera file the renderer reads, and
     /// the renderer's keys are exactly `FrameModel`'s beyond the instrument's.
     #[test]

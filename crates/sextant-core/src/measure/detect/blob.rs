@@ -30,6 +30,7 @@ pub const PARTICLE_WIDTH_FRACTION: f64 = 0.75;
 pub const PARTICLE_K_SIGMA: f64 = 3.0;
 
 /// The largest share of the 3x3 about a star's peak the peak pixel holds (a star centred on it).
+#[inline]
 pub(super) fn max_star_peak_share(model: &InstrumentModel) -> f64 {
     let mut p = crate::psf::AxisProfile::default();
     model.psf.axis_profile(model.sampling, 1.0, 3, crate::psf::Outputs::Values, &mut p);
@@ -39,6 +40,7 @@ pub(super) fn max_star_peak_share(model: &InstrumentModel) -> f64 {
 /// The smallest variance along one axis of a star's signal over the 3 pixels about its peak
 /// pixel (about their own mean), over the star's sub-pixel offsets: a separable PSF's minor
 /// second moment over the 3x3 about its peak is never below it.
+#[inline]
 pub(super) fn min_star_minor_px2(model: &InstrumentModel) -> f64 {
     let mut p = crate::psf::AxisProfile::default();
     (0..=10)
@@ -55,6 +57,7 @@ pub(super) fn min_star_minor_px2(model: &InstrumentModel) -> f64 {
 /// moment (background-subtracted signal, negatives as 0) plus four times that moment's noise
 /// (first order, from the pixels' variances) is below `limit_px2`, or its peak's share of the
 /// 3x3 minus four times that share's noise is above `limit_share`.
+#[inline]
 pub(super) fn sharper_than_a_star(
     frame: &Frame,
     (pu, pv): (usize, usize),
@@ -121,6 +124,7 @@ pub(super) fn sharper_than_a_star(
 
 /// The smallest ratio of the brightest 8-neighbour's signal to the peak pixel's the PSF can
 /// produce: for a star centred on a pixel, the 4-neighbours' share over the centre's.
+#[inline]
 pub(super) fn min_neighbour_ratio(model: &InstrumentModel) -> f64 {
     let mut p = crate::psf::AxisProfile::default();
     model.psf.axis_profile(model.sampling, 1.0, 3, crate::psf::Outputs::Values, &mut p);
@@ -128,6 +132,7 @@ pub(super) fn min_neighbour_ratio(model: &InstrumentModel) -> f64 {
 }
 
 #[allow(clippy::too_many_arguments)]
+#[inline]
 pub(super) fn measure_blob(
     out: &mut Vec<Detection>,
     frame: &Frame,
@@ -307,6 +312,7 @@ pub(super) fn measure_blob(
 /// brightest maxima) fitted as two stars ([`crate::measure::deblend`]). `None` when the fit
 /// fails or the pair's stars land within half a pixel of each other (then the blob's centre of
 /// gravity stands).
+#[inline]
 pub(super) fn fit_blob(
     frame: &Frame,
     moments: &BlobMoments,
@@ -349,6 +355,7 @@ pub(super) fn fit_blob(
 }
 
 /// A measurement at `(x, y)` with `flux` and `cov`: direction, magnitude and SNR from the model.
+#[inline]
 pub(super) fn star_measurement(
     x: f64,
     y: f64,
@@ -380,6 +387,7 @@ pub(super) struct BlobMoments {
 }
 
 /// [`BlobMoments`] of `blob`; `None` when no pixel is above the background.
+#[inline]
 pub(super) fn blob_moments(
     frame: &Frame,
     blob: &[usize],
@@ -409,6 +417,7 @@ pub(super) fn blob_moments(
 /// Covariance: the Cramér–Rao bound at the blob's flux plus (0.25 px)² per axis, the error of a
 /// CoG on a clipped or blended profile (an allowance, not a bound); flux: the blob's sum, which
 /// underestimates a clipped star.
+#[inline]
 pub(super) fn blob_measurement(
     moments: &BlobMoments,
     model: &InstrumentModel,

@@ -2,6 +2,7 @@
 
 /// The 8-connected blob of pixels (indices of a `w x h` frame) around `start` for which `above`
 /// holds, into `blob`; marks them `visited`.
+#[inline]
 pub(super) fn flood_fill(
     start: usize,
     w: usize,

@@ -38,6 +38,9 @@ use crate::measure::error_model::{CovarianceModel, ErrorModel};
 use crate::window::WindowModel;
 use serde::{Deserialize, Serialize};
 
+// The steps live in their own files; their functions are `#[inline]`: codegen units follow
+// modules, and without it `measure_blob` was no longer inlined into `detect_inner` when the
+// steps left this file (12.9 % more instructions for a frame's detection, measured with callgrind).
 mod background_map;
 mod blob;
 mod label;

@@ -10,6 +10,7 @@ pub const FILTER_MIN_SMEAR_PX: f64 = 4.0;
 /// Detection with a smear expected: on the line-filtered frame when the smear is at least
 /// [`FILTER_MIN_SMEAR_PX`] at the centre and the four corners, by blobs and their shapes
 /// otherwise.
+#[inline]
 pub(super) fn detect_smeared(
     frame: &Frame,
     model: &InstrumentModel,
@@ -153,6 +154,7 @@ pub fn detect_filtered(
 /// the smear; flagged [`flags::FAINT`] when shorter (a faint streak's fragment) and
 /// [`flags::MERGED`] otherwise; [`flags::EDGE`] when the dilated blob touches the border.
 #[allow(clippy::too_many_arguments)]
+#[inline]
 pub(super) fn measure_streak(
     out: &mut Vec<Detection>,
     frame: &Frame,
@@ -219,6 +221,7 @@ pub(super) fn measure_streak(
 /// ([`crate::measure::streak::streak_fit`]) from its centre of gravity `cog`, on the pixels
 /// below the ADC maximum (a saturated streak's ends still place it); `cog` itself, its
 /// covariance with [`crate::measure::streak::STREAK_FLOOR_PX`], when the fit is refused.
+#[inline]
 pub(super) fn fit_streak_or(
     cog: crate::measure::streak::StreakCentroid,
     pixels: &[(usize, usize, f64)],

@@ -135,7 +135,32 @@ pub fn lost_in_space_unknown_focal(
 /// looked up in every range's database before the next pattern, so the answer comes from the
 /// brightest pattern that verifies in any range instead of after every pattern of the ranges
 /// tried before. The detections' order and verification set are those of the first range.
+/// Looks at the brightest [`super::MAX_OBSERVATIONS`] detections (ties by index), as
+/// [`super::lost_in_space`] does, so a frame of tens of thousands of detections (hot pixels, a
+/// Bayer mosaic) costs what a thousand do; the solution's indices point into `stars`.
 pub fn lost_in_space_fields(
+    fields: &[(&Database, FieldSearch)],
+    catalog: &Catalog,
+    stars: &[PixelObservation],
+) -> Option<FieldSolution> {
+    if stars.len() <= super::MAX_OBSERVATIONS {
+        return fields_all(fields, catalog, stars);
+    }
+    let mut order: Vec<usize> = (0..stars.len()).collect();
+    order.sort_by(|&a, &b| stars[b].flux.total_cmp(&stars[a].flux).then(a.cmp(&b)));
+    order.truncate(super::MAX_OBSERVATIONS);
+    let brightest: Vec<PixelObservation> = order.iter().map(|&i| stars[i]).collect();
+    let mut found = fields_all(fields, catalog, &brightest)?;
+    for m in &mut found.identification.matches {
+        m.0 = order[m.0];
+    }
+    let (_, search) = fields.first()?;
+    found.observations = observe_at(stars, search, found.focal_length_px);
+    Some(found)
+}
+
+/// [`lost_in_space_fields`] on every detection given.
+fn fields_all(
     fields: &[(&Database, FieldSearch)],
     catalog: &Catalog,
     stars: &[PixelObservation],
@@ -379,6 +404,31 @@ mod tests {
             assert!(cb < 5.0 && roll.abs() < 60.0, "{cb}″ {roll}″");
             assert!((found.focal_length_px / 5000.0 - 1.0).abs() < 1e-3, "{}", found.focal_length_px);
         }
+        // A frame of 6,000 detections, the real stars among 5,000+ fainter ones put first
+        // (hot pixels, a Bayer mosaic): the brightest 1,000 are searched, and the answer's
+        // indices point into the whole list.
+        let truth = Attitude::random(&mut rng);
+        let real: Vec<PixelObservation> = stars_in_view(&catalog, &model, &truth, [0.0; 3], 7.0, 6.0)
+            .unwrap()
+            .iter()
+            .map(|t| PixelObservation { x_px: t.x_px, y_px: t.y_px, sigma_px: 0.1, flux: t.flux_dn })
+            .collect();
+        let faintest = real.iter().map(|s| s.flux).fold(f64::INFINITY, f64::min);
+        let mut many: Vec<PixelObservation> = (0..6000 - real.len())
+            .map(|_| PixelObservation {
+                x_px: rng.random::<f64>() * 1279.0,
+                y_px: rng.random::<f64>() * 959.0,
+                sigma_px: 0.1,
+                flux: 0.5 * faintest * rng.random::<f64>(),
+            })
+            .collect();
+        let first_real = many.len();
+        many.extend(real.iter().copied());
+        let found = lost_in_space_fields(&ladder, &catalog, &many).expect("solved among 6,000 detections");
+        let (cb, _) = crate::measure::wahba::attitude_error_arcsec(&found.identification.solution.attitude, &truth);
+        assert!(cb < 5.0, "{cb}″");
+        assert_eq!(found.observations.len(), many.len());
+        assert!(found.identification.matches.iter().all(|&(i, _)| i >= first_real), "matched a faint false star");
         // Too few stars, or a bad range: no answer, no panic.
         assert!(lost_in_space_fields(&ladder, &catalog, &[]).is_none());
         let bad = FieldSearch { focal_length_px_range: [0.0, -1.0], ..ladder[0].1 };
