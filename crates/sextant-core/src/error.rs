@@ -26,6 +26,12 @@ pub enum Error {
         /// What was wrong, with the line or entry.
         reason: String,
     },
+    /// An identification database file that cannot be used: truncated, damaged, another format.
+    #[error("invalid identification database: {reason}")]
+    InvalidDatabase {
+        /// What was wrong, with the byte offset.
+        reason: String,
+    },
     /// An ephemeris file (SPK) that cannot be used, or a date outside an ephemeris' span.
     #[error("ephemeris: {reason}")]
     Ephemeris {

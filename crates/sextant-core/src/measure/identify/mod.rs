@@ -348,7 +348,7 @@ impl Database {
     /// Read a database written by [`Database::to_bytes`]; errors say what is wrong (bad magic,
     /// version, truncation, indices out of range) instead of panicking.
     pub fn from_bytes(bytes: &[u8]) -> crate::Result<Self> {
-        let bad = |what: String| crate::Error::InvalidCatalog { reason: format!("identification database: {what}") };
+        let bad = |what: String| crate::Error::InvalidDatabase { reason: what };
         let mut pos = 0usize;
         let mut take = |n: usize| -> crate::Result<&[u8]> {
             let end = pos

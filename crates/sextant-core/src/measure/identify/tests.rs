@@ -74,7 +74,8 @@ fn database_round_trips_through_bytes_and_rejects_damage() {
     assert_eq!(back.to_bytes(), bytes);
     assert_eq!(back.patterns(), db.patterns());
     assert_eq!(back.config(), db.config());
-    assert!(Database::from_bytes(&bytes[..bytes.len() - 3]).unwrap_err().to_string().contains("truncated"));
+    let e = Database::from_bytes(&bytes[..bytes.len() - 3]).unwrap_err().to_string();
+    assert!(e.contains("truncated") && e.starts_with("invalid identification database"), "{e}");
     assert!(Database::from_bytes(b"NOPE").unwrap_err().to_string().contains("magic"));
     let mut v2 = bytes.clone();
     v2[4] = 2;
