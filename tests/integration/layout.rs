@@ -88,6 +88,17 @@ fn named_paths(line: &str, module: &str) -> Vec<String> {
     out
 }
 
+/// The lines of `file` before its first `#[cfg(test)]`, comments left out, with their numbers.
+fn code_lines(file: &Path) -> Vec<(usize, String)> {
+    let text = std::fs::read_to_string(file).unwrap();
+    let code = text.split("#[cfg(test)]").next().unwrap_or("").to_string();
+    code.lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim_start().starts_with("//"))
+        .map(|(i, l)| (i + 1, l.to_string()))
+        .collect()
+}
+
 /// The module graph of one crate: module → the modules it imports.
 fn imports(src: &Path) -> BTreeMap<String, BTreeSet<String>> {
     let mut files = Vec::new();
@@ -100,15 +111,9 @@ fn imports(src: &Path) -> BTreeMap<String, BTreeSet<String>> {
     };
     let mut graph = BTreeMap::new();
     for (m, file) in &modules {
-        let text = std::fs::read_to_string(file).unwrap();
-        let code = text.split("#[cfg(test)]").next().unwrap_or("");
         let mut to = BTreeSet::new();
-        for line in code.lines() {
-            let l = line.trim_start();
-            if l.starts_with("//") {
-                continue;
-            }
-            for p in named_paths(l, m) {
+        for (_, line) in code_lines(file) {
+            for p in named_paths(line.trim_start(), m) {
                 if let Some(t) = resolve(&p) {
                     let family = t == *m || t.starts_with(&format!("{m}::")) || m.starts_with(&format!("{t}::"));
                     if !family {
@@ -230,32 +235,36 @@ fn no_source_file_is_over_900_lines() {
     assert!(long.is_empty(), "files over 900 lines:\n{}", long.join("\n"));
 }
 
-/// The lines of `file` before its first `#[cfg(test)]`, comments left out, with their numbers.
-fn code_lines(file: &Path) -> Vec<(usize, String)> {
-    let text = std::fs::read_to_string(file).unwrap();
-    let code = text.split("#[cfg(test)]").next().unwrap_or("").to_string();
-    code.lines()
-        .enumerate()
-        .filter(|(_, l)| !l.trim_start().starts_with("//"))
-        .map(|(i, l)| (i + 1, l.to_string()))
-        .collect()
+/// `files`' code lines (outside tests) name none of `names`.
+fn assert_never_named(files: &[PathBuf], names: &[&str], what: &str) {
+    for f in files {
+        let lines = code_lines(f);
+        assert!(!lines.is_empty(), "{}: nothing read", f.display());
+        for (n, line) in lines {
+            assert!(!names.iter().any(|x| line.contains(x)), "{}:{n}: {what} names the simulator: {line}", f.display());
+        }
+    }
+}
+
+/// The layout's promise: no non-test line of the core's `measure/` (flight code) names the
+/// simulator; test modules (`#[cfg(test)]`, `tests.rs`) may render frames to test against.
+#[test]
+fn measure_code_never_imports_the_simulator() {
+    let mut files = Vec::new();
+    rs_files(&workspace().join("crates/sextant-core/src/measure"), &mut files);
+    files.retain(|f| f.file_name().is_some_and(|n| n != "tests.rs"));
+    assert!(files.len() >= 10, "only {} files checked", files.len());
+    assert_never_named(&files, &["crate::sim", "sim::", "FrameModel"], "measurement code");
 }
 
 /// The measurement nodes' logic (the centroider, the estimator, and the gyro and TF helpers they
-/// use) never names the simulator outside its tests: the core's
-/// `measure_code_never_imports_the_simulator` promise, carried up to the nodes. Camera files
-/// reach them as an `InstrumentModel` (`load_instrument_file`), not the renderer's `FrameModel`.
+/// use) never names the simulator outside its tests: the core's promise above, carried up to the
+/// nodes. Camera files reach them as an `InstrumentModel` (`load_instrument_file`), not the
+/// renderer's `FrameModel`.
 #[test]
 fn measurement_nodes_never_import_the_simulator() {
     let src = workspace().join("crates/sextant-pipeline/src");
-    for f in ["centroider.rs", "estimator.rs", "gyro.rs", "tf.rs"] {
-        let lines = code_lines(&src.join(f));
-        assert!(lines.len() > 50, "{f}: only {} lines read", lines.len());
-        for (n, line) in lines {
-            assert!(
-                !(line.contains("sim::") || line.contains("FrameModel") || line.contains("load_camera_file")),
-                "{f}:{n}: measurement code names the simulator: {line}"
-            );
-        }
-    }
+    let files: Vec<PathBuf> =
+        ["centroider.rs", "estimator.rs", "gyro.rs", "tf.rs"].iter().map(|f| src.join(f)).collect();
+    assert_never_named(&files, &["sim::", "FrameModel", "load_camera_file"], "measurement code");
 }

@@ -362,13 +362,7 @@ impl Chain {
         let Some(id) = id else { return Ok(scores) };
         scores.matches = id.matches.len() as u32;
         scores.false_probability = Some(id.false_probability);
-        let right = id.matches.iter().all(|&(oi, hip)| {
-            stars.iter().any(|t| {
-                let d = obs[oi].direction_sensor.angle(&nalgebra_vec(t.direction_sensor));
-                t.hip == hip && score::names_the_right_star(d * f)
-            })
-        });
-        if !right {
+        if !score::matches_are_right(&id.matches, &obs, &stars, f) {
             scores.outcome = Outcome::WrongId;
             return Ok(scores);
         }
@@ -379,10 +373,6 @@ impl Chain {
         scores.nees = score::attitude_nees(&truth, &id.solution.attitude, &id.solution.covariance_rad2);
         Ok(scores)
     }
-}
-
-fn nalgebra_vec(d: [f64; 3]) -> nalgebra::Vector3<f64> {
-    nalgebra::Vector3::new(d[0], d[1], d[2])
 }
 
 #[cfg(test)]

@@ -164,7 +164,7 @@ fn benchmark(
         match id {
             // The shared rules (sextant_pipeline::score): solved when every match is the true
             // star of its id (a false star matched is a wrong identification).
-            Some(id) if right_matches(&id, &obs, &true_stars, model.camera.focal_length_px()) => {
+            Some(id) if score::matches_are_right(&id.matches, &obs, &true_stars, model.camera.focal_length_px()) => {
                 let (cb, roll) = attitude_error_arcsec(&id.solution.attitude, &truth);
                 solved += 1;
                 cb2.push(cb * cb);
@@ -230,19 +230,6 @@ struct Outcomes {
     nees: Vec<f64>,
 }
 
-/// χ²(3) at 99.9 %.
-/// Whether every match of `id` (observation index, HIP) is the true star of that HIP within
-/// [`score::RIGHT_ID_RADIUS_PX`] of the observation (by angle times the focal length).
-fn right_matches(id: &Identification, obs: &[Observed], stars: &[TrueStar], f_px: f64) -> bool {
-    id.matches.iter().all(|&(oi, hip)| {
-        stars.iter().any(|t| {
-            let mut truth_dir = obs[oi].direction_sensor;
-            truth_dir.copy_from_slice(&t.direction_sensor);
-            t.hip == hip && score::names_the_right_star(obs[oi].direction_sensor.angle(&truth_dir) * f_px)
-        })
-    })
-}
-
 impl Outcomes {
     /// Score `id` against the truth: every match `(observation, HIP)` must be the true star of
     /// that HIP within 3 px of the observation. Returns whether it was solved right.
@@ -255,7 +242,7 @@ impl Outcomes {
         f_px: f64,
     ) -> bool {
         let Some(id) = id else { return false };
-        if !right_matches(&id, obs, stars, f_px) {
+        if !score::matches_are_right(&id.matches, obs, stars, f_px) {
             self.wrong_id += 1;
             return false;
         }

@@ -391,7 +391,7 @@ pub fn attitude_error(truth: &SkyTruth, stars: &StarObservations, att: &Attitude
     out.roll_arcsec = phi.z * ARCSEC_PER_RAD;
     out.total_arcsec = phi.norm() * ARCSEC_PER_RAD;
     let p = Matrix3::from_row_slice(&att.covariance_rad2);
-    out.nees = p.try_inverse().map(|pi| (phi.transpose() * pi * phi)[(0, 0)]).unwrap_or(f64::NAN);
+    out.nees = crate::score::nees(&phi, &p).unwrap_or(f64::NAN);
     // The shared rule (crate::score): each matched star on the true star of its id.
     // Identification check: each matched star must sit on the true star of that catalog id.
     for (&oi, &id) in att.matched_observation_index.iter().zip(&att.matched_catalog_id) {

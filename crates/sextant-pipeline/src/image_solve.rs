@@ -266,9 +266,10 @@ pub fn solve_field(
     }
     notes(&format!("{name}: {} detections, {} used", dets.len(), stars.len()));
     let size_px = [img.frame.width as u32, img.frame.height as u32];
+    let key = CatalogKey::of(catalog);
     let mut dbs = Vec::new();
     for &(field, _) in &plan {
-        dbs.push(cache.database(catalog, field, notes)?);
+        dbs.push(cache.database(catalog, &key, field, notes)?);
     }
     let fields: Vec<(&Database, FieldSearch)> = dbs
         .iter()
@@ -306,6 +307,23 @@ pub fn catalog_fingerprint(catalog: &Catalog) -> u64 {
     h
 }
 
+/// What names a catalog in a database's file name: its size and [`catalog_fingerprint`]
+/// (computed once per solve, not once per field of the ladder: it reads every star).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct CatalogKey {
+    /// Stars in the catalog.
+    pub stars: usize,
+    /// [`catalog_fingerprint`].
+    pub fingerprint: u64,
+}
+
+impl CatalogKey {
+    /// The key of `catalog`.
+    pub fn of(catalog: &Catalog) -> CatalogKey {
+        CatalogKey { stars: catalog.len(), fingerprint: catalog_fingerprint(catalog) }
+    }
+}
+
 /// Where identification databases are kept between runs.
 #[derive(Clone, Debug, PartialEq)]
 pub struct DatabaseCache {
@@ -321,7 +339,11 @@ impl DatabaseCache {
     /// `$XDG_CACHE_HOME/sextant/databases`, else `$HOME/.cache/sextant/databases` (the XDG base
     /// directory rule); `None` when none of them is set.
     pub fn default_dir() -> Option<PathBuf> {
-        let var = |k: &str| std::env::var_os(k);
+        Self::default_dir_from(&|k| std::env::var_os(k))
+    }
+
+    /// [`DatabaseCache::default_dir`] with the environment read through `var`.
+    fn default_dir_from(var: &dyn Fn(&str) -> Option<std::ffi::OsString>) -> Option<PathBuf> {
         match var(Self::ENV) {
             Some(d) if d.is_empty() => None,
             Some(d) => Some(PathBuf::from(d)),
@@ -344,15 +366,15 @@ impl DatabaseCache {
     }
 
     /// The file the database of `field_deg` over `catalog` is kept in.
-    pub fn file_for(&self, catalog: &Catalog, field_deg: f64) -> Option<PathBuf> {
-        self.dir.as_ref().map(|d| {
-            d.join(format!("field-{field_deg:.3}deg-{}stars-{:016x}.sxdb", catalog.len(), catalog_fingerprint(catalog)))
-        })
+    pub fn file_for(&self, key: &CatalogKey, field_deg: f64) -> Option<PathBuf> {
+        self.dir
+            .as_ref()
+            .map(|d| d.join(format!("field-{field_deg:.3}deg-{}stars-{:016x}.sxdb", key.stars, key.fingerprint)))
     }
 
-    /// The database for a field, from the cache when it holds a good one for this catalog, else
-    /// built (and saved there).
-    pub fn database(&self, catalog: &Catalog, field_deg: f64, notes: Notes) -> Result<Database> {
+    /// The database for a field over `catalog` (whose key is `key`), from the cache when it
+    /// holds a good one, else built (and saved there).
+    pub fn database(&self, catalog: &Catalog, key: &CatalogKey, field_deg: f64, notes: Notes) -> Result<Database> {
         let cfg = IdentifyConfig::for_field(field_deg.to_radians());
         if let Some(d) = self.dir.as_ref().filter(|d| d.exists() && !d.is_dir()) {
             bail!(
@@ -360,7 +382,7 @@ impl DatabaseCache {
                 d.display()
             );
         }
-        let file = self.file_for(catalog, field_deg);
+        let file = self.file_for(key, field_deg);
         if let Some(f) = file.as_ref().filter(|f| f.exists()) {
             let t0 = Instant::now();
             let loaded = std::fs::read(f)
@@ -561,24 +583,19 @@ mod tests {
 
     #[test]
     fn the_default_cache_follows_the_xdg_rule() {
-        // One test sets the variables (the process's environment is shared by the tests).
-        let saved: Vec<_> = ["SEXTANT_DATABASE_DIR", "XDG_CACHE_HOME", "HOME"].map(|k| (k, std::env::var_os(k))).into();
-        std::env::remove_var("SEXTANT_DATABASE_DIR");
-        std::env::set_var("XDG_CACHE_HOME", "/x/cache");
-        std::env::set_var("HOME", "/home/u");
-        assert_eq!(DatabaseCache::default_dir(), Some(PathBuf::from("/x/cache/sextant/databases")));
-        std::env::remove_var("XDG_CACHE_HOME");
-        assert_eq!(DatabaseCache::default_dir(), Some(PathBuf::from("/home/u/.cache/sextant/databases")));
-        std::env::set_var("SEXTANT_DATABASE_DIR", "/d");
-        assert_eq!(DatabaseCache::default_dir(), Some(PathBuf::from("/d")));
-        std::env::set_var("SEXTANT_DATABASE_DIR", "");
-        assert_eq!(DatabaseCache::default_dir(), None);
-        for (k, v) in saved {
-            match v {
-                Some(v) => std::env::set_var(k, v),
-                None => std::env::remove_var(k),
-            }
-        }
+        // Read through a map, not the process's environment (which the other tests share).
+        let dir = |vars: &[(&str, &str)]| {
+            let vars: Vec<(String, String)> = vars.iter().map(|(k, v)| (k.to_string(), v.to_string())).collect();
+            DatabaseCache::default_dir_from(&move |k| {
+                vars.iter().find(|(n, _)| n == k).map(|(_, v)| std::ffi::OsString::from(v))
+            })
+        };
+        let xdg_home = [("XDG_CACHE_HOME", "/x/cache"), ("HOME", "/home/u")];
+        assert_eq!(dir(&xdg_home), Some(PathBuf::from("/x/cache/sextant/databases")));
+        assert_eq!(dir(&[("HOME", "/home/u")]), Some(PathBuf::from("/home/u/.cache/sextant/databases")));
+        assert_eq!(dir(&[("SEXTANT_DATABASE_DIR", "/d"), xdg_home[0], xdg_home[1]]), Some(PathBuf::from("/d")));
+        assert_eq!(dir(&[("SEXTANT_DATABASE_DIR", ""), xdg_home[0], xdg_home[1]]), None);
+        assert_eq!(dir(&[]), None);
     }
 
     #[test]
@@ -587,14 +604,15 @@ mod tests {
         let cache = DatabaseCache { dir: Some(dir.path().join("db")) };
         let cat = sextant_core::catalog::default_synthetic_catalog().unwrap();
         let mut said = Vec::new();
-        let built = cache.database(&cat, 20.0, &mut |n| said.push(n.to_string())).unwrap();
-        let file = cache.file_for(&cat, 20.0).unwrap();
+        let key = CatalogKey::of(&cat);
+        let built = cache.database(&cat, &key, 20.0, &mut |n| said.push(n.to_string())).unwrap();
+        let file = cache.file_for(&key, 20.0).unwrap();
         assert!(file.exists() && said[0].contains("built"), "{said:?}");
-        let loaded = cache.database(&cat, 20.0, &mut |n| said.push(n.to_string())).unwrap();
+        let loaded = cache.database(&cat, &key, 20.0, &mut |n| said.push(n.to_string())).unwrap();
         assert!(said[1].contains("loaded"), "{said:?}");
         assert_eq!(loaded.to_bytes(), built.to_bytes());
         std::fs::write(&file, b"not a database").unwrap();
-        let rebuilt = cache.database(&cat, 20.0, &mut |n| said.push(n.to_string())).unwrap();
+        let rebuilt = cache.database(&cat, &key, 20.0, &mut |n| said.push(n.to_string())).unwrap();
         assert!(said[2].contains("rebuilt"), "{said:?}");
         assert_eq!(rebuilt.to_bytes(), built.to_bytes());
         assert_eq!(std::fs::read(&file).unwrap(), built.to_bytes(), "the damaged file is replaced");
@@ -607,7 +625,7 @@ mod tests {
         let cache = DatabaseCache { dir: Some(PathBuf::from("/c")) };
         let a = sextant_core::catalog::default_synthetic_catalog().unwrap();
         let b = crate::CatalogConfig::default().load().unwrap();
-        assert_ne!(cache.file_for(&a, 20.0), cache.file_for(&b, 20.0));
+        assert_ne!(cache.file_for(&CatalogKey::of(&a), 20.0), cache.file_for(&CatalogKey::of(&b), 20.0));
         assert_eq!(catalog_fingerprint(&a), catalog_fingerprint(&a));
     }
 }

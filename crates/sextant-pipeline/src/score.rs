@@ -18,6 +18,8 @@
 
 use nalgebra::{Matrix3, Vector3};
 use sextant_core::attitude::Attitude;
+use sextant_core::measure::identify::Observed;
+use sextant_core::sim::sky::TrueStar;
 
 /// A detection within this of a true star is that star, px.
 pub const CENTROID_MATCH_RADIUS_PX: f64 = 1.5;
@@ -36,8 +38,25 @@ pub fn error_axes_rad(truth: &Attitude, estimate: &Attitude) -> Vector3<f64> {
 /// The normalised squared error of `estimate` against `truth` under `covariance_rad2` (sensor
 /// axes); `None` when the covariance is singular.
 pub fn attitude_nees(truth: &Attitude, estimate: &Attitude, covariance_rad2: &Matrix3<f64>) -> Option<f64> {
-    let phi = error_axes_rad(truth, estimate);
-    covariance_rad2.try_inverse().map(|p_inv| (phi.transpose() * p_inv * phi)[0])
+    nees(&error_axes_rad(truth, estimate), covariance_rad2)
+}
+
+/// The normalised squared error of the error rotation `phi_rad` (sensor axes, [`error_axes_rad`])
+/// under `covariance_rad2`; `None` when the covariance is singular.
+pub fn nees(phi_rad: &Vector3<f64>, covariance_rad2: &Matrix3<f64>) -> Option<f64> {
+    covariance_rad2.try_inverse().map(|p_inv| (phi_rad.transpose() * p_inv * phi_rad)[0])
+}
+
+/// Whether every match `(observation index, catalog id)` names the true star of that id within
+/// [`RIGHT_ID_RADIUS_PX`] of the observation, by angle times the focal length `f_px` (the
+/// simulator's truth: campaigns, `solve --benchmark`, its rate sweep).
+pub fn matches_are_right(matches: &[(usize, u32)], obs: &[Observed], stars: &[TrueStar], f_px: f64) -> bool {
+    matches.iter().all(|&(oi, hip)| {
+        stars.iter().any(|t| {
+            let truth_dir = Vector3::from(t.direction_sensor);
+            t.hip == hip && names_the_right_star(obs[oi].direction_sensor.angle(&truth_dir) * f_px)
+        })
+    })
 }
 
 /// Whether a match of an observation `distance_px` (by position, or by angle times the focal

@@ -1,7 +1,7 @@
 //! The measurement side: what a star tracker's flight software runs on a frame it reads out.
 //! Nothing here imports [`crate::sim`]; it knows the instrument only through
 //! [`crate::instrument::InstrumentModel`] (camera, PSF, sensor noise), never the renderer's
-//! settings (`measure_code_never_imports_the_simulator` in this module checks it).
+//! settings (`measure_code_never_imports_the_simulator` in `tests/integration/layout.rs` checks it).
 //!
 //! | step | module |
 //! |---|---|
@@ -59,42 +59,4 @@ pub fn observe_moving(
         None => detect::detect_with_background(frame, model, cfg)?,
     };
     Ok(dets.iter().filter_map(|d| d.usable()).map(|m| Observed::from_measurement(m, f)).collect())
-}
-
-#[cfg(test)]
-mod tests {
-    /// The layout's promise: no non-test line of `src/measure/` names the simulator.
-    #[test]
-    fn measure_code_never_imports_the_simulator() {
-        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("src/measure");
-        let mut files = vec![dir];
-        let mut checked = 0;
-        while let Some(p) = files.pop() {
-            if p.is_dir() {
-                files.extend(std::fs::read_dir(&p).unwrap().map(|e| e.unwrap().path()));
-                continue;
-            }
-            // `tests.rs` files are test modules (`#[cfg(test)] mod tests;`) in their own file.
-            if p.file_name().is_some_and(|n| n == "tests.rs") {
-                continue;
-            }
-            let text = std::fs::read_to_string(&p).unwrap();
-            // Test modules may render frames to test against; flight code may not.
-            let code = text.split("#[cfg(test)]").next().unwrap();
-            for (i, line) in code.lines().enumerate() {
-                let l = line.trim_start();
-                if l.starts_with("//") {
-                    continue;
-                }
-                assert!(
-                    !(l.contains("crate::sim") || l.contains("sim::") || l.contains("FrameModel")),
-                    "{}:{}: measurement code names the simulator: {line}",
-                    p.display(),
-                    i + 1
-                );
-            }
-            checked += 1;
-        }
-        assert!(checked >= 10, "only {checked} files checked");
-    }
 }
