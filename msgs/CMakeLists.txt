@@ -8,6 +8,7 @@ find_package(geometry_msgs REQUIRED)
 
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/TrueStar.msg"
+  "msg/TruePlanet.msg"
   "msg/SkyTruth.msg"
   "msg/StarObservation.msg"
   "msg/StarObservations.msg"

@@ -3,7 +3,7 @@
 
     python3 python/pack_wheel.py TARGET_DIR/release/lib_sextant.so OUT_DIR
 
-The workspace build (`cargo build --release --workspace --all-features`, launch-scripts/cargo-env)
+The workspace build (`cargo build --release --workspace --features ...`, launch-scripts/cargo-env)
 already compiles python/ as a cdylib, abi3 for CPython >= 3.9. maturin builds the same module
 again with the python crate's features alone, which compiles ~76 dependencies a second time
 (256 s in the test command on 2 cores); this packs the module that is there into a wheel with the

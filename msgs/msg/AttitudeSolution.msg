@@ -21,3 +21,5 @@ float64 solve_time_ms               # wall time of identification + solve (diagn
 uint8 aberration_correction         # ABERRATION_*: which stellar-aberration correction was applied
 geometry_msgs/Vector3 aberration_velocity_icrf_m_s  # the observer velocity it used (barycentric, ICRF); zero with ABERRATION_NONE
 string invalid_reason               # why valid is false (too few stars, no identification, a body in its exclusion cone); "" when valid
+uint32[] planet_observation_index   # index into StarObservations.stars of every detection at a planet's place (environment.planets), never matched to a catalog star
+string[] planet_names               # the planet of each (mercury ... neptune), same order

@@ -29,3 +29,6 @@ uint32 particle_hits                # particle tracks drawn on the frame
 float64 row_time_s                  # rolling-shutter row time (0: global shutter); stars are drawn at their row's instant
 float64 dose_krad                   # the detector's ionising dose, krad(Si) (integrated from the flux with radiation.integrate_dose)
 uint32 hot_pixels                   # pixels of the fixed pattern that are hot at that dose
+
+# Planets on the image ([environment] planets; empty without an environment). They are not in stars.
+TruePlanet[] planets

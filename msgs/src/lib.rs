@@ -130,6 +130,7 @@ pub fn all_definitions() -> Vec<(String, &'static str)> {
         entry::<diagnostic_msgs::DiagnosticStatus>(),
         entry::<diagnostic_msgs::DiagnosticArray>(),
         entry::<sextant::TrueStar>(),
+        entry::<sextant::TruePlanet>(),
         entry::<sextant::SkyTruth>(),
         entry::<sextant::StarObservation>(),
         entry::<sextant::StarObservations>(),

@@ -23,6 +23,27 @@ pub struct TrueStar {
     pub direction_catalog_sensor: Vector3,
 }
 
+/// `sextant_msgs/msg/TruePlanet`: one planet put on the frame.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct TruePlanet {
+    /// `mercury` … `neptune`.
+    pub name: String,
+    /// True mid-exposure centroid, column.
+    pub u_px: f64,
+    /// True mid-exposure centroid, row.
+    pub v_px: f64,
+    /// Johnson V (Mallama & Hilton 2018).
+    pub magnitude: f64,
+    /// Expected total signal, DN.
+    pub flux_dn: f64,
+    /// Unit vector, sensor frame (the apparent place).
+    pub direction_sensor: Vector3,
+    /// The angle Sun–planet–spacecraft, degrees.
+    pub phase_angle_deg: f64,
+    /// Spacecraft to planet, AU.
+    pub distance_au: f64,
+}
+
 /// `sextant_msgs/msg/SkyTruth`: ground truth of one frame, with the image's stamp.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct SkyTruth {
@@ -72,6 +93,8 @@ pub struct SkyTruth {
     pub dose_krad: f64,
     /// Pixels of the fixed pattern hot at that dose.
     pub hot_pixels: u32,
+    /// Planets on the image (not in `stars`).
+    pub planets: Vec<TruePlanet>,
 }
 
 /// `sextant_msgs/msg/StarObservation`: one detected, centroided star.
@@ -177,6 +200,11 @@ pub struct AttitudeSolution {
     pub aberration_velocity_icrf_m_s: Vector3,
     /// Why `valid` is false; empty when valid.
     pub invalid_reason: String,
+    /// Index into `StarObservations.stars` of every detection at a planet's place (never matched
+    /// to a catalog star).
+    pub planet_observation_index: Vec<u32>,
+    /// The planet of each, same order (`mercury` … `neptune`).
+    pub planet_names: Vec<String>,
 }
 
 impl AttitudeSolution {
@@ -241,12 +269,13 @@ pub struct CentroidError {
 }
 
 crate::ros_message!(TrueStar, "sextant_msgs", "TrueStar", "../msg/TrueStar.msg", [Vector3]);
+crate::ros_message!(TruePlanet, "sextant_msgs", "TruePlanet", "../msg/TruePlanet.msg", [Vector3]);
 crate::ros_message!(
     SkyTruth,
     "sextant_msgs",
     "SkyTruth",
     "../msg/SkyTruth.msg",
-    [Header, Quaternion, Vector3, TrueStar]
+    [Header, Quaternion, Vector3, TrueStar, TruePlanet]
 );
 crate::ros_message!(StarObservation, "sextant_msgs", "StarObservation", "../msg/StarObservation.msg", [Vector3]);
 crate::ros_message!(

@@ -138,13 +138,14 @@ fn every_struct_matches_its_msg_field_by_field() {
     errors.extend(check::<diagnostic_msgs::DiagnosticStatus>());
     errors.extend(check::<diagnostic_msgs::DiagnosticArray>());
     errors.extend(check::<sextant::TrueStar>());
+    errors.extend(check::<sextant::TruePlanet>());
     errors.extend(check::<sextant::SkyTruth>());
     errors.extend(check::<sextant::StarObservation>());
     errors.extend(check::<sextant::StarObservations>());
     errors.extend(check::<sextant::AttitudeSolution>());
     errors.extend(check::<sextant::AttitudeError>());
     errors.extend(check::<sextant::CentroidError>());
-    assert_eq!(all_definitions().len(), 32, "a type was added: check it here too");
+    assert_eq!(all_definitions().len(), 33, "a type was added: check it here too");
     assert!(errors.is_empty(), "\n{}", errors.join("\n"));
 }
 

@@ -12,10 +12,12 @@ use nalgebra::Vector3;
 use serde_json::{json, Value};
 use sextant_core::units::ARCSEC_PER_RAD;
 use sextant_core::world::aberration::apparent_from_catalog;
+use sextant_core::world::ephemeris::AU_M;
 use sextant_core::world::orbit::{OrbitState, Sgp4Orbit};
+use sextant_core::world::planets::{v_magnitude, Planet};
 use sextant_core::world::solar_system::Ephemeris;
 use sextant_core::world::spk::Spk;
-use sextant_core::world::time::{parse_utc, tdb_jd};
+use sextant_core::world::time::{parse_utc, tdb_jd, tdb_seconds_j2000};
 use std::process::Command;
 use std::sync::{Arc, OnceLock};
 
@@ -145,6 +147,64 @@ fn de421_read_by_sextant_matches_skyfield_and_the_analytic_ephemeris_keeps_its_s
     assert!(sun_an < 36.0, "analytic Sun {sun_an}\"");
     assert!(moon_an < 0.36 * 3600.0, "analytic Moon {} deg", moon_an / 3600.0);
     assert!(v_an < 145.0, "analytic velocity {v_an} m/s (145 m/s is 0.1\" of aberration)");
+}
+
+/// The planets (`sextant_core::world::planets`) against skyfield on the same DE421 file: the
+/// astrometric places from the Earth's centre, and the magnitudes of Mallama & Hilton (2018)
+/// against skyfield's `planetary_magnitude` (an independent implementation of the same paper).
+/// skyfield puts the Sun at the barycentre for the phase angle; Sextant uses the Sun's own
+/// place, so the formulae are compared on skyfield's geometry and the geometry's own effect is
+/// reported beside it. The analytic ephemeris (Standish's mean orbits) is held to its stated
+/// heliocentric errors seen from the Earth.
+#[test]
+fn planets_match_skyfield_in_place_and_magnitude() {
+    let jpl = de421();
+    let spk =
+        Spk::parse(std::fs::read(reference()["de421_path"].as_str().expect("path")).expect("DE421")).expect("DE421");
+    let mut place_mas = [0.0f64; 7];
+    let mut analytic_arcsec = [0.0f64; 7];
+    let (mut formula, mut geometry) = ([0.0f64; 7], [0.0f64; 7]);
+    for (iso, r) in geocentric_dates().iter().zip(reference()["geocentric"].as_array().expect("list")) {
+        let at = parse_utc(iso).expect("date");
+        let ours = jpl.planets_geocentric(at).expect("in DE421's span");
+        let analytic = Ephemeris::Analytic.planets_geocentric(at).expect("in range");
+        let earth_ssb_au = spk.state(399, 0, tdb_seconds_j2000(at)).expect("earth").0 / AU_M;
+        for (k, theirs) in r["planets"].as_array().expect("planets").iter().enumerate() {
+            let position = vec3(&theirs["position_m"]);
+            let v = theirs["v_mag"].as_f64().expect("magnitude");
+            place_mas[k] = place_mas[k].max(arcsec(&ours[k].direction_icrf, &position) * 1e3);
+            analytic_arcsec[k] = analytic_arcsec[k].max(arcsec(&analytic[k].direction_icrf, &position));
+            // skyfield's geometry: the Sun at the barycentre.
+            let observer_to_planet_au = position / AU_M;
+            let sun_to_planet_au = earth_ssb_au + observer_to_planet_au;
+            let on_theirs = v_magnitude(ours[k].planet, &sun_to_planet_au, &observer_to_planet_au, tdb_jd(at));
+            formula[k] = formula[k].max((on_theirs - v).abs());
+            geometry[k] = geometry[k].max((ours[k].v_mag - v).abs());
+        }
+    }
+    for (k, p) in Planet::ALL.iter().enumerate() {
+        eprintln!(
+            "{:8} vs skyfield, 120 dates 2000-2049: DE421 place {:.3} mas, analytic {:.0}\"; magnitude {:.4} \
+             (the same geometry), {:.3} with the Sun's own place",
+            p.name(),
+            place_mas[k],
+            analytic_arcsec[k],
+            formula[k],
+            geometry[k]
+        );
+    }
+    // The same file and light time: the milliarcsecond.
+    assert!(place_mas.iter().all(|&m| m < 1.0), "{place_mas:?} mas");
+    // The same equations: to rounding, but for the poles of Saturn's and Uranus's latitudes
+    // (skyfield's at date, Sextant's IAU J2000 ones).
+    assert!(formula.iter().all(|&d| d < 0.01), "{formula:?} mag");
+    // The Sun's offset from the barycentre (up to 0.0102 AU) changes r and the phase angle:
+    // Mercury, at 0.31-0.47 AU, the most: 5 log10(1 + 0.0102 / 0.307) = 0.07 from r alone, as
+    // much again from the phase angle (up to 1.9° at 0.06 mag/°). Measured: 0.134.
+    assert!(geometry.iter().all(|&d| d < 0.2), "{geometry:?} mag");
+    // Standish's stated heliocentric errors (15-600") seen from the Earth (Δ down to 0.27 AU
+    // for Venus, 0.37 for Mars), plus the Earth's own 20": well under a degree.
+    assert!(analytic_arcsec.iter().all(|&a| a < 3600.0), "{analytic_arcsec:?} arcsec");
 }
 
 #[test]

@@ -20,7 +20,7 @@ keep = {"sensor_msgs/msg/Image", "sensor_msgs/msg/CameraInfo"} | (set() if no_tr
 store = get_typestore(Stores.ROS2_HUMBLE)
 msg_dir = Path(__file__).resolve().parents[2] / "msgs" / "msg"
 defs = {}
-for name in ("TrueStar", "SkyTruth"):
+for name in ("TrueStar", "TruePlanet", "SkyTruth"):
     defs.update(get_types_from_msg((msg_dir / f"{name}.msg").read_text(), f"sextant_msgs/msg/{name}"))
 store.register(defs)
 

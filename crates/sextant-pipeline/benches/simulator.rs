@@ -27,7 +27,7 @@ use std::hint::black_box;
 /// Every effect on, rendered on `render_threads`.
 fn every_effect(render_threads: usize) -> SkySimulatorConfig {
     let mut cfg = SkySimulatorConfig {
-        environment: EnvironmentConfig { enabled: true, ..Default::default() },
+        environment: EnvironmentConfig { enabled: true, ephemeris_spk: Some("analytic".into()), ..Default::default() },
         glare: GlareConfig { enabled: true, ..Default::default() },
         radiation: RadiationConfig { enabled: true, flux_per_cm2_s: 300.0, ..Default::default() },
         render_threads,

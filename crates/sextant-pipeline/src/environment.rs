@@ -11,13 +11,20 @@
 //! enabled = true
 //! epoch_utc = "2026-03-20T12:00:00"
 //! orbit = { kind = "sun_synchronous", altitude_km = 550.0, ltan_hours = 10.5 }
-//! # ephemeris_spk = "data/de421.bsp"   # python3 data/fetch_de421.py; default: analytic
+//! # ephemeris_spk = "data/de421.bsp"   # default: DE421 where installed, else analytic
 //! ```
+//!
+//! The ephemeris: `ephemeris_spk` unset finds JPL's DE421 where the test command or
+//! `python3 data/fetch_de421.py` put it ([`default_ephemeris_path`]: `$SEXTANT_EPHEMERIS`,
+//! then the source tree's `data/de421.bsp`, then `$XDG_DATA_HOME/sextant/de421.bsp`); when none
+//! is there the analytic ephemeris is the stated fallback ([`Environment::ephemeris_note`] says
+//! so, and the nodes log it). `ephemeris_spk = "analytic"` asks for it by name.
 
 use anyhow::{ensure, Context, Result};
 use serde::{Deserialize, Serialize};
 use sextant_core::sim::sky::Vantage;
 use sextant_core::world::orbit::{Orbit, OrbitConfig, OrbitState};
+use sextant_core::world::planets::PlanetPlace;
 use sextant_core::world::solar_system::{BodyAngles, Ephemeris, Exclusion, ExclusionConfig, SkyBodies};
 use sextant_core::world::spk::Spk;
 use sextant_core::world::time::{parse_utc, Epoch, ScenarioClock};
@@ -37,8 +44,14 @@ pub struct EnvironmentConfig {
     /// The orbit (a table with `kind`: `sun_synchronous`, `geostationary`, `kepler`, `tle`).
     pub orbit: OrbitConfig,
     /// A JPL ephemeris in SPK format (DE421: `python3 data/fetch_de421.py` writes
-    /// `data/de421.bsp`). Empty (default): the analytic ephemeris (Sun ~30″, Moon ~0.3°).
+    /// `data/de421.bsp`). Unset (default): DE421 where installed (module documentation), else
+    /// the analytic ephemeris (Sun ~30″, Moon ~0.3°, planets to arcminutes); `"analytic"` (or
+    /// empty): the analytic one.
     pub ephemeris_spk: Option<PathBuf>,
+    /// Draw the planets (Mercury to Neptune, `sextant_core::world::planets`) into the frames,
+    /// name them in the truth, and let the estimator set aside detections at their places.
+    /// Default true.
+    pub planets: bool,
     /// Stellar aberration: the simulator draws apparent places, the estimator corrects for
     /// them. Default true.
     pub aberration: bool,
@@ -61,6 +74,7 @@ impl Default for EnvironmentConfig {
             epoch_utc: "2026-03-20T12:00:00".into(),
             orbit: OrbitConfig::SunSynchronous { altitude_km: 550.0, ltan_hours: 10.5 },
             ephemeris_spk: None,
+            planets: true,
             aberration: true,
             atmosphere_margin_km: 100.0,
             exclusion: ExclusionConfig::default(),
@@ -83,10 +97,32 @@ impl EnvironmentConfig {
         self.exclusion.validate().context("environment.exclusion")?;
         let epoch = parse_utc(&self.epoch_utc).context("environment.epoch_utc")?;
         let orbit = self.orbit.build(epoch).context("environment.orbit")?;
-        let ephemeris = match self.ephemeris_spk.as_ref().filter(|p| !p.as_os_str().is_empty()) {
+        let (path, ephemeris_note) = match &self.ephemeris_spk {
+            Some(p) if p.as_os_str().is_empty() || p.as_os_str() == "analytic" => (None, None),
+            Some(p) => (Some(p.clone()), None),
+            None => match default_ephemeris_path() {
+                Some(p) => (Some(p), None),
+                None => (
+                    None,
+                    Some(
+                        "no JPL ephemeris found (python3 data/fetch_de421.py installs DE421, or set \
+                         environment.ephemeris_spk): the analytic ephemeris is used (Sun ~30\", Moon ~0.3°)"
+                            .to_string(),
+                    ),
+                ),
+            },
+        };
+        match (&ephemeris_note, &path) {
+            (Some(note), _) => log::warn!("environment: {note}"),
+            (None, Some(p)) => log::info!("environment: ephemeris {}", p.display()),
+            (None, None) => {
+                log::info!("environment: the analytic ephemeris (environment.ephemeris_spk = \"analytic\")")
+            }
+        }
+        let ephemeris = match path {
             None => Ephemeris::Analytic,
             Some(path) => {
-                let bytes = std::fs::read(path)
+                let bytes = std::fs::read(&path)
                     .with_context(|| format!("reading the ephemeris {} (environment.ephemeris_spk)", path.display()))?;
                 let spk = Spk::parse(bytes).with_context(|| format!("parsing the ephemeris {}", path.display()))?;
                 Ephemeris::Jpl(Arc::new(spk))
@@ -96,6 +132,8 @@ impl EnvironmentConfig {
             clock: ScenarioClock::new(epoch),
             orbit,
             ephemeris,
+            ephemeris_note,
+            planets: self.planets,
             aberration: self.aberration,
             atmosphere_m: self.atmosphere_margin_km * 1e3,
             exclusion: self.exclusion,
@@ -116,6 +154,34 @@ impl EnvironmentConfig {
     }
 }
 
+/// Where DE421 is found when `environment.ephemeris_spk` is unset: `$SEXTANT_EPHEMERIS` (a file;
+/// empty: none), else `data/de421.bsp` of the source tree this was built from (where
+/// `python3 data/fetch_de421.py` and the test command put it), else
+/// `$XDG_DATA_HOME/sextant/de421.bsp` (`~/.local/share/sextant/de421.bsp`). `None` when the
+/// first that applies does not exist.
+pub fn default_ephemeris_path() -> Option<PathBuf> {
+    default_ephemeris_path_from(|k| std::env::var_os(k))
+}
+
+/// [`default_ephemeris_path`] with the environment variables from `var` (tested without the
+/// process environment).
+pub fn default_ephemeris_path_from(var: impl Fn(&str) -> Option<std::ffi::OsString>) -> Option<PathBuf> {
+    if let Some(p) = var("SEXTANT_EPHEMERIS") {
+        let p = PathBuf::from(p);
+        return (!p.as_os_str().is_empty() && p.is_file()).then_some(p);
+    }
+    let source_tree = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/de421.bsp");
+    if source_tree.is_file() {
+        return Some(source_tree);
+    }
+    let data_home = var("XDG_DATA_HOME")
+        .filter(|d| !d.is_empty())
+        .map(PathBuf::from)
+        .or_else(|| var("HOME").map(|h| PathBuf::from(h).join(".local/share")))?;
+    let p = data_home.join("sextant/de421.bsp");
+    p.is_file().then_some(p)
+}
+
 /// Give `odometry` to a node's environment ([`Environment::set_odometry`]); an error when the
 /// node has none (`environment.enabled` false). The simulator's and the estimator's `set_odometry`.
 pub fn set_odometry(environment: &mut Option<Environment>, odometry: &sextant_msgs::nav_msgs::Odometry) -> Result<()> {
@@ -131,6 +197,8 @@ pub struct Environment {
     clock: ScenarioClock,
     orbit: Orbit,
     ephemeris: Ephemeris,
+    ephemeris_note: Option<String>,
+    planets: bool,
     aberration: bool,
     atmosphere_m: f64,
     exclusion: ExclusionConfig,
@@ -146,6 +214,8 @@ pub struct Moment {
     pub state: OrbitState,
     /// The Sun, the Moon and the Earth from the spacecraft, and the aberration velocity.
     pub bodies: SkyBodies,
+    /// The planets from the spacecraft (astrometric places, magnitudes).
+    pub planets: [PlanetPlace; 7],
 }
 
 impl Environment {
@@ -159,7 +229,8 @@ impl Environment {
         let epoch = self.epoch_at(stamp);
         let state = self.orbit.state(epoch)?;
         let bodies = self.ephemeris.seen_from(epoch, &state)?;
-        Ok(Moment { epoch, state, bodies })
+        let planets = self.ephemeris.planets(epoch, &state)?;
+        Ok(Moment { epoch, state, bodies, planets })
     }
 
     /// The orbit.
@@ -199,9 +270,26 @@ impl Environment {
         &self.ephemeris
     }
 
-    /// What the camera sees from at `moment`: aberrated by its velocity (if on), hidden by the Earth.
-    pub fn vantage(&self, moment: &Moment) -> Vantage {
+    /// Why the ephemeris is the analytic one although none was asked for (no DE421 found), for
+    /// the nodes' logs; `None` otherwise.
+    pub fn ephemeris_note(&self) -> Option<&str> {
+        self.ephemeris_note.as_deref()
+    }
+
+    /// The planets in the sky at `moment` (none when `planets` is off).
+    pub fn planets<'m>(&self, moment: &'m Moment) -> &'m [PlanetPlace] {
+        if self.planets {
+            &moment.planets
+        } else {
+            &[]
+        }
+    }
+
+    /// What the camera sees from at `moment`: aberrated by its velocity (if on), hidden by the
+    /// Earth, with the planets (if on).
+    pub fn vantage<'m>(&self, moment: &'m Moment) -> Vantage<'m> {
         Vantage {
+            planets: self.planets(moment),
             observer_velocity_m_s: self.aberration.then_some(moment.bodies.observer_velocity_m_s),
             earth_disc: Some((
                 moment.bodies.earth_m.normalize(),
@@ -249,9 +337,58 @@ mod tests {
             EnvironmentConfig { enabled: true, ephemeris_spk: Some(junk.path().into()), ..Default::default() };
         let e = format!("{:#}", not_spk.build().unwrap_err());
         assert!(e.contains("not an SPK file"), "{e}");
-        let late = EnvironmentConfig { enabled: true, epoch_utc: "2075-01-01T00:00:00".into(), ..Default::default() };
+        let late = EnvironmentConfig {
+            enabled: true,
+            epoch_utc: "2075-01-01T00:00:00".into(),
+            ephemeris_spk: Some("analytic".into()),
+            ..Default::default()
+        };
         let e = format!("{:#}", late.build().unwrap_err());
         assert!(e.contains("1800-2050"), "{e}");
+        // DE421 (the default where installed) begins in 1899 (the orbit's analytic mean Sun,
+        // 1800-2050, holds there).
+        let early = EnvironmentConfig { enabled: true, epoch_utc: "1890-01-01T00:00:00".into(), ..Default::default() };
+        let e = format!("{:#}", early.build().unwrap_err());
+        assert!(e.contains("outside the file's span"), "{e}");
+    }
+
+    /// DE421 by default where the test command installed it (`python3 data/fetch_de421.py`), the
+    /// analytic ephemeris by name or as the stated fallback.
+    #[test]
+    fn de421_is_the_default_where_installed_and_analytic_the_stated_fallback() {
+        let installed = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/de421.bsp");
+        assert!(installed.is_file(), "{} is missing: run python3 data/fetch_de421.py", installed.display());
+        let on = |spk: Option<&str>| {
+            EnvironmentConfig { enabled: true, ephemeris_spk: spk.map(Into::into), ..Default::default() }
+                .build()
+                .unwrap()
+                .unwrap()
+        };
+        if std::env::var_os("SEXTANT_EPHEMERIS").is_none() {
+            let env = on(None);
+            assert_eq!(env.ephemeris().name(), "jpl");
+            assert_eq!(env.ephemeris_note(), None);
+        }
+        for by_name in ["analytic", ""] {
+            let env = on(Some(by_name));
+            assert_eq!(env.ephemeris().name(), "analytic");
+            assert_eq!(env.ephemeris_note(), None, "asked for by name: no note");
+        }
+        // The search order, through a map instead of the process environment.
+        let vars = |pairs: Vec<(&'static str, std::ffi::OsString)>| {
+            move |k: &str| pairs.iter().find(|(name, _)| *name == k).map(|(_, v)| v.clone())
+        };
+        assert_eq!(default_ephemeris_path_from(vars(vec![("SEXTANT_EPHEMERIS", "".into())])), None, "empty: none");
+        assert_eq!(
+            default_ephemeris_path_from(vars(vec![("SEXTANT_EPHEMERIS", "/nonexistent.bsp".into())])),
+            None,
+            "a missing file is not found"
+        );
+        assert_eq!(
+            default_ephemeris_path_from(vars(vec![("SEXTANT_EPHEMERIS", installed.clone().into_os_string())])),
+            Some(installed.clone())
+        );
+        assert_eq!(default_ephemeris_path_from(vars(vec![])), Some(installed), "the source tree's data/");
     }
 
     #[test]

@@ -12,9 +12,10 @@ use sextant_core::attitude::Attitude;
 use sextant_core::camera::Camera;
 use sextant_core::catalog::Catalog;
 use sextant_core::measure::identify::{
-    correct_aberration, identify, propagate, rate_between, Database, IdentifyConfig, Mode, Observed,
-    LOST_IN_SPACE_MIN_STARS,
+    correct_aberration, identify, nearest_within, propagate, rate_between, track, Database, IdentifyConfig, Mode,
+    Observed, LOST_IN_SPACE_MIN_STARS,
 };
+use sextant_core::world::planets::Planet;
 use sextant_msgs::builtin_interfaces::Time;
 use sextant_msgs::sensor_msgs::{CameraInfo, Imu};
 use sextant_msgs::sextant::{AttitudeSolution, StarObservations};
@@ -108,6 +109,18 @@ pub struct Estimator {
     /// The median background of the last solved frame, DN: what a glared frame is compared with.
     solved_background_dn: Option<f64>,
 }
+
+/// A detection within this many pixels of a planet's apparent place (by the tracking prior or
+/// the solution) is that planet, with a JPL ephemeris; at least [`PLANET_MIN_RADIUS_ARCSEC`].
+pub const PLANET_RADIUS_PX: f64 = 3.0;
+
+/// The least radius a planet's detection is looked for in, arcseconds: the attitude an
+/// identification first solves is on catalog places (up to 26″ of aberration off).
+pub const PLANET_MIN_RADIUS_ARCSEC: f64 = 60.0;
+
+/// The radius with the analytic ephemeris, degrees: Standish's mean orbits put the planets
+/// within ~0.2° of DE421 seen from the Earth (`tests/integration/solar_system.rs`).
+pub const PLANET_RADIUS_ANALYTIC_DEG: f64 = 0.25;
 
 /// A refused frame's reason names a cone by the last attitude propagated at most this long, s.
 pub const CONE_HINT_MAX_AGE_S: f64 = 120.0;
@@ -203,6 +216,37 @@ impl Estimator {
     /// Forget the previous solution (next frame is lost in space).
     pub fn reset(&mut self) {
         self.last = None;
+    }
+
+    /// The planets' apparent places at `stamp` (aberrated when the environment's aberration is
+    /// on), ICRF; none without an environment, with `planets` off, or when the environment
+    /// cannot be evaluated (the frame then fails in [`Self::environment_check`] with the reason).
+    fn planets_at(&self, stamp: Time) -> Vec<(Planet, Vector3<f64>)> {
+        let Some(env) = &self.environment else { return Vec::new() };
+        let Ok(moment) = env.at(stamp) else { return Vec::new() };
+        let velocity = env.aberration().then_some(moment.bodies.observer_velocity_m_s);
+        env.planets(&moment)
+            .iter()
+            .filter_map(|p| {
+                let d = match velocity {
+                    Some(v) => sextant_core::world::aberration::apparent_from_catalog(p.direction_icrf, v).ok()?,
+                    None => p.direction_icrf,
+                };
+                Some((p.planet, d))
+            })
+            .collect()
+    }
+
+    /// How far from a planet's place its detection is looked for, rad ([`PLANET_RADIUS_PX`],
+    /// [`PLANET_MIN_RADIUS_ARCSEC`], [`PLANET_RADIUS_ANALYTIC_DEG`]).
+    fn planet_radius_rad(&self) -> f64 {
+        let analytic = self.environment.as_ref().is_some_and(|e| e.ephemeris().name() == "analytic");
+        if analytic {
+            PLANET_RADIUS_ANALYTIC_DEG.to_radians()
+        } else {
+            (PLANET_RADIUS_PX / self.camera.focal_length_px())
+                .max(PLANET_MIN_RADIUS_ARCSEC / sextant_core::units::ARCSEC_PER_RAD)
+        }
     }
 
     /// The environment's part of a frame: the aberration correction of `found` (when on) with
@@ -304,7 +348,33 @@ impl Estimator {
                 .then(|| propagate(&a, gyro_rate.unwrap_or(rate), dt))
         });
         self.gyro_propagations += u64::from(prior.is_some() && gyro_rate.is_some());
+        // The planets at this stamp: their detections are set aside, by the tracking prior
+        // before identification and by the solution after it (and re-tracked without them).
+        let planets = self.planets_at(stamp);
+        let radius = self.planet_radius_rad();
+        let set_aside = |attitude: &Attitude, obs: &[Observed]| -> Vec<usize> {
+            let dirs: Vec<_> = obs.iter().map(|o| o.direction_sensor).collect();
+            let places: Vec<_> = planets.iter().map(|(_, d)| *d).collect();
+            nearest_within(&dirs, attitude, &places, radius).into_iter().map(|(i, _)| i).collect()
+        };
+        if let Some(p) = prior.as_ref().filter(|_| !planets.is_empty()) {
+            let aside = set_aside(p, &obs);
+            drop_observations(&mut obs, &mut index, &aside);
+        }
         let mut found = identify(&self.db, &self.catalog, &obs, prior.as_ref());
+        if let Some(id) = found.as_ref().filter(|_| !planets.is_empty()) {
+            let aside = set_aside(&id.solution.attitude, &obs);
+            if id.matches.iter().any(|(i, _)| aside.contains(i)) {
+                // A planet was taken for a catalog star: again without it, from that attitude.
+                let (attitude, mode, false_probability) = (id.solution.attitude, id.mode, id.false_probability);
+                drop_observations(&mut obs, &mut index, &aside);
+                found = track(&self.db, &self.catalog, &obs, &attitude).map(|mut again| {
+                    again.mode = mode;
+                    again.false_probability = false_probability;
+                    again
+                });
+            }
+        }
         let mut invalid_reason = match &found {
             Some(_) => String::new(),
             None if obs.len() < LOST_IN_SPACE_MIN_STARS => {
@@ -345,6 +415,29 @@ impl Estimator {
             stars_observed: obs.len() as u32,
             ..Default::default()
         };
+        // Every detection (clean or flagged: a bright planet saturates) at a planet's place, by
+        // the attitude solved, else the prior.
+        if let Some(attitude) = found.as_ref().map(|id| id.solution.attitude).or(prior).filter(|_| !planets.is_empty())
+        {
+            let dirs: Vec<_> =
+                stars
+                    .stars
+                    .iter()
+                    .map(|s| Vector3::new(s.direction_sensor.x, s.direction_sensor.y, s.direction_sensor.z))
+                    .map(|d| {
+                        if d.iter().all(|c| c.is_finite()) && d.norm() > 0.5 {
+                            d.normalize()
+                        } else {
+                            Vector3::zeros()
+                        }
+                    })
+                    .collect();
+            let places: Vec<_> = planets.iter().map(|(_, d)| *d).collect();
+            for (i, k) in nearest_within(&dirs, &attitude, &places, radius) {
+                out.planet_observation_index.push(i as u32);
+                out.planet_names.push(planets[k].0.name().into());
+            }
+        }
         match found {
             Some(id) => {
                 let att = id.solution.attitude;
@@ -389,6 +482,23 @@ impl Estimator {
         out.solve_time_ms = t0.elapsed().as_secs_f64() * 1e3;
         out
     }
+}
+
+/// Remove the observations at `aside` (indices into `obs`) from `obs` and its `index`.
+fn drop_observations(obs: &mut Vec<Observed>, index: &mut Vec<u32>, aside: &[usize]) {
+    if aside.is_empty() {
+        return;
+    }
+    let mut k = 0;
+    obs.retain(|_| {
+        k += 1;
+        !aside.contains(&(k - 1))
+    });
+    let mut k = 0;
+    index.retain(|_| {
+        k += 1;
+        !aside.contains(&(k - 1))
+    });
 }
 
 #[cfg(test)]

@@ -19,7 +19,7 @@ use sextant_core::sim::sky::{stars_seen_from, Vantage};
 use sextant_core::world::orbit::sub_satellite_point_deg;
 use sextant_msgs::builtin_interfaces::Time;
 use sextant_msgs::sensor_msgs::{CameraInfo, Image};
-use sextant_msgs::sextant::{SkyTruth, TrueStar};
+use sextant_msgs::sextant::{SkyTruth, TruePlanet, TrueStar};
 
 /// How frames are triggered.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -327,6 +327,9 @@ impl SkySimulator {
             &mut self.scratch,
         )?;
         let (w, h) = (f64::from(model.camera.width_px), f64::from(model.camera.height_px));
+        let on_image = |t: &&sextant_core::sim::sky::TrueStar| {
+            t.x_px >= -0.5 && t.y_px >= -0.5 && t.x_px < w - 0.5 && t.y_px < h - 0.5
+        };
         let hdr = header(stamp, &self.cfg.frame_id);
         let mut truth = SkyTruth {
             header: hdr.clone(),
@@ -336,7 +339,7 @@ impl SkySimulator {
             exposure_s: model.exposure_s,
             stars: truth_stars
                 .iter()
-                .filter(|t| t.x_px >= -0.5 && t.y_px >= -0.5 && t.x_px < w - 0.5 && t.y_px < h - 0.5)
+                .filter(|t| t.planet.is_none() && on_image(t))
                 .map(|t| TrueStar {
                     catalog_id: t.hip,
                     u_px: t.x_px,
@@ -345,6 +348,24 @@ impl SkySimulator {
                     flux_dn: t.flux_dn,
                     direction_sensor: t.direction_sensor.into(),
                     direction_catalog_sensor: t.direction_catalog_sensor.into(),
+                })
+                .collect(),
+            planets: truth_stars
+                .iter()
+                .filter(|t| on_image(t))
+                .filter_map(|t| {
+                    let planet = t.planet?;
+                    let place = vantage.planets.iter().find(|p| p.planet == planet)?;
+                    Some(TruePlanet {
+                        name: planet.name().into(),
+                        u_px: t.x_px,
+                        v_px: t.y_px,
+                        magnitude: t.v_mag,
+                        flux_dn: t.flux_dn,
+                        direction_sensor: t.direction_sensor.into(),
+                        phase_angle_deg: place.phase_angle_deg,
+                        distance_au: place.distance_au,
+                    })
                 })
                 .collect(),
             particle_flux_per_cm2_s: flux,
@@ -420,7 +441,8 @@ mod tests {
             "{} is missing: run python3 data/fetch_de421.py (launch-scripts/test does)",
             de421.display()
         );
-        let environment = EnvironmentConfig { enabled: true, ..Default::default() };
+        let environment =
+            EnvironmentConfig { enabled: true, ephemeris_spk: Some("analytic".into()), ..Default::default() };
         let jpl = EnvironmentConfig { ephemeris_spk: Some(de421), ..environment.clone() };
         let cat = default_synthetic_catalog().unwrap();
         let make = |env: EnvironmentConfig| {

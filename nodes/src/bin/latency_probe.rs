@@ -57,7 +57,7 @@ fn run() -> Result<()> {
     enum In {
         Truth(i64),
         Stars(StarObservations),
-        Attitude(AttitudeSolution),
+        Attitude(Box<AttitudeSolution>),
         Idle,
     }
     smol::block_on(async {
@@ -71,7 +71,7 @@ fn run() -> Result<()> {
                     return In::Stars(m);
                 }
                 if let Ok(Some((m, _))) = attitude.take() {
-                    return In::Attitude(m);
+                    return In::Attitude(Box::new(m));
                 }
                 In::Idle
             };

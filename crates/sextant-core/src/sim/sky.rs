@@ -1,7 +1,8 @@
 //! From an attitude to the stars on the detector: the catalog seen through the camera.
 //!
 //! For `inertial_from_sensor`, the catalog stars within the camera's half-diagonal field (plus a
-//! margin for the PSF and the smear) are rotated into the sensor frame and projected. A body
+//! margin for the PSF and the smear) are rotated into the sensor frame and projected, and so are
+//! the planets a [`Vantage`] carries (point sources, [`TrueStar::planet`]). A body
 //! rate `rate_sensor_rad_s` (the sensor's angular velocity, in the sensor frame) moves every star
 //! by `−ω × d` during the exposure; the returned position is the mid-exposure one and the smear
 //! runs from start to end. Ground truth comes with every star: catalog id, pixel position,
@@ -11,18 +12,21 @@ use crate::attitude::Attitude;
 use crate::catalog::Catalog;
 use crate::error::{Error, Result};
 use crate::sim::frame::{FrameModel, PixelStar};
+use crate::world::planets::{Planet, PlanetPlace};
 use nalgebra::Vector3;
 
-/// The truth about one star in a frame.
+/// The truth about one star (or planet) in a frame.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TrueStar {
-    /// Hipparcos identifier.
+    /// Hipparcos identifier (0 for a planet).
     pub hip: u32,
+    /// The planet this point source is, `None` for a catalog star.
+    pub planet: Option<Planet>,
     /// Mid-exposure position, pixels (of the star's row, with a rolling shutter).
     pub x_px: f64,
     /// Mid-exposure position, pixels (of the star's row, with a rolling shutter).
     pub y_px: f64,
-    /// Johnson V magnitude.
+    /// Johnson V magnitude (a planet's from its phase law, [`crate::world::planets::v_magnitude`]).
     pub v_mag: f64,
     /// Total signal, DN.
     pub flux_dn: f64,
@@ -47,15 +51,19 @@ impl TrueStar {
     }
 }
 
-/// Where the camera looks from: what moves or hides the stars before the optics.
+/// Where the camera looks from: what moves or hides the stars before the optics, and the planets
+/// in its sky.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct Vantage {
+pub struct Vantage<'a> {
     /// The observer's velocity relative to the solar-system barycentre, ICRF axes, m/s: stars
     /// are drawn at their aberrated places ([`crate::world::aberration`]). `None`: catalog places.
     pub observer_velocity_m_s: Option<Vector3<f64>>,
     /// The Earth's disc seen from the spacecraft: (unit direction of its centre, ICRF; angular
     /// radius with the atmosphere margin, rad). Stars behind it are not drawn.
     pub earth_disc: Option<(Vector3<f64>, f64)>,
+    /// The planets' astrometric places from the vantage ([`crate::world::planets`]): drawn as
+    /// point sources brighter than the magnitude limit, aberrated and hidden like the stars.
+    pub planets: &'a [PlanetPlace],
 }
 
 /// The stars of a frame and the number hidden by the Earth.
@@ -81,7 +89,8 @@ pub fn stars_in_view(
     Ok(stars_seen_from(catalog, model, attitude, rate_sensor_rad_s, max_v_mag, margin_px, &Vantage::default())?.stars)
 }
 
-/// [`stars_in_view`] from a [`Vantage`]: aberrated by its velocity, hidden by its Earth.
+/// [`stars_in_view`] from a [`Vantage`]: aberrated by its velocity, hidden by its Earth, with its
+/// planets among the stars (sorted with them by magnitude).
 pub fn stars_seen_from(
     catalog: &Catalog,
     model: &FrameModel,
@@ -110,14 +119,22 @@ pub fn stars_seen_from(
     let boresight = attitude.boresight_icrf().into_inner();
     let mut hits = Vec::new();
     catalog.cone(&boresight, radius, max_v_mag, &mut hits);
+    // (catalog id, planet, catalog direction, V) of every point source in the cone.
+    let sources = hits.iter().map(|h| (h.star.hip, None, h.direction_icrf, h.star.v_mag)).chain(
+        vantage
+            .planets
+            .iter()
+            .filter(|p| p.v_mag <= max_v_mag && p.direction_icrf.dot(&boresight) >= radius.cos())
+            .map(|p| (0, Some(p.planet), p.direction_icrf, p.v_mag)),
+    );
     let (w, h) = (f64::from(cam.width_px), f64::from(cam.height_px));
     let row_mid = (h - 1.0) / 2.0;
     let mut out = Vec::with_capacity(hits.len());
     let mut occulted = 0;
-    for hit in hits {
+    for (hip, planet, direction_icrf, v_mag) in sources {
         let seen_icrf = match vantage.observer_velocity_m_s {
-            Some(v) => crate::world::aberration::apparent_from_catalog(hit.direction_icrf, v)?,
-            None => hit.direction_icrf,
+            Some(v) => crate::world::aberration::apparent_from_catalog(direction_icrf, v)?,
+            None => direction_icrf,
         };
         let d_stamp = sensor_from_inertial * seen_icrf;
         // The sensor turns by ω: fixed stars move by -ω × d in the sensor frame.
@@ -150,7 +167,7 @@ pub fn stars_seen_from(
                 continue;
             }
         }
-        let catalog_sensor = sensor_from_inertial * hit.direction_icrf;
+        let catalog_sensor = sensor_from_inertial * direction_icrf;
         let catalog_sensor = if row_offset_s == 0.0 {
             catalog_sensor
         } else {
@@ -163,18 +180,19 @@ pub fn stars_seen_from(
             _ => [0.0, 0.0],
         };
         out.push(TrueStar {
-            hip: hit.star.hip,
+            hip,
+            planet,
             x_px: uv[0],
             y_px: uv[1],
-            v_mag: hit.star.v_mag,
-            flux_dn: model.sensor.flux_dn(hit.star.v_mag),
+            v_mag,
+            flux_dn: model.sensor.flux_dn(v_mag),
             direction_sensor: [d.x, d.y, d.z],
             direction_catalog_sensor: [catalog_sensor.x, catalog_sensor.y, catalog_sensor.z],
             smear_px,
             row_offset_s,
         });
     }
-    out.sort_by(|a, b| a.v_mag.total_cmp(&b.v_mag).then(a.hip.cmp(&b.hip)));
+    out.sort_by(|a, b| a.v_mag.total_cmp(&b.v_mag).then(a.hip.cmp(&b.hip)).then(a.planet.cmp(&b.planet)));
     Ok(View { stars: out, occulted })
 }
 
@@ -295,7 +313,7 @@ mod tests {
         let att = Attitude::from_ra_dec_roll_deg(10.0, 0.0, 0.0).unwrap();
         let rest = stars_in_view(&cat, &model, &att, [0.0; 3], 7.0, 0.0).unwrap();
         // 30 km/s towards the north pole: stars move north (up the image) by ~20.6".
-        let moving = Vantage { observer_velocity_m_s: Some(Vector3::new(0.0, 0.0, 30_000.0)), earth_disc: None };
+        let moving = Vantage { observer_velocity_m_s: Some(Vector3::new(0.0, 0.0, 30_000.0)), ..Default::default() };
         let seen = stars_seen_from(&cat, &model, &att, [0.0; 3], 7.0, 0.0, &moving).unwrap();
         assert_eq!(seen.stars.len(), 2);
         let shift_px = rest[0].y_px - seen.stars[0].y_px;
@@ -309,10 +327,44 @@ mod tests {
             3.5f64.to_radians().cos() * 10f64.to_radians().sin(),
             3.5f64.to_radians().sin(),
         );
-        let earth = Vantage { observer_velocity_m_s: None, earth_disc: Some((north, 2f64.to_radians())) };
+        let earth = Vantage { earth_disc: Some((north, 2f64.to_radians())), ..Default::default() };
         let hidden = stars_seen_from(&cat, &model, &att, [0.0; 3], 7.0, 0.0, &earth).unwrap();
         assert_eq!((hidden.stars.len(), hidden.occulted), (1, 1));
         assert_eq!(hidden.stars[0].hip, 1);
+    }
+
+    #[test]
+    fn a_planet_of_the_vantage_is_drawn_among_the_stars_and_named() {
+        use crate::world::planets::{Planet, PlanetPlace};
+        let cat = Catalog::new(vec![star(1, 83.0, -5.0, 3.0)], 2000.0, 2000.0).unwrap();
+        let model = FrameModel::default();
+        let att = Attitude::from_ra_dec_roll_deg(83.0, -5.0, 0.0).unwrap();
+        let at = |ra: f64, dec: f64| {
+            let (ra, dec) = (f64::to_radians(ra), f64::to_radians(dec));
+            Vector3::new(dec.cos() * ra.cos(), dec.cos() * ra.sin(), dec.sin())
+        };
+        let place = |planet, d, v_mag| PlanetPlace {
+            planet,
+            direction_icrf: d,
+            distance_au: 4.0,
+            sun_distance_au: 5.0,
+            phase_angle_deg: 5.0,
+            v_mag,
+        };
+        let planets = [
+            place(Planet::Jupiter, at(84.0, -4.0), -2.3),
+            place(Planet::Neptune, at(82.5, -5.5), 7.9), // fainter than the limit
+            place(Planet::Mars, at(263.0, 5.0), 1.0),    // behind the camera
+        ];
+        let vantage = Vantage { planets: &planets, ..Default::default() };
+        let view = stars_seen_from(&cat, &model, &att, [0.0; 3], 7.0, 0.0, &vantage).unwrap();
+        assert_eq!(view.stars.len(), 2, "{:?}", view.stars);
+        let jupiter = view.stars[0];
+        assert_eq!((jupiter.planet, jupiter.hip, jupiter.v_mag), (Some(Planet::Jupiter), 0, -2.3));
+        let uv = model.camera.project(&(att.sensor_from_inertial() * planets[0].direction_icrf)).unwrap();
+        assert!((uv[0] - jupiter.x_px).abs() < 1e-9 && (uv[1] - jupiter.y_px).abs() < 1e-9);
+        assert_eq!(jupiter.flux_dn, model.sensor.flux_dn(-2.3));
+        assert_eq!((view.stars[1].planet, view.stars[1].hip), (None, 1));
     }
 
     #[test]

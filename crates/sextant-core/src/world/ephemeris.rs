@@ -33,7 +33,7 @@ pub use crate::world::time::J2000_JD;
 pub const OBLIQUITY_J2000_RAD: f64 = 84_381.448 / 3600.0 * std::f64::consts::PI / 180.0;
 
 /// Seconds in a Julian century.
-const SECONDS_PER_CENTURY: f64 = 36_525.0 * 86_400.0;
+pub(crate) const SECONDS_PER_CENTURY: f64 = 36_525.0 * 86_400.0;
 
 /// Where the model's elements hold (Standish's Table 1): 1800–2050 AD as Julian dates.
 const VALID_JD: std::ops::RangeInclusive<f64> = 2_378_496.5..=2_470_172.5;
@@ -57,7 +57,7 @@ impl EarthState {
 
 /// Julian centuries of TDB from J2000 to `tdb_jd`, which must be within the analytic theories'
 /// range (1800–2050 AD).
-fn julian_centuries(tdb_jd: f64) -> Result<f64> {
+pub(crate) fn julian_centuries(tdb_jd: f64) -> Result<f64> {
     if !tdb_jd.is_finite() || !VALID_JD.contains(&tdb_jd) {
         return Err(Error::InvalidConfig {
             field: "ephemeris.tdb_jd",
@@ -80,7 +80,24 @@ pub fn earth_heliocentric(tdb_jd: f64) -> Result<EarthState> {
     let longitude_perihelion = (102.937_681_93 + 0.323_273_64 * t) * deg;
     let node = 0.0;
     let mean_motion_rad_s = 35_999.372_449_81 * deg / SECONDS_PER_CENTURY;
+    let (position_m, velocity_m_s) =
+        kepler_icrf(a_au, e, incl, mean_longitude, longitude_perihelion, node, mean_motion_rad_s);
+    Ok(EarthState { position_m, velocity_m_s })
+}
 
+/// Position (m) and velocity (m/s) on a Keplerian orbit about the Sun, ICRF axes, from Standish's
+/// elements at one date: semi-major axis (AU), eccentricity, and the inclination, mean longitude,
+/// longitude of perihelion and longitude of the ascending node on the ecliptic of J2000 (rad),
+/// with the mean motion (rad/s) for the velocity. The Earth's and the planets' analytic places.
+pub(crate) fn kepler_icrf(
+    a_au: f64,
+    e: f64,
+    incl: f64,
+    mean_longitude: f64,
+    longitude_perihelion: f64,
+    node: f64,
+    mean_motion_rad_s: f64,
+) -> (Vector3<f64>, Vector3<f64>) {
     let mean_anomaly = (mean_longitude - longitude_perihelion).rem_euclid(2.0 * std::f64::consts::PI);
     let ecc_anomaly = solve_kepler(mean_anomaly, e);
     let (sin_e, cos_e) = ecc_anomaly.sin_cos();
@@ -96,7 +113,7 @@ pub fn earth_heliocentric(tdb_jd: f64) -> Result<EarthState> {
         * Rotation3::from_axis_angle(&Vector3::x_axis(), incl)
         * Rotation3::from_axis_angle(&Vector3::z_axis(), perihelion_argument);
     let to_icrf = Rotation3::from_axis_angle(&Vector3::x_axis(), OBLIQUITY_J2000_RAD) * to_ecliptic;
-    Ok(EarthState { position_m: to_icrf * r_plane, velocity_m_s: to_icrf * v_plane })
+    (to_icrf * r_plane, to_icrf * v_plane)
 }
 
 /// The Moon's geocentric position, m, GCRF axes, at `tdb_jd` (1800–2050 AD): the low-precision

@@ -777,6 +777,34 @@ pub fn rate_between(earlier: &Attitude, later: &Attitude, dt_s: f64) -> Option<[
     })
 }
 
+/// For each direction of `sources_icrf` (unit, ICRF: planets, say), the nearest of
+/// `directions_sensor` (unit, sensor frame) by `attitude` within `radius_rad`:
+/// `(direction index, source index)`, in source order. What the estimator sets aside as
+/// planets.
+pub fn nearest_within(
+    directions_sensor: &[Vector3<f64>],
+    attitude: &Attitude,
+    sources_icrf: &[Vector3<f64>],
+    radius_rad: f64,
+) -> Vec<(usize, usize)> {
+    let sensor_from_inertial = attitude.sensor_from_inertial();
+    let cos_radius = radius_rad.cos();
+    let mut out = Vec::new();
+    for (k, source) in sources_icrf.iter().enumerate() {
+        let s = sensor_from_inertial * source;
+        let nearest = directions_sensor
+            .iter()
+            .enumerate()
+            .map(|(i, d)| (i, d.dot(&s)))
+            .filter(|&(_, c)| c >= cos_radius)
+            .max_by(|a, b| a.1.total_cmp(&b.1));
+        if let Some((i, _)) = nearest {
+            out.push((i, k));
+        }
+    }
+    out
+}
+
 /// Tracking when a prior is given and it succeeds, lost in space otherwise.
 pub fn identify(
     db: &Database,
