@@ -18,6 +18,7 @@ mod solve;
 use clap::Parser;
 
 fn main() {
+    quiet_on_closed_stdout();
     let cli = args::Cli::parse();
     if let Err(e) = run(cli) {
         eprintln!("error: {e}");
@@ -26,6 +27,23 @@ fn main() {
         }
         std::process::exit(1);
     }
+}
+
+/// A reader that goes away (`sextant eval BAG | head -1`) closes stdout, and `print!` then
+/// panics ("failed printing to stdout: Broken pipe"): exit quietly with status 141, as a Unix
+/// tool killed by SIGPIPE does, instead of a panic and a backtrace. Every other panic is
+/// reported as before.
+fn quiet_on_closed_stdout() {
+    let default_hook = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        let payload = info.payload();
+        let message =
+            payload.downcast_ref::<String>().map(String::as_str).or_else(|| payload.downcast_ref::<&str>().copied());
+        if message.is_some_and(|m| m.starts_with("failed printing to stdout") && m.contains("Broken pipe")) {
+            std::process::exit(141);
+        }
+        default_hook(info);
+    }));
 }
 
 fn run(cli: args::Cli) -> anyhow::Result<()> {

@@ -764,3 +764,22 @@ fn eval_refuses_unreadable_frames_and_names_a_damaged_chunk() {
     assert_eq!(o.status.code(), Some(1), "{e}");
     assert!(e.contains("no sensor_msgs/msg/Image frames: the file is damaged") && e.contains("damaged chunk"), "{e}");
 }
+
+/// A reader that closes the pipe before `sextant` writes (`sextant … | head -1`) ends it
+/// quietly with status 141, as SIGPIPE ends a Unix tool, not with a panic and a backtrace.
+#[test]
+fn a_closed_stdout_ends_quietly_with_status_141() {
+    use std::os::unix::process::ExitStatusExt;
+    use std::process::Stdio;
+    let mut child = Command::new(env!("CARGO_BIN_EXE_sextant"))
+        .args(["montecarlo", "--runs", "200", "--out", &std::env::temp_dir().join("sextant-epipe").to_string_lossy()])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("sextant runs");
+    drop(child.stdout.take()); // the reader goes away before the first line
+    let out = child.wait_with_output().expect("exit");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!err.contains("panicked"), "{err}");
+    assert_eq!((out.status.code(), out.status.signal()), (Some(141), None), "{err}");
+}
