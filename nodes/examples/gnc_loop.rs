@@ -105,9 +105,8 @@ struct Row {
 }
 
 fn plot(rows: &[Row], path: &std::path::Path) -> Result<()> {
-    // The CLI's embedded font (plotters draws no text without one).
-    let font = include_bytes!("../../crates/sextant-campaign/assets/DejaVuSans.ttf");
-    plotters::style::register_font("sans-serif", FontStyle::Normal, font).map_err(|_| anyhow::anyhow!("font"))?;
+    // The reports' embedded font (plotters draws no text without one).
+    sextant_report::register_font();
     let root = BitMapBackend::new(path, (1000, 900)).into_drawing_area();
     root.fill(&WHITE)?;
     let (top, rest) = root.split_vertically(380);
@@ -290,8 +289,7 @@ impl Status {
 /// `--orbit`'s plot: the pointing error (truth to target) and Sextant's estimation error over
 /// the orbit, and a strip of what the estimator answered per frame.
 fn plot_orbit(rows: &[(Row, Status)], path: &std::path::Path) -> Result<()> {
-    let font = include_bytes!("../../crates/sextant-campaign/assets/DejaVuSans.ttf");
-    plotters::style::register_font("sans-serif", FontStyle::Normal, font).map_err(|_| anyhow::anyhow!("font"))?;
+    sextant_report::register_font();
     let root = BitMapBackend::new(path, (1000, 700)).into_drawing_area();
     root.fill(&WHITE)?;
     let (top, bottom) = root.split_vertically(480);

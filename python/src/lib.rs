@@ -16,9 +16,12 @@ use sextant_core::catalog::Catalog;
 use sextant_core::image::Window;
 use sextant_core::measure::centroid::{centroid as core_centroid, AlgorithmId, CentroidConfig};
 use sextant_core::measure::detect::detect_with_background;
-use sextant_core::measure::identify::{lost_in_space, Database, IdentifyConfig, Observed};
 use sextant_core::sim::frame::{FixedPattern, FrameModel};
 use sextant_core::sim::sky::stars_in_view;
+use sextant_msgs::geometry_msgs::Vector3 as MsgVector3;
+use sextant_msgs::sextant::{StarObservation, StarObservations};
+use sextant_pipeline::convert::attitude_from_msg;
+use sextant_pipeline::estimator::{Estimator, EstimatorConfig};
 use sextant_pipeline::image_solve;
 use sextant_pipeline::CatalogConfig;
 use std::path::PathBuf;
@@ -219,9 +222,9 @@ fn centroid(window: PyReadonlyArray2<'_, f64>, algorithm: &str, model_toml: Opti
 /// once (~0.1 s for the default camera).
 #[pyclass(module = "sextant")]
 struct Solver {
-    catalog: Catalog,
-    db: Database,
-    focal_length_px: f64,
+    /// The attitude estimator node's logic, lost in space (no tracking gap): the chain's
+    /// identification and solution for every door (`sextant_pipeline::chain`).
+    estimator: std::sync::Mutex<Estimator>,
 }
 
 #[pymethods]
@@ -230,18 +233,19 @@ impl Solver {
     #[new]
     #[pyo3(signature = (*, catalog = "hipparcos", model_toml = None))]
     fn new(py: Python<'_>, catalog: &str, model_toml: Option<&str>) -> PyResult<Self> {
-        let cam = model_from(model_toml)?.camera;
+        let camera = model_from(model_toml)?.camera;
         let cat = catalog_from(catalog)?;
-        let cfg = IdentifyConfig::for_camera(cam.half_diagonal_fov_rad(), cam.focal_length_px());
-        let db = py.allow_threads(|| Database::build(&cat, cfg));
-        Ok(Solver { catalog: cat, db, focal_length_px: cam.focal_length_px() })
+        let cfg = EstimatorConfig { camera, max_track_gap_s: 0.0, ..Default::default() };
+        let estimator = py.allow_threads(|| Estimator::new(cfg, cat)).map_err(value_error)?;
+        Ok(Solver { estimator: std::sync::Mutex::new(estimator) })
     }
 
     /// Identify and solve `stars` (the dict `detect` returns; its clean detections, flags 0, are
-    /// used). Returns a dict: `valid`; with `valid`: `inertial_from_sensor_xyzw`,
-    /// `ra_dec_roll_deg`, `covariance_rad2` (3 × 3, sensor frame: x, y cross-boresight, z roll),
-    /// `matches` (list of (detection index, catalog id)), `residuals_arcsec`,
-    /// `false_probability`; without: `reason`.
+    /// used), as the attitude estimator node does. Returns a dict: `valid`; with `valid`:
+    /// `inertial_from_sensor_xyzw`, `ra_dec_roll_deg`, `covariance_rad2` (3 × 3, sensor frame:
+    /// x, y cross-boresight, z roll; the node's, widened by the residuals when they reject the
+    /// centroid covariances), `matches` (list of (detection index, catalog id)),
+    /// `residuals_arcsec`, `false_probability`; without: `reason`.
     fn solve<'py>(&self, py: Python<'py>, stars: &Bound<'py, PyDict>) -> PyResult<Bound<'py, PyDict>> {
         let get = |k: &str| -> PyResult<Bound<'py, PyAny>> {
             stars.get_item(k)?.ok_or_else(|| value_error(format!("stars has no '{k}' (pass what detect returns)")))
@@ -263,50 +267,45 @@ impl Solver {
         if dirs.shape()[0] != flags.len() || flux.len() != flags.len() || cov.shape()[0] != flags.len() {
             return Err(value_error("stars: direction_sensor, flags, flux_dn and covariance_px2 differ in length"));
         }
-        let mut index = Vec::new();
-        let mut obs = Vec::new();
-        for i in 0..flags.len() {
-            let d = nalgebra::Vector3::new(dirs[[i, 0]], dirs[[i, 1]], dirs[[i, 2]]);
-            let var = 0.5 * (cov[[i, 0, 0]] + cov[[i, 1, 1]]);
-            if flags[i] != 0 || !(d.norm() > 0.5) || !(var > 0.0) || !var.is_finite() {
-                continue;
-            }
-            index.push(i);
-            obs.push(Observed {
-                direction_sensor: d.normalize(),
-                sigma_rad: var.sqrt() / self.focal_length_px,
-                flux: flux[i],
-            });
+        if dirs.shape()[1] != 3 || cov.shape()[1..] != [2, 2] {
+            return Err(value_error("stars: direction_sensor must be N x 3 and covariance_px2 N x 2 x 2"));
         }
-        let found = py.allow_threads(|| lost_in_space(&self.db, &self.catalog, &obs));
+        let list = StarObservations {
+            stars: (0..flags.len())
+                .map(|i| StarObservation {
+                    covariance_px2: [cov[[i, 0, 0]], cov[[i, 0, 1]], cov[[i, 1, 0]], cov[[i, 1, 1]]],
+                    direction_sensor: MsgVector3 { x: dirs[[i, 0]], y: dirs[[i, 1]], z: dirs[[i, 2]] },
+                    flux_dn: flux[i],
+                    flags: flags[i],
+                    ..Default::default()
+                })
+                .collect(),
+            ..Default::default()
+        };
+        let estimator = &self.estimator;
+        let sol = py.allow_threads(|| estimator.lock().map(|mut e| e.process(&list)).ok());
+        let sol = sol.ok_or_else(|| value_error("the solver panicked on an earlier call"))?;
         let out = PyDict::new(py);
-        match found {
-            Some(id) => {
-                let a = id.solution.attitude;
-                out.set_item("valid", true)?;
-                out.set_item("inertial_from_sensor_xyzw", a.to_xyzw().to_vec())?;
-                out.set_item("ra_dec_roll_deg", a.to_ra_dec_roll_deg().to_vec())?;
-                let c = id.solution.covariance_rad2;
-                let cov = Array2::from_shape_fn((3, 3), |(r, k)| c[(r, k)]);
-                out.set_item("covariance_rad2", cov.into_pyarray(py))?;
-                out.set_item("matches", id.matches.iter().map(|&(i, hip)| (index[i], hip)).collect::<Vec<_>>())?;
-                out.set_item("residuals_arcsec", PyArray1::from_vec(py, id.residuals_arcsec.clone()))?;
-                out.set_item("false_probability", id.false_probability)?;
-            }
-            None => {
-                out.set_item("valid", false)?;
-                let reason = if obs.len() < sextant_core::measure::identify::LOST_IN_SPACE_MIN_STARS {
-                    format!(
-                        "{} clean stars: too few to identify ({} needed)",
-                        obs.len(),
-                        sextant_core::measure::identify::LOST_IN_SPACE_MIN_STARS
-                    )
-                } else {
-                    format!("no identification among {} clean stars", obs.len())
-                };
-                out.set_item("reason", reason)?;
-            }
+        out.set_item("valid", sol.valid)?;
+        if !sol.valid {
+            out.set_item("reason", sol.invalid_reason)?;
+            return Ok(out);
         }
+        let a = attitude_from_msg(&sol.inertial_from_sensor).map_err(value_error)?;
+        out.set_item("inertial_from_sensor_xyzw", a.to_xyzw().to_vec())?;
+        out.set_item("ra_dec_roll_deg", a.to_ra_dec_roll_deg().to_vec())?;
+        let c = sol.covariance_rad2;
+        let cov = Array2::from_shape_fn((3, 3), |(r, k)| c[3 * r + k]);
+        out.set_item("covariance_rad2", cov.into_pyarray(py))?;
+        let matches: Vec<(usize, u32)> = sol
+            .matched_observation_index
+            .iter()
+            .map(|&i| i as usize)
+            .zip(sol.matched_catalog_id.iter().copied())
+            .collect();
+        out.set_item("matches", matches)?;
+        out.set_item("residuals_arcsec", PyArray1::from_vec(py, sol.residuals_arcsec))?;
+        out.set_item("false_probability", sol.false_probability)?;
         Ok(out)
     }
 }

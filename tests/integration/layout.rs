@@ -257,14 +257,16 @@ fn measure_code_never_imports_the_simulator() {
     assert_never_named(&files, &["crate::sim", "sim::", "FrameModel"], "measurement code");
 }
 
-/// The measurement nodes' logic (the centroider, the estimator, and the gyro and TF helpers they
-/// use) never names the simulator outside its tests: the core's promise above, carried up to the
+/// The measurement nodes' logic (the centroider, the estimator, the gyro and TF helpers they
+/// use, and the chain that runs the two for the other doors) never names the simulator outside its tests: the core's promise above, carried up to the
 /// nodes. Camera files reach them as an `InstrumentModel` (`load_instrument_file`), not the
 /// renderer's `FrameModel`.
 #[test]
 fn measurement_nodes_never_import_the_simulator() {
     let src = workspace().join("crates/sextant-pipeline/src");
-    let files: Vec<PathBuf> =
-        ["centroider.rs", "estimator.rs", "gyro.rs", "tf.rs"].iter().map(|f| src.join(f)).collect();
+    let files: Vec<PathBuf> = ["centroider.rs", "estimator.rs", "gyro.rs", "tf.rs", "chain.rs", "heads.rs"]
+        .iter()
+        .map(|f| src.join(f))
+        .collect();
     assert_never_named(&files, &["sim::", "FrameModel", "load_camera_file"], "measurement code");
 }

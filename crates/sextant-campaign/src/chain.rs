@@ -1,5 +1,6 @@
-//! One run: a frame rendered for an attitude and body rate, detected and centroided, identified
-//! lost in space and solved, and scored against its truth.
+//! One run: a frame rendered for an attitude and body rate, then through the nodes' frame chain
+//! (`sextant_pipeline::chain`: detected and centroided, identified lost in space and solved) and
+//! scored against its truth by the one scorer (`sextant_pipeline::score`).
 
 use anyhow::{bail, Context, Result};
 use rand::Rng;
@@ -8,13 +9,14 @@ use sextant_core::attitude::Attitude;
 use sextant_core::catalog::Catalog;
 use sextant_core::image::Frame;
 use sextant_core::measure::centroid::AlgorithmId;
-use sextant_core::measure::detect::{detect_with_background, detect_with_motion, DetectionConfig};
-use sextant_core::measure::identify::{lost_in_space, Database, IdentifyConfig, Observed};
-use sextant_core::measure::streak::Motion;
-use sextant_core::measure::wahba::attitude_error_arcsec;
+use sextant_core::measure::detect::DetectionConfig;
+use sextant_core::measure::identify::{Database, IdentifyConfig};
 use sextant_core::rng::stream;
 use sextant_core::sim::frame::{FixedPattern, FrameModel};
 use sextant_core::sim::sky::stars_in_view;
+use sextant_msgs::builtin_interfaces::Time;
+use sextant_pipeline::chain::{perfect_gyro, Chain as FrameChain};
+use sextant_pipeline::estimator::EstimatorConfig;
 use sextant_pipeline::score;
 use std::collections::BTreeMap;
 use std::sync::{Arc, Mutex};
@@ -176,30 +178,8 @@ impl RunConfig {
     }
 }
 
-/// How a run ended.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Outcome {
-    /// Identified with every match the true star, the attitude solved.
-    Solved,
-    /// An identification with at least one match that is not the true star there.
-    WrongId,
-    /// Fewer clean stars than lost in space needs.
-    TooFewStars,
-    /// Enough stars, no identification.
-    NoIdentification,
-}
-
-impl Outcome {
-    /// The name in the results table.
-    pub fn name(self) -> &'static str {
-        match self {
-            Outcome::Solved => "solved",
-            Outcome::WrongId => "wrong_id",
-            Outcome::TooFewStars => "too_few_stars",
-            Outcome::NoIdentification => "no_identification",
-        }
-    }
-}
+/// How a run ended: the one scorer's outcome ([`sextant_pipeline::score`]).
+pub use sextant_pipeline::score::Outcome;
 
 /// What one run measured.
 #[derive(Clone, Debug, PartialEq)]
@@ -267,7 +247,7 @@ impl<T> Shared<T> {
 /// the default camera) and a fixed pattern per camera and sensor effects (a full-frame draw when
 /// PRNU, DSNU or hot pixels are on).
 pub struct Chain {
-    catalog: Catalog,
+    catalog: Arc<Catalog>,
     databases: Shared<Database>,
     patterns: Shared<FixedPattern>,
 }
@@ -275,7 +255,7 @@ pub struct Chain {
 impl Chain {
     /// A chain over `catalog`.
     pub fn new(catalog: Catalog) -> Chain {
-        Chain { catalog, databases: Shared::new(), patterns: Shared::new() }
+        Chain { catalog: Arc::new(catalog), databases: Shared::new(), patterns: Shared::new() }
     }
 
     fn database(&self, model: &FrameModel) -> Result<Arc<Database>> {
@@ -296,6 +276,9 @@ impl Chain {
     }
 
     /// Run one configuration with `seed`: the same inputs give the same scores on any thread.
+    /// The frame goes through the nodes' chain ([`sextant_pipeline::chain`]): the centroider's
+    /// detection (told the true rate by a perfect gyro with `gyro`) and the estimator's lost in
+    /// space, scored by [`sextant_pipeline::score::score_solution`].
     pub fn run(&self, cfg: &RunConfig, seed: u64) -> Result<RunScores> {
         let model = &cfg.model;
         let truth = cfg.attitude.attitude(&mut stream(seed, &[ATTITUDE_KEY]))?;
@@ -313,65 +296,48 @@ impl Chain {
         let (w, h) = (f64::from(model.camera.width_px), f64::from(model.camera.height_px));
         let on_image: Vec<_> =
             stars.iter().filter(|t| t.x_px >= -0.5 && t.y_px >= -0.5 && t.x_px < w - 0.5 && t.y_px < h - 0.5).collect();
-        let instrument = model.instrument();
         let dcfg = DetectionConfig { algorithm: cfg.algorithm, ..cfg.detection };
-        let (dets, _) = if cfg.gyro {
-            detect_with_motion(
-                &frame,
-                &instrument,
-                &dcfg,
-                &Motion { rate_sensor_rad_s: rate, exposure_s: model.exposure_s },
-            )?
-        } else {
-            detect_with_background(&frame, &instrument, &dcfg)?
-        };
-        let f = model.camera.focal_length_px();
-        let clean: Vec<_> = dets.iter().filter_map(|d| d.usable()).collect();
-        let obs: Vec<Observed> = clean.iter().map(|m| Observed::from_measurement(m, f)).collect();
+        // One frame, lost in space: no tracking gap.
+        let lost_in_space = EstimatorConfig { max_track_gap_s: 0.0, ..Default::default() };
+        let mut chain = FrameChain::for_instrument(
+            &model.instrument(),
+            &dcfg,
+            lost_in_space,
+            self.catalog.clone(),
+            Some(self.database(model)?),
+        )?;
+        let stamp = Time::default();
+        if cfg.gyro {
+            chain.set_gyro(&perfect_gyro(stamp, rate))?;
+        }
+        let out = chain.process(&frame, stamp)?;
+        let clean: Vec<_> = out.stars.stars.iter().filter(|s| s.flags == 0 && s.flux_dn.is_finite()).collect();
         // Centroids against the nearest true star.
         let mut sq = Vec::new();
         for m in &clean {
             let nearest =
-                on_image.iter().map(|t| (t.x_px - m.x_px).hypot(t.y_px - m.y_px)).fold(f64::INFINITY, f64::min);
+                on_image.iter().map(|t| (t.x_px - m.u_px).hypot(t.y_px - m.v_px)).fold(f64::INFINITY, f64::min);
             if nearest <= score::CENTROID_MATCH_RADIUS_PX {
                 sq.push(nearest * nearest);
             }
         }
         let centroid_err_rms_px = (!sq.is_empty()).then(|| (sq.iter().sum::<f64>() / sq.len() as f64).sqrt());
-        let db = self.database(model)?;
-        let id = lost_in_space(&db, &self.catalog, &obs);
-        let mut scores = RunScores {
+        let judged = score::score_solution(&out.solution, &out.stars, &truth, &stars, model.camera.focal_length_px());
+        Ok(RunScores {
             true_ra_dec_roll_deg: truth.to_ra_dec_roll_deg(),
             rate_sensor_rad_s: rate,
             stars_on_image: on_image.len() as u32,
-            detections: dets.len() as u32,
-            clean_stars: obs.len() as u32,
-            outcome: if obs.len() < sextant_core::measure::identify::LOST_IN_SPACE_MIN_STARS {
-                Outcome::TooFewStars
-            } else {
-                Outcome::NoIdentification
-            },
-            matches: 0,
-            cross_boresight_err_arcsec: None,
-            roll_err_arcsec: None,
-            nees: None,
-            false_probability: None,
+            detections: out.stars.stars.len() as u32,
+            clean_stars: out.solution.stars_observed,
+            outcome: judged.outcome,
+            matches: judged.matches,
+            cross_boresight_err_arcsec: judged.cross_boresight_arcsec,
+            roll_err_arcsec: judged.roll_arcsec,
+            nees: judged.nees,
+            false_probability: judged.false_probability,
             centroids_matched: sq.len() as u32,
             centroid_err_rms_px,
-        };
-        let Some(id) = id else { return Ok(scores) };
-        scores.matches = id.matches.len() as u32;
-        scores.false_probability = Some(id.false_probability);
-        if !score::matches_are_right(&id.matches, &obs, &stars, f) {
-            scores.outcome = Outcome::WrongId;
-            return Ok(scores);
-        }
-        scores.outcome = Outcome::Solved;
-        let (cb, roll) = attitude_error_arcsec(&id.solution.attitude, &truth);
-        scores.cross_boresight_err_arcsec = Some(cb);
-        scores.roll_err_arcsec = Some(roll);
-        scores.nees = score::attitude_nees(&truth, &id.solution.attitude, &id.solution.covariance_rad2);
-        Ok(scores)
+        })
     }
 }
 

@@ -8,21 +8,8 @@ use arrow_array::{Array, BooleanArray, Float64Array, RecordBatch, StringArray, U
 use plotters::prelude::*;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
-use std::sync::Once;
 
-/// DejaVu Sans (`assets/`, its licence beside it): the one font of Sextant's plots, embedded so
-/// figures render the same on machines without system fonts. The CLI's figures use it too.
-pub static FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
-static REGISTER: Once = Once::new();
-
-/// Register [`FONT`] as plotters' `sans-serif`, once per process.
-pub fn register_font() {
-    REGISTER.call_once(|| {
-        // The embedded file is a valid TTF (checked by the tests), so this cannot fail at run
-        // time; if it ever did, text would be missing but the plot would still be written.
-        let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT);
-    });
-}
+use sextant_report::{register_font, stats, Table};
 
 /// Bins of a drawn range in the report.
 const RANGE_BINS: usize = 8;
@@ -205,56 +192,65 @@ impl Report {
         );
         let mut sorted = self.cb.clone();
         sorted.sort_by(f64::total_cmp);
-        let q = |p: f64| -> f64 {
-            if sorted.is_empty() {
-                f64::NAN
-            } else {
-                sorted[((p * sorted.len() as f64).ceil() as usize).clamp(1, sorted.len()) - 1]
-            }
-        };
-        let _ = writeln!(md, "| runs | solved | wrong id | too few stars | no identification | cross-boresight RMS | median | p95 | roll RMS | centroid RMS |");
-        let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|");
-        let _ = writeln!(
-            md,
-            "| {} | {} ({:.2} %) | {} | {} | {} | {:.3}″ | {:.3}″ | {:.3}″ | {:.3}″ | {:.4} px |\n",
-            t.runs,
-            t.solved,
-            t.pct(t.solved),
-            t.wrong,
-            t.too_few,
-            t.no_id,
-            t.cb_rms(),
-            q(0.5),
-            q(0.95),
-            t.roll_rms(),
-            t.centroid_rms()
-        );
+        let q = |p: f64| stats::nearest_rank(&sorted, p);
+        let mut overall = Table::new([
+            "runs",
+            "solved",
+            "wrong id",
+            "too few stars",
+            "no identification",
+            "cross-boresight RMS",
+            "median",
+            "p95",
+            "roll RMS",
+            "centroid RMS",
+        ]);
+        overall.row([
+            t.runs.to_string(),
+            format!("{} ({:.2} %)", t.solved, t.pct(t.solved)),
+            t.wrong.to_string(),
+            t.too_few.to_string(),
+            t.no_id.to_string(),
+            format!("{:.3}″", t.cb_rms()),
+            format!("{:.3}″", q(0.5)),
+            format!("{:.3}″", q(0.95)),
+            format!("{:.3}″", t.roll_rms()),
+            format!("{:.4} px", t.centroid_rms()),
+        ]);
+        let _ = writeln!(md, "{overall}");
         let _ = writeln!(
             md,
             "Errors are those of solved runs (every match the true star). Percentiles are exact (nearest rank).\n"
         );
         for (k, field) in self.plan.axis_fields().iter().enumerate() {
             let _ = writeln!(md, "## Axis {}: `{field}`\n", k + 1);
-            let _ = writeln!(md, "| value | runs | solved | wrong id | cross-boresight RMS | roll RMS | centroid RMS | clean stars (mean) |");
-            let _ = writeln!(md, "|---|---|---|---|---|---|---|---|");
+            let mut by_level = Table::new([
+                "value",
+                "runs",
+                "solved",
+                "wrong id",
+                "cross-boresight RMS",
+                "roll RMS",
+                "centroid RMS",
+                "clean stars (mean)",
+            ]);
             for (l, s) in self.axes[k].iter().enumerate() {
                 if l >= 200 {
-                    let _ = writeln!(md, "| ... {} more levels (in the table) | | | | | | | |", self.axes[k].len() - l);
+                    by_level.row([format!("... {} more levels (in the table)", self.axes[k].len() - l)]);
                     break;
                 }
-                let _ = writeln!(
-                    md,
-                    "| {} | {} | {:.2} % | {} | {:.3}″ | {:.3}″ | {:.4} px | {:.1} |",
+                by_level.row([
                     self.label(k, l),
-                    s.runs,
-                    s.pct(s.solved),
-                    s.wrong,
-                    s.cb_rms(),
-                    s.roll_rms(),
-                    s.centroid_rms(),
-                    s.clean_stars as f64 / s.runs.max(1) as f64
-                );
+                    s.runs.to_string(),
+                    format!("{:.2} %", s.pct(s.solved)),
+                    s.wrong.to_string(),
+                    format!("{:.3}″", s.cb_rms()),
+                    format!("{:.3}″", s.roll_rms()),
+                    format!("{:.4} px", s.centroid_rms()),
+                    format!("{:.1}", s.clean_stars as f64 / s.runs.max(1) as f64),
+                ]);
             }
+            md.push_str(&by_level.markdown());
             let png = format!("axis-{}.png", k + 1);
             self.axis_plot(k, &dir.join(&png)).with_context(|| format!("plotting {png}"))?;
             let _ = writeln!(md, "\n![Solve rate and cross-boresight error against `{field}`]({png})\n");

@@ -43,13 +43,8 @@ pub struct Bin {
     pub spurious: u64,
 }
 
-fn percentile(v: &mut [f64], p: f64) -> f64 {
-    v.sort_by(f64::total_cmp);
-    if v.is_empty() {
-        return f64::NAN;
-    }
-    v[((v.len() - 1) as f64 * p).round() as usize]
-}
+use sextant_report::stats::at_rounded_index as percentile;
+use sextant_report::Table;
 
 /// `sextant eval`.
 pub fn run(a: &EvalArgs) -> Result<()> {
@@ -588,37 +583,52 @@ fn bound_curve(curves: &[Curve], wm: &WindowModel) -> Vec<(f64, f64)> {
 
 /// The summary table against the truth.
 fn truth_table(algorithms: &[AlgorithmId], stats: &mut [AlgorithmStats]) -> String {
-    let mut table = String::new();
-    let _ = writeln!(table, "| algorithm | solved | wrong id | cross-boresight RMS | roll RMS | mean NEES | centroid RMS | completeness | spurious / frame | centroid ms (p50/p95) | solve ms (p50/p95) |");
-    let _ = writeln!(table, "|---|---|---|---|---|---|---|---|---|---|---|");
+    let mut table = Table::new([
+        "algorithm",
+        "solved",
+        "wrong id",
+        "cross-boresight RMS",
+        "roll RMS",
+        "mean NEES",
+        "centroid RMS",
+        "completeness",
+        "spurious / frame",
+        "centroid ms (p50/p95)",
+        "solve ms (p50/p95)",
+    ]);
     for (alg, st) in algorithms.iter().zip(stats.iter_mut()) {
         let (c50, c95) = (percentile(&mut st.centroid_ms, 0.5), percentile(&mut st.centroid_ms, 0.95));
         let (s50, s95) = (percentile(&mut st.solve_ms, 0.5), percentile(&mut st.solve_ms, 0.95));
         let s = &st.scores;
-        let _ = writeln!(
-            table,
-            "| {} | {}/{} | {} | {:.2}″ | {:.2}″ | {:.2} | {:.3} px | {:.1} % | {:.2} | {c50:.2} / {c95:.2} | {s50:.3} / {s95:.3} |",
-            alg.name(),
-            s.solved,
-            s.frames,
-            s.wrong,
-            s.cross_boresight_rms_arcsec(),
-            s.roll_rms_arcsec(),
-            s.mean_nees(),
-            s.centroid_rms_px(),
-            100.0 * s.completeness(),
-            s.spurious_per_frame()
-        );
+        table.row([
+            alg.name().to_string(),
+            format!("{}/{}", s.solved, s.frames),
+            s.wrong.to_string(),
+            format!("{:.2}″", s.cross_boresight_rms_arcsec()),
+            format!("{:.2}″", s.roll_rms_arcsec()),
+            format!("{:.2}", s.mean_nees()),
+            format!("{:.3} px", s.centroid_rms_px()),
+            format!("{:.1} %", 100.0 * s.completeness()),
+            format!("{:.2}", s.spurious_per_frame()),
+            format!("{c50:.2} / {c95:.2}"),
+            format!("{s50:.3} / {s95:.3}"),
+        ]);
     }
-    table
+    table.markdown()
 }
 
-/// Rows of the agreement between this evaluation and the live evaluator recorded in the bag.
-fn live_agreement(algorithms: &[AlgorithmId], live: &[LiveAgreement]) -> String {
-    let mut agreement = String::new();
+/// The agreement between this evaluation and the live evaluator recorded in the bag (the
+/// algorithms it recorded).
+fn live_agreement(algorithms: &[AlgorithmId], live: &[LiveAgreement]) -> Table {
+    let mut agreement = Table::new(["algorithm", "frames", "max \\|Δ centroid RMS\\|", "max \\|Δ attitude error\\|"]);
     for (alg, l) in algorithms.iter().zip(live) {
         if l.n > 0 {
-            let _ = writeln!(agreement, "| {} | {} | {:.2e} px | {:.2e}″ |", alg.name(), l.n, l.dc, l.da);
+            agreement.row([
+                alg.name().to_string(),
+                l.n.to_string(),
+                format!("{:.2e} px", l.dc),
+                format!("{:.2e}″", l.da),
+            ]);
         }
     }
     agreement
@@ -627,47 +637,52 @@ fn live_agreement(algorithms: &[AlgorithmId], live: &[LiveAgreement]) -> String 
 /// The table comparing the algorithms with the first one (bags without truth): clean
 /// detections paired one to one within 1 px ([`pair_nearest`]), attitudes by their angle.
 fn consistency_table(algorithms: &[AlgorithmId], stats: &mut [AlgorithmStats], sums: &[Consistency]) -> String {
-    let reference = 0;
-    let mut table = String::new();
-    let _ = writeln!(table, "| algorithm | solved | stars (clean) / frame | centroid RMS difference to {} | attitude difference to {} (RMS) | centroid ms p50 |", algorithms[reference].name(), algorithms[reference].name());
-    let _ = writeln!(table, "|---|---|---|---|---|---|");
+    let reference = algorithms[0].name();
+    let mut table = Table::new([
+        "algorithm".to_string(),
+        "solved".to_string(),
+        "stars (clean) / frame".to_string(),
+        format!("centroid RMS difference to {reference}"),
+        format!("attitude difference to {reference} (RMS)"),
+        "centroid ms p50".to_string(),
+    ]);
     for ((alg, st), c) in algorithms.iter().zip(stats.iter_mut()).zip(sums) {
         let s = &st.scores;
-        let _ = writeln!(
-            table,
-            "| {} | {}/{} | {:.1} | {:.3} px | {:.2}″ | {:.2} |",
-            alg.name(),
-            s.solved,
-            s.frames,
-            c.clean as f64 / s.frames.max(1) as f64,
-            (c.d2 / c.nd.max(1) as f64).sqrt(),
-            (c.a2 / c.na.max(1) as f64).sqrt(),
-            percentile(&mut st.centroid_ms, 0.5)
-        );
+        table.row([
+            alg.name().to_string(),
+            format!("{}/{}", s.solved, s.frames),
+            format!("{:.1}", c.clean as f64 / s.frames.max(1) as f64),
+            format!("{:.3} px", (c.d2 / c.nd.max(1) as f64).sqrt()),
+            format!("{:.2}″", (c.a2 / c.na.max(1) as f64).sqrt()),
+            format!("{:.2}", percentile(&mut st.centroid_ms, 0.5)),
+        ]);
     }
-    table
+    table.markdown()
 }
 
 /// Per algorithm, the ECSS error terms of its valid attitudes.
 fn error_terms_table(algorithms: &[AlgorithmId], stats: &[AlgorithmStats]) -> String {
-    let mut table = String::from(
-        "| algorithm | frames | bias x / y / roll | low-frequency x / y / roll | temporal noise (NEA) x / y / roll | RMS x / y / roll |\n|---|---|---|---|---|---|\n",
-    );
+    let mut table = Table::new([
+        "algorithm",
+        "frames",
+        "bias x / y / roll",
+        "low-frequency x / y / roll",
+        "temporal noise (NEA) x / y / roll",
+        "RMS x / y / roll",
+    ]);
     let three = |v: [f64; 3]| format!("{:.2} / {:.2} / {:.2}", v[0], v[1], v[2]);
     for (alg, st) in algorithms.iter().zip(stats) {
         let t = st.scores.error_terms();
-        let _ = writeln!(
-            table,
-            "| {} | {} | {} | {} | {} | {} |",
-            alg.name(),
-            t.frames,
+        table.row([
+            alg.name().to_string(),
+            t.frames.to_string(),
             three(t.bias),
             three(t.low_frequency),
             three(t.nea),
-            three(t.rms)
-        );
+            three(t.rms),
+        ]);
     }
-    table
+    table.markdown()
 }
 
 /// Per algorithm, the running mean of its attitude NEES over 25 valid frames, by frame index.
@@ -778,12 +793,9 @@ fn write_outputs(
         let _ = writeln!(report, "Per magnitude: `by_magnitude.csv` (with the Cramér–Rao bound of the 7x7 window model); per frame: `frames.csv`.\n");
         let agreement = live_agreement(algorithms, &acc.live);
         if !agreement.is_empty() {
-            let _ = writeln!(report, "## Against the live evaluator recorded in the bag\n\n| algorithm | frames | max \\|Δ centroid RMS\\| | max \\|Δ attitude error\\| |\n|---|---|---|---|\n{agreement}");
+            let _ = writeln!(report, "## Against the live evaluator recorded in the bag\n\n{agreement}");
             table.push_str("\nlive evaluator in the bag vs this evaluation (max differences):\n");
-            for line in agreement.lines() {
-                table.push_str(line);
-                table.push('\n');
-            }
+            table.push_str(&agreement.rows_markdown());
         }
     } else {
         table = consistency_table(algorithms, &mut stats, &acc.consistency);

@@ -358,8 +358,11 @@ fn error_model(cfg: &MonteCarloConfig, threads: usize, table: &Path, plots: Opti
     std::fs::write(table, &csv).with_context(|| format!("writing {}", table.display()))?;
     // The model must parse as the library reads it.
     sextant_core::measure::error_model::ErrorModel::parse(&csv)?;
-    println!("| algorithm | inflation at V 2 / 4 / 6 / 7 | mean NEES over all windows (2 is honest for the bound) |");
-    println!("|---|---|---|");
+    let mut inflation = sextant_report::Table::new([
+        "algorithm",
+        "inflation at V 2 / 4 / 6 / 7",
+        "mean NEES over all windows (2 is honest for the bound)",
+    ]);
     for &alg in &cfg.algorithms {
         let at = |m: f64| {
             cells
@@ -370,8 +373,13 @@ fn error_model(cfg: &MonteCarloConfig, threads: usize, table: &Path, plots: Opti
         let mine: Vec<_> = cells.iter().filter(|c| c.algorithm == alg && c.valid > 0).collect();
         let n: f64 = mine.iter().map(|c| f64::from(c.valid)).sum();
         let mean = mine.iter().map(|c| c.nees * f64::from(c.valid)).sum::<f64>() / n.max(1.0);
-        println!("| {} | {} / {} / {} / {} | {mean:.2} |", alg.name(), at(2.0), at(4.0), at(6.0), at(7.0));
+        inflation.row([
+            alg.name().to_string(),
+            format!("{} / {} / {} / {}", at(2.0), at(4.0), at(6.0), at(7.0)),
+            format!("{mean:.2}"),
+        ]);
     }
+    print!("{inflation}");
     if let Some(dir) = plots {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
         let mut all = format!("{header}\n");

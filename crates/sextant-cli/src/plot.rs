@@ -1,17 +1,17 @@
 //! Figures 3 and 4 of the paper, regenerated from a Monte Carlo run, as PNG and SVG.
 //!
-//! The font is DejaVu Sans, embedded once for every plot (`sextant_campaign::report::FONT`,
-//! `crates/sextant-campaign/assets/` with its licence), so figures render the same on machines
+//! The font is DejaVu Sans, embedded once for every plot (`sextant_report::FONT`,
+//! `crates/sextant-report/assets/` with its licence), so figures render the same on machines
 //! without system fonts.
 
-use anyhow::{anyhow, Result};
+use anyhow::Result;
 use plotters::coord::{CoordTranslate, Shift};
 use plotters::prelude::*;
 use sextant_core::measure::centroid::AlgorithmId;
 use sextant_core::montecarlo::{CellStats, MonteCarloConfig, MonteCarloResults};
 use std::path::Path;
 
-use sextant_campaign::report::register_font;
+use sextant_report::register_font;
 
 /// One colour per algorithm, stable across figures (colour-blind-safe Okabe–Ito palette).
 fn colour(a: AlgorithmId) -> RGBColor {
@@ -100,9 +100,7 @@ fn log_range(values: impl Iterator<Item = f64>) -> std::ops::Range<f64> {
     lo / 1.5..hi * 1.5
 }
 
-fn err<E: std::fmt::Debug>(e: E) -> anyhow::Error {
-    anyhow!("plotting: {e:?}")
-}
+use sextant_report::plot_error as err;
 
 /// One curve: the algorithm (for its colour), its legend, its points.
 type Curve = (AlgorithmId, String, Vec<(f64, f64)>);
@@ -450,15 +448,5 @@ mod tests {
         assert_eq!(g[1].1, "ALG-2, ALG-3, ALG-4 (window sum)");
         let only5 = brightness_groups(&[AlgorithmId::IwcThreshold]);
         assert_eq!(only5, vec![(AlgorithmId::IwcThreshold, "ALG-5 (thresholded sum)".to_string())]);
-    }
-
-    #[test]
-    fn embedded_font_registers() {
-        assert!(plotters::style::register_font(
-            "sextant-test",
-            plotters::style::FontStyle::Normal,
-            sextant_campaign::report::FONT
-        )
-        .is_ok());
     }
 }

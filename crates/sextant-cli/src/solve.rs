@@ -1,5 +1,5 @@
 //! `sextant solve`: identify stars and solve the attitude of a frame or star list, or benchmark
-//! the whole chain over seeded attitudes.
+//! the nodes' frame chain (`sextant_pipeline::chain`) over seeded attitudes.
 
 use crate::args::SolveArgs;
 use crate::render::{load_catalog, load_model};
@@ -9,18 +9,20 @@ use sextant_core::catalog::Catalog;
 use sextant_core::image::Frame;
 use sextant_core::measure::centroid::AlgorithmId;
 use sextant_core::measure::detect::DetectionConfig;
-use sextant_core::measure::identify::{
-    identify, lost_in_space, propagate, rate_between, Database, Identification, IdentifyConfig, Observed,
-};
-use sextant_core::measure::wahba::attitude_error_arcsec;
-use sextant_core::measure::{observe, observe_moving};
+use sextant_core::measure::identify::{lost_in_space, propagate, Database, Identification, IdentifyConfig, Observed};
 use sextant_core::rng::stream;
 use sextant_core::sim::frame::{FixedPattern, FrameModel};
-use sextant_core::sim::sky::{stars_in_view, TrueStar};
+use sextant_core::sim::sky::stars_in_view;
+use sextant_msgs::builtin_interfaces::Time;
+use sextant_msgs::geometry_msgs::Vector3 as MsgVector3;
+use sextant_msgs::sextant::StarObservation;
+use sextant_pipeline::chain::{perfect_gyro, Chain};
+use sextant_pipeline::estimator::EstimatorConfig;
 use sextant_pipeline::image_solve::{solve_field, CameraKnowledge, DatabaseCache};
 use sextant_pipeline::imageio::read_image;
-use sextant_pipeline::score;
+use sextant_pipeline::score::{self, FrameScore, Outcome};
 use std::path::Path;
+use std::sync::Arc;
 use std::time::Instant;
 
 use sextant_core::units::ARCSEC_PER_RAD;
@@ -56,10 +58,6 @@ fn database(a: &SolveArgs, catalog: &Catalog, model: &FrameModel) -> Result<Data
         eprintln!("saved {} ({:.1} MB)", path.display(), bytes.len() as f64 / 1e6);
     }
     Ok(db)
-}
-
-fn observations(frame: &Frame, model: &FrameModel, algorithm: AlgorithmId) -> Result<Vec<Observed>> {
-    Ok(observe(frame, &model.instrument(), &DetectionConfig { algorithm, ..DetectionConfig::default() })?)
 }
 
 fn read_stars(path: &std::path::Path, model: &FrameModel, sigma_px: f64) -> Result<Vec<Observed>> {
@@ -121,9 +119,9 @@ pub(crate) fn report(id: &Identification, seconds: f64) {
 fn benchmark(
     a: &SolveArgs,
     n: u32,
-    catalog: &Catalog,
+    catalog: &Arc<Catalog>,
     model: &FrameModel,
-    db: &Database,
+    db: &Arc<Database>,
     algorithm: AlgorithmId,
 ) -> Result<()> {
     let pattern = FixedPattern::new(model);
@@ -132,6 +130,14 @@ fn benchmark(
     let (mut t_render, mut t_detect, mut t_id) = (0.0, 0.0, 0.0);
     let (mut cb2, mut roll2, mut nees) = (Vec::new(), Vec::new(), Vec::new());
     use rand::Rng;
+    // The nodes' chain, lost in space (no tracking gap), every frame at one stamp so that no
+    // rate is taken between unrelated attitudes.
+    let detection = DetectionConfig { algorithm, ..DetectionConfig::default() };
+    let lost_in_space = EstimatorConfig { max_track_gap_s: 0.0, ..Default::default() };
+    let mut chain =
+        Chain::for_instrument(&model.instrument(), &detection, lost_in_space, catalog.clone(), Some(db.clone()))?;
+    let stamp = Time::default();
+    let f = model.camera.focal_length_px();
     let bar = indicatif::ProgressBar::new(u64::from(n));
     for k in 0..n {
         let truth = Attitude::random(&mut rng);
@@ -140,42 +146,47 @@ fn benchmark(
         let t0 = Instant::now();
         let frame = model.render(&stars, &pattern, a.seed, u64::from(k))?;
         let t1 = Instant::now();
-        let mut obs = observations(&frame, model, algorithm)?;
+        let mut list = chain.measure(&frame, stamp)?;
         let t2 = Instant::now();
         // As bright as the brightest real star, so it enters every pattern query.
-        let flux = obs.iter().map(|o| o.flux).fold(1.0, f64::max);
+        let flux = list.stars.iter().filter(|s| s.flags == 0).map(|s| s.flux_dn).fold(1.0, f64::max);
         for _ in 0..a.false_stars {
             let uv = [
                 rng.random::<f64>() * f64::from(model.camera.width_px - 1),
                 rng.random::<f64>() * f64::from(model.camera.height_px - 1),
             ];
-            let d = model.camera.unproject(uv)?;
-            obs.push(Observed {
-                direction_sensor: d.into_inner(),
-                sigma_rad: 0.05 / model.camera.focal_length_px(),
-                flux,
+            let d = model.camera.unproject(uv)?.into_inner();
+            list.stars.push(StarObservation {
+                u_px: uv[0],
+                v_px: uv[1],
+                covariance_px2: [0.05 * 0.05, 0.0, 0.0, 0.05 * 0.05],
+                direction_sensor: MsgVector3 { x: d.x, y: d.y, z: d.z },
+                flux_dn: flux,
+                magnitude: f64::NAN,
+                snr: f64::NAN,
+                pixel_count: 1,
+                flags: 0,
             });
         }
-        let id = lost_in_space(db, catalog, &obs);
+        let solution = chain.solve(&list)?;
         let t3 = Instant::now();
         t_render += (t1 - t0).as_secs_f64();
         t_detect += (t2 - t1).as_secs_f64();
         t_id += (t3 - t2).as_secs_f64();
-        match id {
-            // The shared rules (sextant_pipeline::score): solved when every match is the true
-            // star of its id (a false star matched is a wrong identification).
-            Some(id) if score::matches_are_right(&id.matches, &obs, &true_stars, model.camera.focal_length_px()) => {
-                let (cb, roll) = attitude_error_arcsec(&id.solution.attitude, &truth);
+        // The shared rules (sextant_pipeline::score): solved when every match is the true star
+        // of its id (a false star matched is a wrong identification).
+        let s = score::score_solution(&solution, &list, &truth, &true_stars, f);
+        match s.outcome {
+            Outcome::Solved => {
                 solved += 1;
+                let (cb, roll) = (s.cross_boresight_arcsec.unwrap_or(f64::NAN), s.roll_arcsec.unwrap_or(f64::NAN));
                 cb2.push(cb * cb);
                 roll2.push(roll * roll);
-                if let Some(e) = score::attitude_nees(&truth, &id.solution.attitude, &id.solution.covariance_rad2) {
-                    nees.push(e);
-                }
+                nees.extend(s.nees);
             }
-            Some(_) => wrong += 1,
-            None if obs.len() < 4 => too_few += 1,
-            None => none += 1,
+            Outcome::WrongId => wrong += 1,
+            Outcome::TooFewStars => too_few += 1,
+            Outcome::NoIdentification => none += 1,
         }
         bar.inc(1);
     }
@@ -231,81 +242,73 @@ struct Outcomes {
 }
 
 impl Outcomes {
-    /// Score `id` against the truth: every match `(observation, HIP)` must be the true star of
-    /// that HIP within 3 px of the observation. Returns whether it was solved right.
-    fn add(
-        &mut self,
-        id: Option<Identification>,
-        truth: &Attitude,
-        obs: &[Observed],
-        stars: &[TrueStar],
-        f_px: f64,
-    ) -> bool {
-        let Some(id) = id else { return false };
-        if !score::matches_are_right(&id.matches, obs, stars, f_px) {
-            self.wrong_id += 1;
-            return false;
+    /// Count one scored frame ([`score::score_solution`]). Returns whether it was solved right.
+    fn add(&mut self, s: &FrameScore) -> bool {
+        match s.outcome {
+            Outcome::Solved => {}
+            Outcome::WrongId => {
+                self.wrong_id += 1;
+                return false;
+            }
+            Outcome::TooFewStars | Outcome::NoIdentification => return false,
         }
-        let (cb, roll) = attitude_error_arcsec(&id.solution.attitude, truth);
+        let (cb, roll) = (s.cross_boresight_arcsec.unwrap_or(f64::NAN), s.roll_arcsec.unwrap_or(f64::NAN));
         self.solved += 1;
         self.beyond_60 += u32::from(cb.hypot(roll) >= 60.0);
         self.cross_boresight2.push(cb * cb);
         self.roll2.push(roll * roll);
-        if let Some(nees) = score::attitude_nees(truth, &id.solution.attitude, &id.solution.covariance_rad2) {
+        if let Some(nees) = s.nees {
             self.inconsistent += u32::from(nees > score::NEES_999_3DOF);
             self.nees.push(nees);
         }
         true
     }
 
-    fn rms(v: &[f64]) -> f64 {
-        if v.is_empty() {
-            f64::NAN
-        } else {
-            (v.iter().sum::<f64>() / v.len() as f64).sqrt()
-        }
+    fn rms(squares: &[f64]) -> f64 {
+        sextant_report::stats::rms_of_squares(squares)
     }
 
     fn mean(v: &[f64]) -> f64 {
-        if v.is_empty() {
-            f64::NAN
-        } else {
-            v.iter().sum::<f64>() / v.len() as f64
-        }
+        sextant_report::stats::mean(v)
     }
 }
 
 /// The frame interval of the sweep's tracking sequences, s (10 Hz frames, each exposed 0.1 s).
 const FRAME_INTERVAL_S: f64 = 0.1;
+/// [`FRAME_INTERVAL_S`] in the stamps' nanoseconds.
+const FRAME_INTERVAL_NS: i64 = 100_000_000;
 
 /// Frames per tracking sequence: the scored frame and the ones before it that establish the
 /// track (two for the first rate, one more so a failed frame early on is recovered from).
 const TRACKING_SEQUENCE_FRAMES: u64 = 4;
 
 /// `--benchmark N --rate-deg-s ...`: per rate, N seeded attitudes rendered with the body rate
-/// (0.1 s default exposure smears the stars). Lost in space: the frame detected with the smear
-/// estimated from the frame (or given by a perfect gyro with --gyro). Tracking: what the node
-/// chain does over `TRACKING_SEQUENCE_FRAMES` consecutive frames of the same motion
-/// (`FRAME_INTERVAL_S` apart), the last one scored: each frame is tracked from the last
-/// solution propagated by the rate between the last two ([`rate_between`]; the gyro's with
-/// --gyro), and the detector is given that rate once there is one.
+/// (0.1 s default exposure smears the stars), each through the nodes' chain
+/// ([`sextant_pipeline::chain`]). Lost in space: the frame alone, the smear estimated from it (or
+/// given by a perfect gyro with --gyro). Tracking: `TRACKING_SEQUENCE_FRAMES` consecutive frames
+/// of the same motion (`FRAME_INTERVAL_S` apart) through one chain, the last one scored: the
+/// estimator tracks from its last solution propagated by the rate between the last two (the
+/// gyro's with --gyro), and the centroider is given that rate once it smears 4 px, as the
+/// nodes do.
 fn rate_sweep(
     a: &SolveArgs,
     n: u32,
-    catalog: &Catalog,
+    catalog: &Arc<Catalog>,
     model: &FrameModel,
-    db: &Database,
+    db: &Arc<Database>,
     algorithm: AlgorithmId,
     rates_deg_s: &[f64],
 ) -> Result<()> {
     use rand::Rng;
-    use sextant_core::measure::streak::{predicted_smear_max_px, Motion, ESTIMATED_MIN_SMEAR_PX};
     let pattern = FixedPattern::new(model);
     let instrument = model.instrument();
     let cfg = DetectionConfig { algorithm, ..DetectionConfig::default() };
     let f = model.camera.focal_length_px();
     let roll_axis = a.rate_axis == "boresight";
     let corner_px = f64::from(model.camera.width_px).hypot(f64::from(model.camera.height_px)) / 2.0;
+    let chain = |estimator: EstimatorConfig| {
+        Chain::for_instrument(&instrument, &cfg, estimator, catalog.clone(), Some(db.clone()))
+    };
     let bar = indicatif::ProgressBar::new(u64::from(n) * rates_deg_s.len() as u64);
     let mut rows = Vec::new();
     for (ri, &rate) in rates_deg_s.iter().enumerate() {
@@ -329,43 +332,19 @@ fn rate_sweep(
             let truth_stars = stars_in_view(catalog, model, &truth, omega, 7.5, 6.0)?;
             let stars: Vec<_> = truth_stars.iter().map(|t| t.pixel_star()).collect();
             let frame = model.render(&stars, &pattern, a.seed, ((ri as u64) << 32) | u64::from(k))?;
-            let motion = Motion { rate_sensor_rad_s: omega, exposure_s: model.exposure_s };
-            let gyro = a.gyro.then_some(&motion);
-            let obs = observe_moving(&frame, &instrument, &cfg, gyro)?;
-            row.stars += obs.len() as f64 / f64::from(n);
-            let _ = row.lis.add(lost_in_space(db, catalog, &obs), &truth, &obs, &truth_stars, f);
-            // Tracking: the frames before this one, identified as the node chain would: the
-            // prior is the last solution propagated by the rate between the last two (zero
-            // after a single one), and the detector gets that rate once there is one.
-            let mut last: Option<(f64, Attitude, Option<[f64; 3]>)> = None;
-            // The rate the detector gets: the gyro's, or the solutions' from the centroider's
-            // gate on (`ESTIMATED_MIN_SMEAR_PX` somewhere on the frame), as the node does.
-            let known_rate = |last: &Option<(f64, Attitude, Option<[f64; 3]>)>| {
+            let run = |chain: &mut Chain, frame: &Frame, stamp: Time| {
                 if a.gyro {
-                    Some(omega)
-                } else {
-                    last.and_then(|l| l.2)
+                    chain.set_gyro(&perfect_gyro(stamp, omega))?;
                 }
+                chain.process(frame, stamp)
             };
-            let detector_rate = |w: Option<[f64; 3]>| {
-                w.filter(|&w| {
-                    let m = Motion { rate_sensor_rad_s: w, exposure_s: model.exposure_s };
-                    a.gyro || predicted_smear_max_px(&model.camera, &m) >= ESTIMATED_MIN_SMEAR_PX
-                })
-            };
-            let step = |frame: &Frame, t: f64, last: &mut Option<(f64, Attitude, Option<[f64; 3]>)>| -> Result<_> {
-                let rate = known_rate(last);
-                let prior = last.map(|(tl, att, _)| propagate(&att, rate.unwrap_or([0.0; 3]), t - tl));
-                let m = detector_rate(rate).map(|w| Motion { rate_sensor_rad_s: w, exposure_s: model.exposure_s });
-                let obs = observe_moving(frame, &instrument, &cfg, m.as_ref())?;
-                let id = identify(db, catalog, &obs, prior.as_ref());
-                if let Some(id) = &id {
-                    let att = id.solution.attitude;
-                    let w = last.and_then(|(tl, prev, _)| rate_between(&prev, &att, t - tl));
-                    *last = Some((t, att, w));
-                }
-                Ok((id, obs))
-            };
+            let mut lis = chain(EstimatorConfig { max_track_gap_s: 0.0, ..Default::default() })?;
+            let out = run(&mut lis, &frame, Time::default())?;
+            row.stars += f64::from(out.solution.stars_observed) / f64::from(n);
+            let _ = row.lis.add(&score::score_solution(&out.solution, &out.stars, &truth, &truth_stars, f));
+            // Tracking: the frames before this one, through one chain with the estimator's
+            // default tracking gap.
+            let mut tracking = chain(EstimatorConfig::default())?;
             for back in (1..TRACKING_SEQUENCE_FRAMES).rev() {
                 let t = -(back as f64) * FRAME_INTERVAL_S;
                 let att = propagate(&truth, omega, t);
@@ -373,12 +352,13 @@ fn rate_sweep(
                     stars_in_view(catalog, model, &att, omega, 7.5, 6.0)?.iter().map(|t| t.pixel_star()).collect();
                 let earlier =
                     model.render(&stars, &pattern, a.seed, (back << 60) | ((ri as u64) << 32) | u64::from(k))?;
-                step(&earlier, t, &mut last)?;
+                run(&mut tracking, &earlier, Time::from_nanos(-(back as i64) * FRAME_INTERVAL_NS))?;
             }
             // Locked: a previous solution and a rate (from two solutions, or the gyro).
-            let locked = last.is_some() && known_rate(&last).is_some();
-            let (id, obs) = step(&frame, 0.0, &mut last)?;
-            let right = row.tracking.add(id, &truth, &obs, &truth_stars, f);
+            let tracker = tracking.estimator().tracker();
+            let locked = tracker.last().is_some() && (a.gyro || tracker.rate().is_some());
+            let out = run(&mut tracking, &frame, Time::default())?;
+            let right = row.tracking.add(&score::score_solution(&out.solution, &out.stars, &truth, &truth_stars, f));
             row.locked += u32::from(locked);
             row.locked_solved += u32::from(locked && right);
             bar.inc(1);
@@ -398,8 +378,20 @@ fn rate_sweep(
         model.exposure_s,
         if roll_axis { "at the image corner" } else { "at the centre" }
     );
-    println!("| rate °/s | smear px | stars used | mode | solved | wrong id | NEES > 16.3 | beyond 60″ | cross-boresight RMS | roll RMS | mean NEES | solved with a lock |");
-    println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
+    let mut table = sextant_report::Table::new([
+        "rate °/s",
+        "smear px",
+        "stars used",
+        "mode",
+        "solved",
+        "wrong id",
+        "NEES > 16.3",
+        "beyond 60″",
+        "cross-boresight RMS",
+        "roll RMS",
+        "mean NEES",
+        "solved with a lock",
+    ]);
     let mut csv = String::from("rate_deg_s,smear_px,frames,stars_used,mode,solved,wrong_id,inconsistent,beyond_60_arcsec,cross_boresight_rms_arcsec,roll_rms_arcsec,mean_nees,frames_locked,solved_locked\n");
     for r in &rows {
         for (mode, o) in [("lost in space", &r.lis), ("tracking", &r.tracking)] {
@@ -413,10 +405,20 @@ fn rate_sweep(
             } else {
                 ("–".to_string(), ",".to_string())
             };
-            println!(
-                "| {} | {:.1} | {:.1} | {mode} | {pct:.1} % | {} | {} | {} | {xb:.2}″ | {roll:.2}″ | {nees:.2} | {lock_md} |",
-                r.rate_deg_s, r.smear_px, r.stars, counts.0, counts.1, counts.2
-            );
+            table.row([
+                r.rate_deg_s.to_string(),
+                format!("{:.1}", r.smear_px),
+                format!("{:.1}", r.stars),
+                mode.to_string(),
+                format!("{pct:.1} %"),
+                counts.0.to_string(),
+                counts.1.to_string(),
+                counts.2.to_string(),
+                format!("{xb:.2}″"),
+                format!("{roll:.2}″"),
+                format!("{nees:.2}"),
+                lock_md,
+            ]);
             csv.push_str(&format!(
                 "{},{:.3},{},{:.3},{},{},{},{},{},{xb:.4},{roll:.4},{nees:.4},{lock_csv}\n",
                 r.rate_deg_s,
@@ -431,6 +433,7 @@ fn rate_sweep(
             ));
         }
     }
+    print!("{table}");
     std::fs::create_dir_all(&a.sweep_out).with_context(|| format!("creating {}", a.sweep_out.display()))?;
     std::fs::write(a.sweep_out.join("rate_sweep.csv"), csv)?;
     let pts = |f: &dyn Fn(&SweepRow) -> f64| -> Vec<(f64, f64)> {
@@ -505,6 +508,7 @@ pub fn run(a: &SolveArgs) -> Result<()> {
     let catalog = load_catalog(a.catalog.as_deref(), a.synthetic_catalog, a.catalog_epoch, a.epoch)?;
     let db = database(a, &catalog, &model)?;
     if let Some(n) = a.benchmark {
+        let (catalog, db) = (Arc::new(catalog), Arc::new(db));
         if let Some(rates) = &a.rate_deg_s {
             let rates = crate::montecarlo::parse_values(rates, "rate", "0:5:1").context("--rate-deg-s")?;
             if let Some(bad) = rates.iter().find(|r| !(r.is_finite() && (0.0..=90.0).contains(*r))) {

@@ -12,6 +12,7 @@ use sextant_msgs::builtin_interfaces::Time;
 use sextant_msgs::geometry_msgs::Vector3;
 use sextant_msgs::sensor_msgs::{CameraInfo, Image, Imu};
 use sextant_msgs::sextant::{AttitudeSolution, StarObservation, StarObservations};
+use sextant_msgs::std_msgs::Header;
 use std::time::Instant;
 
 /// Configuration of the `centroider` node.
@@ -219,6 +220,18 @@ impl Centroider {
     pub fn process(&self, img: &Image) -> Result<StarObservations> {
         let t0 = Instant::now();
         let frame = frame_from_image(img)?;
+        self.measure(&frame, &img.header, t0)
+    }
+
+    /// Detect and centroid a frame already read (the chain's door for frames that never were a
+    /// message: `sextant_pipeline::chain`), stamped by `header`; `t0` starts the processing
+    /// time reported.
+    pub fn measure(
+        &self,
+        frame: &sextant_core::image::Frame,
+        header: &Header,
+        t0: Instant,
+    ) -> Result<StarObservations> {
         let cam = &self.model.camera;
         ensure!(
             frame.width == cam.width_px as usize && frame.height == cam.height_px as usize,
@@ -228,9 +241,9 @@ impl Centroider {
             cam.width_px,
             cam.height_px
         );
-        let (dets, bg) = match self.motion_at(img.header.stamp) {
-            Some((m, _)) => detect_with_motion(&frame, &self.model, &self.detection, &m),
-            None => detect_with_background(&frame, &self.model, &self.detection),
+        let (dets, bg) = match self.motion_at(header.stamp) {
+            Some((m, _)) => detect_with_motion(frame, &self.model, &self.detection, &m),
+            None => detect_with_background(frame, &self.model, &self.detection),
         }
         .context("detection")?;
         let median = |v: &[f64]| {
@@ -272,7 +285,7 @@ impl Centroider {
             })
             .collect();
         Ok(StarObservations {
-            header: img.header.clone(),
+            header: header.clone(),
             algorithm: self.detection.algorithm.name().to_string(),
             background_dn: median(&bg.level_dn),
             noise_dn: median(&bg.sigma_dn),

@@ -12,15 +12,17 @@ use sextant_core::attitude::Attitude;
 use sextant_core::camera::Camera;
 use sextant_core::catalog::Catalog;
 use sextant_core::measure::identify::{
-    correct_aberration, identify, nearest_within, propagate, rate_between, track, Database, IdentifyConfig, Mode,
-    Observed, LOST_IN_SPACE_MIN_STARS,
+    correct_aberration, identify, nearest_within, track, Database, IdentifyConfig, Mode, Observed,
+    LOST_IN_SPACE_MIN_STARS,
 };
+use sextant_core::measure::tracker::Tracker;
 use sextant_core::world::planets::Planet;
 use sextant_msgs::builtin_interfaces::Time;
 use sextant_msgs::sensor_msgs::{CameraInfo, Imu};
 use sextant_msgs::sextant::{AttitudeSolution, StarObservations};
 use sextant_msgs::std_msgs::Header;
 use std::path::PathBuf;
+use std::sync::Arc;
 use std::time::Instant;
 
 /// Configuration of the `attitude_estimator` node.
@@ -96,11 +98,11 @@ impl Estimator {
 /// The estimator.
 pub struct Estimator {
     cfg: EstimatorConfig,
-    catalog: Catalog,
+    catalog: Arc<Catalog>,
     camera: Camera,
-    db: Database,
-    /// `(stamp, attitude, rate estimate)` of the last solution.
-    last: Option<(Time, Attitude, [f64; 3])>,
+    db: Arc<Database>,
+    /// The last solution and the rate of the last two.
+    tracker: Tracker,
     gyro: Gyro,
     /// Frames whose tracking prior was propagated by the gyro.
     gyro_propagations: u64,
@@ -135,7 +137,14 @@ fn database_for(camera: &Camera, catalog: &Catalog) -> Database {
 
 impl Estimator {
     /// An estimator over `catalog`.
-    pub fn new(mut cfg: EstimatorConfig, catalog: Catalog) -> Result<Estimator> {
+    pub fn new(cfg: EstimatorConfig, catalog: Catalog) -> Result<Estimator> {
+        Estimator::sharing(cfg, Arc::new(catalog), None)
+    }
+
+    /// An estimator over a catalog (and, when given, the database built for `cfg.camera` from
+    /// it) shared with others: what [`crate::chain`]'s doors build per run or per thread.
+    /// Without `db`, the database is `cfg.database`'s file, else built.
+    pub fn sharing(mut cfg: EstimatorConfig, catalog: Arc<Catalog>, db: Option<Arc<Database>>) -> Result<Estimator> {
         if let Some(path) = cfg.camera_file.as_ref().filter(|p| !p.as_os_str().is_empty()) {
             cfg.camera = crate::load_instrument_file(path)?.camera;
         }
@@ -160,25 +169,43 @@ impl Estimator {
             );
         }
         let gyro = Gyro::new(&cfg.gyro)?;
-        let db = match &cfg.database {
-            Some(path) if !path.as_os_str().is_empty() => {
+        let db = match (db, &cfg.database) {
+            (Some(db), _) => db,
+            (None, Some(path)) if !path.as_os_str().is_empty() => {
                 let bytes = std::fs::read(path).with_context(|| format!("reading the database {}", path.display()))?;
-                Database::from_bytes(&bytes).with_context(|| format!("loading the database {}", path.display()))?
+                Arc::new(
+                    Database::from_bytes(&bytes).with_context(|| format!("loading the database {}", path.display()))?,
+                )
             }
-            _ => database_for(&cfg.camera, &catalog),
+            _ => Arc::new(database_for(&cfg.camera, &catalog)),
         };
         let environment = cfg.environment.build()?;
         Ok(Estimator {
             camera: cfg.camera,
+            tracker: Tracker::new(cfg.max_track_gap_s),
             cfg,
             catalog,
             db,
-            last: None,
             gyro,
             gyro_propagations: 0,
             environment,
             solved_background_dn: None,
         })
+    }
+
+    /// The database the estimator identifies with (built for [`Self::camera`]).
+    pub fn database(&self) -> &Arc<Database> {
+        &self.db
+    }
+
+    /// The camera the estimator assumes.
+    pub fn camera(&self) -> &Camera {
+        &self.camera
+    }
+
+    /// The tracking state: the last solution and the rate of the last two.
+    pub fn tracker(&self) -> &Tracker {
+        &self.tracker
     }
 
     /// Take the spacecraft's orbit state (`orbit/odometry`, with `environment.orbit.kind =
@@ -208,14 +235,14 @@ impl Estimator {
             || cam.height_px != self.camera.height_px;
         self.camera = cam;
         if differs {
-            self.db = database_for(&self.camera, &self.catalog);
+            self.db = Arc::new(database_for(&self.camera, &self.catalog));
         }
         Ok(differs)
     }
 
     /// Forget the previous solution (next frame is lost in space).
     pub fn reset(&mut self) {
-        self.last = None;
+        self.tracker.reset();
     }
 
     /// The planets' apparent places at `stamp` (aberrated when the environment's aberration is
@@ -302,12 +329,8 @@ impl Estimator {
                 );
             }
         }
-        if let (Some(env), Some((t, a, rate))) = (&self.environment, self.last) {
-            let dt = (stamp.as_nanos() - t.as_nanos()) as f64 * 1e-9;
-            if !(0.0..=CONE_HINT_MAX_AGE_S).contains(&dt) {
-                return reason;
-            }
-            let pointing = propagate(&a, gyro_rate.unwrap_or(rate), dt);
+        let last = self.tracker.propagated(stamp.as_nanos(), gyro_rate, CONE_HINT_MAX_AGE_S);
+        if let (Some(env), Some((dt, pointing))) = (&self.environment, last.filter(|(dt, _)| *dt >= 0.0)) {
             if let Some(e) =
                 env.at(stamp).ok().and_then(|m| env.excluded_by(&m, &pointing.boresight_icrf().into_inner()))
             {
@@ -338,15 +361,11 @@ impl Estimator {
         // The rate to propagate by: the gyro's at this stamp, else the last two solutions'.
         let gyro_rate = self.gyro.rate_sensor_rad_s(stamp);
         if self.cfg.row_time_s > 0.0 {
-            if let Some(rate) = gyro_rate.or(self.last.map(|(_, _, r)| r)) {
+            if let Some(rate) = gyro_rate.or(self.tracker.rate()) {
                 sextant_core::measure::rolling_shutter::deskew(&mut obs, &self.camera, self.cfg.row_time_s, rate);
             }
         }
-        let prior = self.last.and_then(|(t, a, rate)| {
-            let dt = (stamp.as_nanos() - t.as_nanos()) as f64 * 1e-9;
-            (dt.abs() <= self.cfg.max_track_gap_s && self.cfg.max_track_gap_s > 0.0)
-                .then(|| propagate(&a, gyro_rate.unwrap_or(rate), dt))
-        });
+        let prior = self.tracker.prior(stamp.as_nanos(), gyro_rate);
         self.gyro_propagations += u64::from(prior.is_some() && gyro_rate.is_some());
         // The planets at this stamp: their detections are set aside, by the tracking prior
         // before identification and by the solution after it (and re-tracked without them).
@@ -441,14 +460,7 @@ impl Estimator {
         match found {
             Some(id) => {
                 let att = id.solution.attitude;
-                let rate = self
-                    .last
-                    .and_then(|(t, a, _)| {
-                        let dt = (stamp.as_nanos() - t.as_nanos()) as f64 * 1e-9;
-                        (dt <= self.cfg.max_track_gap_s).then(|| rate_between(&a, &att, dt)).flatten()
-                    })
-                    .unwrap_or([0.0; 3]);
-                self.last = Some((stamp, att, rate));
+                self.tracker.accept(stamp.as_nanos(), att);
                 if stars.background_dn.is_finite() {
                     self.solved_background_dn = Some(stars.background_dn);
                 }

@@ -2,7 +2,8 @@
 //! [`Gyro`]) for the centroider (smear prediction: the detector's matched line filter and streak
 //! centroids, docs/streaks.md) and the estimator (tracking: the previous solution propagated by
 //! the rate); and, without a gyro, the rate between the estimator's last two solutions
-//! ([`SolutionRate`], `star_tracker/attitude`) for the centroider.
+//! ([`SolutionRate`], `star_tracker/attitude`: a `sextant_core::measure::tracker::Tracker`) for
+//! the centroider.
 //!
 //! # Conventions
 //! `angular_velocity` is the rate of the frame named by the message's `header.frame_id`
@@ -18,8 +19,7 @@ use crate::convert::attitude_from_msg;
 use anyhow::{ensure, Result};
 use nalgebra::{UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
-use sextant_core::attitude::Attitude;
-use sextant_core::measure::identify::rate_between;
+use sextant_core::measure::tracker::Tracker;
 use sextant_msgs::builtin_interfaces::Time;
 use sextant_msgs::sensor_msgs::Imu;
 use sextant_msgs::sextant::AttitudeSolution;
@@ -134,13 +134,12 @@ impl Gyro {
 }
 
 /// The rate between the last two valid solutions of `star_tracker/attitude` (the rate the
-/// estimator tracks by), sensor frame. Solutions more than `max_gap_s` apart give no rate; a
-/// solution not newer than the last is ignored (a replay restarting, a duplicate).
+/// estimator tracks by), sensor frame: a [`Tracker`] fed by the solutions the estimator
+/// publishes. Solutions more than `max_gap_s` apart give no rate; a solution not newer than the
+/// last is ignored (a replay restarting, a duplicate).
 #[derive(Clone, Debug)]
 pub struct SolutionRate {
-    max_gap_s: f64,
-    last: Option<(Time, Attitude)>,
-    rate: Option<(Time, [f64; 3])>,
+    tracker: Tracker,
     answered: Option<Time>,
 }
 
@@ -149,7 +148,7 @@ impl SolutionRate {
     /// the newer of the two.
     pub fn new(max_gap_s: f64) -> Result<SolutionRate> {
         ensure!(max_gap_s.is_finite() && max_gap_s > 0.0, "max_solution_gap_s must be finite and > 0");
-        Ok(SolutionRate { max_gap_s, last: None, rate: None, answered: None })
+        Ok(SolutionRate { tracker: Tracker::new(max_gap_s), answered: None })
     }
 
     /// Take one solution (valid or not: an invalid one still says the frame was answered).
@@ -162,24 +161,16 @@ impl SolutionRate {
             return Ok(());
         }
         let att = attitude_from_msg(&sol.inertial_from_sensor)?;
-        match self.last {
-            Some((t, _)) if stamp.as_nanos() <= t.as_nanos() => return Ok(()),
-            Some((t, prev)) => {
-                let dt = (stamp.as_nanos() - t.as_nanos()) as f64 * 1e-9;
-                self.rate = (dt <= self.max_gap_s).then(|| rate_between(&prev, &att, dt).map(|w| (stamp, w))).flatten();
-            }
-            None => {}
+        if self.tracker.last().is_none_or(|f| stamp.as_nanos() > f.stamp_ns) {
+            self.tracker.accept(stamp.as_nanos(), att);
         }
-        self.last = Some((stamp, att));
         Ok(())
     }
 
     /// The rate for a frame stamped `stamp`: the last two solutions', when the newer is before
     /// `stamp` by at most `max_gap_s`.
     pub fn rate_at(&self, stamp: Time) -> Option<[f64; 3]> {
-        let (t, w) = self.rate?;
-        let dt = (stamp.as_nanos() - t.as_nanos()) as f64 * 1e-9;
-        (dt > 0.0 && dt <= self.max_gap_s).then_some(w)
+        self.tracker.rate_at(stamp.as_nanos())
     }
 
     /// The newest stamp answered (valid or not), if any.
@@ -191,6 +182,7 @@ impl SolutionRate {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use sextant_core::attitude::Attitude;
     use sextant_msgs::geometry_msgs::Vector3 as V3;
     use sextant_msgs::std_msgs::Header;
 

@@ -11,7 +11,9 @@
 //! | attitude estimator | [`estimator::Estimator`] | [`estimator::EstimatorConfig`] |
 //! | evaluator | [`evaluator::Evaluator`], with [`evaluator::Scores`] as the one aggregate of its scores | [`evaluator::EvaluatorConfig`] |
 //!
-//! [`convert`] maps core types to messages and back; [`environment`] is the spacecraft's world
+//! [`chain`] runs the centroider's and the estimator's logic in turn on one frame, for every door
+//! that runs frames without DDS (benchmarks, the rate sweep, campaigns); [`heads`] runs several
+//! heads' chains and fuses their stars into one body attitude. [`convert`] maps core types to messages and back; [`environment`] is the spacecraft's world
 //! (epoch, orbit, ephemeris) the simulator renders and the estimator corrects for, with [`odometry`] the orbit a GNC simulator gives on `orbit/odometry`; [`gyro`] takes a gyro's rate (`imu`) for
 //! the centroider and the estimator; [`tf`] gives the estimate as TF edges and a
 //! pose with covariance; [`replay`] reads a recorded bag back for the
@@ -21,12 +23,14 @@
 //! (centroider, estimator) use only the core's measurement side.
 
 pub mod centroider;
+pub mod chain;
 pub mod convert;
 pub mod dose;
 pub mod environment;
 pub mod estimator;
 pub mod evaluator;
 pub mod gyro;
+pub mod heads;
 pub mod image_solve;
 pub mod imageio;
 pub mod odometry;

@@ -18,8 +18,9 @@
 
 use nalgebra::{Matrix3, Vector3};
 use sextant_core::attitude::Attitude;
-use sextant_core::measure::identify::Observed;
+use sextant_core::measure::identify::{Observed, LOST_IN_SPACE_MIN_STARS};
 use sextant_core::sim::sky::TrueStar;
+use sextant_msgs::sextant::{AttitudeSolution, StarObservations};
 
 /// A detection within this of a true star is that star, px.
 pub const CENTROID_MATCH_RADIUS_PX: f64 = 1.5;
@@ -63,6 +64,97 @@ pub fn matches_are_right(matches: &[(usize, u32)], obs: &[Observed], stars: &[Tr
 /// length in pixels) from the true star of its catalog id names the right star.
 pub fn names_the_right_star(distance_px: f64) -> bool {
     distance_px <= RIGHT_ID_RADIUS_PX
+}
+
+/// How a frame with a truth ended (campaigns' `outcome` column, `solve --benchmark`'s counts).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Outcome {
+    /// Identified with every match the true star, the attitude solved.
+    Solved,
+    /// An identification with at least one match that is not the true star there.
+    WrongId,
+    /// Fewer clean stars than lost in space needs.
+    TooFewStars,
+    /// Enough stars, no identification (or a frame refused for an exclusion cone).
+    NoIdentification,
+}
+
+impl Outcome {
+    /// The name in results tables.
+    pub fn name(self) -> &'static str {
+        match self {
+            Outcome::Solved => "solved",
+            Outcome::WrongId => "wrong_id",
+            Outcome::TooFewStars => "too_few_stars",
+            Outcome::NoIdentification => "no_identification",
+        }
+    }
+}
+
+/// One solution scored against its truth.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FrameScore {
+    /// How it ended.
+    pub outcome: Outcome,
+    /// Stars in the solution (0 unless identified).
+    pub matches: u32,
+    /// Attitude error about the cross-boresight axes, arcseconds (solved frames).
+    pub cross_boresight_arcsec: Option<f64>,
+    /// Attitude error about the boresight (signed), arcseconds (solved frames).
+    pub roll_arcsec: Option<f64>,
+    /// NEES of the error under the published covariance (solved frames with a regular one).
+    pub nees: Option<f64>,
+    /// The identification's chance probability (identified frames).
+    pub false_probability: Option<f64>,
+}
+
+/// Score the estimator's `solution` of the star list `stars` against the true attitude and the
+/// true stars of the frame ([`matches_are_right`] on the matched stars' directions; the error
+/// and NEES of the published attitude and covariance): the one judgement of campaigns,
+/// `solve --benchmark` and its rate sweep ([`crate::chain`]).
+pub fn score_solution(
+    solution: &AttitudeSolution,
+    stars: &StarObservations,
+    truth: &Attitude,
+    true_stars: &[TrueStar],
+    f_px: f64,
+) -> FrameScore {
+    let mut score = FrameScore {
+        outcome: if (solution.stars_observed as usize) < LOST_IN_SPACE_MIN_STARS {
+            Outcome::TooFewStars
+        } else {
+            Outcome::NoIdentification
+        },
+        matches: 0,
+        cross_boresight_arcsec: None,
+        roll_arcsec: None,
+        nees: None,
+        false_probability: None,
+    };
+    let attitude = match crate::convert::attitude_from_msg(&solution.inertial_from_sensor) {
+        Ok(a) if solution.valid => a,
+        _ => return score,
+    };
+    score.matches = solution.matched_catalog_id.len() as u32;
+    score.false_probability = Some(solution.false_probability);
+    let right = solution.matched_observation_index.iter().zip(&solution.matched_catalog_id).all(|(&oi, &hip)| {
+        stars.stars.get(oi as usize).is_some_and(|s| {
+            let d = Vector3::new(s.direction_sensor.x, s.direction_sensor.y, s.direction_sensor.z);
+            true_stars
+                .iter()
+                .any(|t| t.hip == hip && names_the_right_star(d.angle(&Vector3::from(t.direction_sensor)) * f_px))
+        })
+    });
+    if !right {
+        score.outcome = Outcome::WrongId;
+        return score;
+    }
+    score.outcome = Outcome::Solved;
+    let (cb, roll) = sextant_core::measure::wahba::attitude_error_arcsec(&attitude, truth);
+    score.cross_boresight_arcsec = Some(cb);
+    score.roll_arcsec = Some(roll);
+    score.nees = attitude_nees(truth, &attitude, &Matrix3::from_row_slice(&solution.covariance_rad2));
+    score
 }
 
 #[cfg(test)]

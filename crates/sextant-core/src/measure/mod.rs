@@ -17,6 +17,7 @@
 //! | camera calibration from identified stars | [`calibrate`] |
 //! | attitude from vector pairs (Wahba: SVD, QUEST) with covariance | [`wahba`] |
 //! | rolling-shutter compensation: directions brought to the frame's stamp by the rate | [`rolling_shutter`] |
+//! | tracking state: the last solution, the rate of the last two, the prior of the next frame | [`tracker`] |
 //!
 //! [`observe`] chains detection into identification's input.
 
@@ -31,6 +32,7 @@ pub mod error_model;
 pub mod identify;
 pub mod rolling_shutter;
 pub mod streak;
+pub mod tracker;
 pub mod wahba;
 
 use crate::image::Frame;
