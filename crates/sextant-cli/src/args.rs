@@ -54,6 +54,31 @@ pub enum Command {
     /// every run rendered, detected, identified and solved) to Parquet, whole or as shard I/N
     /// of a job array; or `campaign merge DIR` to merge the shards' parts.
     Campaign(CampaignArgs),
+    /// Fly several star-tracker heads over one LEO orbit (the body in the local vertical frame)
+    /// and report the availability and errors of every head alone and of the heads fused:
+    /// table, CSV files and a plot.
+    Heads(HeadsArgs),
+}
+
+/// `sextant heads` (docs/identification.md, "Several heads").
+#[derive(Debug, Args)]
+pub struct HeadsArgs {
+    /// The heads' azimuths, degrees from the along-track axis towards the orbit normal: one
+    /// head per value (list `0,180,90` or range `start:stop:step`).
+    #[arg(long, default_value = "0,180,90", value_name = "DEG,...")]
+    pub azimuth_deg: String,
+    /// Every head's elevation above the local horizontal, degrees.
+    #[arg(long, value_parser = finite_f64, default_value_t = 45.0, value_name = "DEG")]
+    pub elevation_deg: f64,
+    /// Ticks over the orbit (frames per head).
+    #[arg(long, default_value_t = 400)]
+    pub ticks: u32,
+    /// Seed of the first head's noise (head h: seed + h).
+    #[arg(long, default_value_t = 900)]
+    pub seed: u64,
+    /// Output directory: heads.md, heads_summary.csv, heads_orbit.csv, heads_orbit.png.
+    #[arg(long, default_value = "out/heads")]
+    pub out: PathBuf,
 }
 
 /// `sextant campaign`.

@@ -10,6 +10,7 @@ mod calibrate;
 mod campaign;
 mod detect;
 mod eval;
+mod heads;
 mod montecarlo;
 mod plot;
 mod render;
@@ -55,6 +56,7 @@ fn run(cli: args::Cli) -> anyhow::Result<()> {
         args::Command::Calibrate(a) => calibrate::run(&a),
         args::Command::Eval(a) => eval::run(&a),
         args::Command::Campaign(a) => campaign::run(&a),
+        args::Command::Heads(a) => heads::run(&a),
         #[cfg(feature = "dds")]
         args::Command::Record(a) => bagcmd::record(&a),
         #[cfg(feature = "dds")]

@@ -406,6 +406,90 @@ pub fn rate_sweep(title: &str, solved: &[Named], errors: &[Named], path: &Path) 
     Ok(())
 }
 
+/// `sextant heads`: each configuration's fused attitude error per tick against the time in the
+/// orbit (log; points only, so a gap is a stretch without an attitude). PNG at `path`.
+pub fn heads_orbit(title: &str, errors: &[Named], path: &Path) -> Result<()> {
+    register_font();
+    let root = BitMapBackend::new(path, (1400, 860)).into_drawing_area();
+    root.fill(&WHITE).map_err(err)?;
+    let (top, body) = root.split_vertically(40);
+    top.draw_text(title, &("sans-serif", 22).into_font().color(&BLACK), (16, 8)).map_err(err)?;
+    let (strip, body) = body.split_vertically(40 + 26 * errors.len() as u32);
+    let hi = errors.iter().flat_map(|(_, p)| p.iter().map(|q| q.0)).fold(0.0f64, f64::max).max(1.0);
+    let palette = [
+        RGBColor(213, 94, 0),
+        RGBColor(0, 114, 178),
+        RGBColor(0, 158, 115),
+        RGBColor(204, 121, 167),
+        RGBColor(230, 159, 0),
+        RGBColor(86, 180, 233),
+        RGBColor(0, 0, 0),
+    ];
+    // (a) When each configuration had an attitude: a mark per tick, gaps where it had none.
+    let n = errors.len();
+    let mut chart = ChartBuilder::on(&strip)
+        .caption("(a) attitude available (a mark per tick)", ("sans-serif", 16))
+        .margin(12)
+        .y_label_area_size(64)
+        .build_cartesian_2d(0.0..hi * 1.02, -0.5..(n as f64 - 0.5))
+        .map_err(err)?;
+    let names: Vec<&str> = errors.iter().map(|(l, _)| *l).collect();
+    chart
+        .configure_mesh()
+        .disable_x_mesh()
+        .disable_y_mesh()
+        .y_labels(n)
+        .y_label_formatter(&|y: &f64| {
+            let i = y.round();
+            if (y - i).abs() < 1e-6 && i >= 0.0 && (i as usize) < n {
+                names[n - 1 - i as usize].to_string()
+            } else {
+                String::new()
+            }
+        })
+        .x_labels(0)
+        .label_style(("sans-serif", 14))
+        .draw()
+        .map_err(err)?;
+    for (i, (_, pts)) in errors.iter().enumerate() {
+        let c = palette[i % palette.len()];
+        let row = (n - 1 - i) as f64;
+        chart
+            .draw_series(
+                pts.iter().map(|&(t, _)| Rectangle::new([(t - 0.08, row - 0.3), (t + 0.08, row + 0.3)], c.filled())),
+            )
+            .map_err(err)?;
+    }
+    let y = log_range(errors.iter().flat_map(|(_, p)| p.iter().map(|q| q.1)));
+    let mut chart = ChartBuilder::on(&body)
+        .caption("(b) fused attitude error per tick", ("sans-serif", 16))
+        .margin(12)
+        .x_label_area_size(44)
+        .y_label_area_size(64)
+        .build_cartesian_2d(0.0..hi * 1.02, y.log_scale())
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc("time in the orbit [min]")
+        .y_desc("fused attitude error [arcsec]")
+        .y_label_formatter(&log_tick)
+        .label_style(("sans-serif", 14))
+        .axis_desc_style(("sans-serif", 16))
+        .draw()
+        .map_err(err)?;
+    for (i, (label, pts)) in errors.iter().enumerate() {
+        let c = palette[i % palette.len()];
+        chart
+            .draw_series(pts.iter().map(|&p| Circle::new(p, 3, c.filled())))
+            .map_err(err)?
+            .label(*label)
+            .legend(move |(x, y)| Circle::new((x + 10, y), 4, c.filled()));
+    }
+    draw_legend(&mut chart, 14)?;
+    root.present().map_err(err)?;
+    Ok(())
+}
+
 /// Named curves with markers, one colour each, and their legend.
 fn draw_named<'a, DB: DrawingBackend + 'a, CT: CoordTranslate<From = (f64, f64)>>(
     chart: &mut ChartContext<'a, DB, CT>,

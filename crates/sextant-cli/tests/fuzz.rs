@@ -147,7 +147,7 @@ fn hostile_flags_are_refused_by_the_binary_without_a_panic() {
     let database = format!("{out}/benchmark.db");
     let values =
         ["nan", "inf", "-inf", "-1", "0", "1e400", "18446744073709551616", "x", "", "1:2", "0:5:0", "5:0:1", ",,"];
-    let flags: [(&[&str], &str); 31] = [
+    let flags: [(&[&str], &str); 35] = [
         (&["render", "--ra", "10", "--dec", "10"], "--mag-limit"),
         (&["render", "--dec", "10"], "--ra"),
         (&["render", "--ra", "10"], "--dec"),
@@ -179,6 +179,10 @@ fn hostile_flags_are_refused_by_the_binary_without_a_panic() {
         (&["eval", "/nonexistent.mcap"], "--algorithms"),
         (&["campaign", "/nonexistent.toml", "--dry-run"], "--shard"),
         (&["calibrate", "/nonexistent.png"], "--fov-deg"),
+        (&["heads", "--ticks", "2"], "--azimuth-deg"),
+        (&["heads", "--ticks", "2"], "--elevation-deg"),
+        (&["heads", "--ticks", "2"], "--seed"),
+        (&["heads", "--azimuth-deg", "0"], "--ticks"),
     ];
     let mut failures = Vec::new();
     let mut cases = 0;

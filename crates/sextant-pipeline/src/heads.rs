@@ -12,9 +12,11 @@
 //! centroid covariance (`σ = sqrt((σxx² + σyy²)/2) / f`, as the estimator weighs them) against
 //! their catalog directions at the catalog's epoch of use.
 //!
-//! Not yet: heads in the DDS graph and the simulator node (one image topic per head), fusion
-//! after the estimator's aberration correction (the fusion uses catalog places: with an orbit's
-//! aberration on, its attitude keeps the ~20″ aberration bias), `sextant eval` per head.
+//! With an orbit's aberration correction on, a head's stars are fused against their apparent
+//! places by the velocity its estimator used (`AttitudeSolution.aberration_velocity_icrf_m_s`).
+//!
+//! Not yet: heads in the DDS graph and the simulator node (one image topic per head), tracking
+//! across heads, `sextant eval` per head.
 
 use crate::chain::{Chain, ChainFrame};
 use crate::convert::attitude_from_msg;
@@ -24,7 +26,9 @@ use sextant_core::attitude::Attitude;
 use sextant_core::catalog::Catalog;
 use sextant_core::image::Frame;
 use sextant_core::measure::wahba::{solve_svd, VectorPair};
+use sextant_core::world::aberration::apparent_from_catalog;
 use sextant_msgs::builtin_interfaces::Time;
+use sextant_msgs::sextant::AttitudeSolution;
 use std::collections::HashMap;
 
 /// One optical head: its chain and its mounting.
@@ -80,11 +84,26 @@ impl HeadSystem {
         &self.heads
     }
 
-    /// One tick: `frames[h]` is head `h`'s frame, all at `stamp`.
+    /// One tick: `frames[h]` is head `h`'s frame, all at `stamp`; every head solves, all of
+    /// them are fused.
     pub fn process(&mut self, frames: &[Frame], stamp: Time) -> Result<Fused> {
+        let heads = self.solve_each(frames, stamp)?;
+        let all: Vec<usize> = (0..heads.len()).collect();
+        Ok(self.fuse(heads, &all))
+    }
+
+    /// Every head's own result for one tick (`frames[h]` is head `h`'s, all at `stamp`).
+    pub fn solve_each(&mut self, frames: &[Frame], stamp: Time) -> Result<Vec<ChainFrame>> {
         ensure!(frames.len() == self.heads.len(), "{} frames for {} heads", frames.len(), self.heads.len());
+        self.heads.iter_mut().zip(frames).map(|(head, frame)| head.chain.process(frame, stamp)).collect()
+    }
+
+    /// Fuse the heads `which` of one tick's results (`heads[h]` is head `h`'s): the stars of
+    /// each of them that solved, in the body frame, against their catalog directions (apparent
+    /// ones, by the velocity the head's estimator corrected aberration with, when it did).
+    pub fn fuse(&self, heads: Vec<ChainFrame>, which: &[usize]) -> Fused {
         let mut out = Fused {
-            heads: Vec::with_capacity(frames.len()),
+            heads: Vec::new(),
             inertial_from_body: None,
             covariance_body_rad2: Matrix3::from_element(f64::NAN),
             heads_used: Vec::new(),
@@ -92,40 +111,51 @@ impl HeadSystem {
             reasons: Vec::new(),
         };
         let mut pairs = Vec::new();
-        for (h, (head, frame)) in self.heads.iter_mut().zip(frames).enumerate() {
-            let r = head.chain.process(frame, stamp)?;
-            let f_px = head.chain.estimator().camera().focal_length_px();
-            if !r.solution.valid {
-                out.reasons.push(format!("{}: {}", head.name, r.solution.invalid_reason));
-            } else {
-                let before = pairs.len();
-                for (&oi, hip) in r.solution.matched_observation_index.iter().zip(&r.solution.matched_catalog_id) {
-                    let (Some(s), Some(reference)) = (r.stars.stars.get(oi as usize), self.directions.get(hip)) else {
-                        continue;
-                    };
-                    let d = Vector3::new(s.direction_sensor.x, s.direction_sensor.y, s.direction_sensor.z);
-                    let var = 0.5 * (s.covariance_px2[0] + s.covariance_px2[3]);
-                    if !(d.norm() > 0.5 && var > 0.0 && var.is_finite()) {
-                        continue;
-                    }
-                    pairs.push(VectorPair {
-                        body: head.body_from_sensor * d.normalize(),
-                        reference: *reference,
-                        sigma_rad: var.sqrt() / f_px,
-                    });
-                }
-                if pairs.len() > before {
-                    out.heads_used.push(h);
-                }
+        for &h in which {
+            let (Some(head), Some(r)) = (self.heads.get(h), heads.get(h)) else { continue };
+            let sol = &r.solution;
+            if !sol.valid {
+                out.reasons.push(format!("{}: {}", head.name, sol.invalid_reason));
+                continue;
             }
-            out.heads.push(r);
+            let f_px = head.chain.estimator().camera().focal_length_px();
+            let v = &sol.aberration_velocity_icrf_m_s;
+            let velocity =
+                (sol.aberration_correction == AttitudeSolution::ABERRATION_ORBIT).then(|| Vector3::new(v.x, v.y, v.z));
+            let before = pairs.len();
+            for (&oi, hip) in sol.matched_observation_index.iter().zip(&sol.matched_catalog_id) {
+                let (Some(s), Some(catalog_dir)) = (r.stars.stars.get(oi as usize), self.directions.get(hip)) else {
+                    continue;
+                };
+                let d = Vector3::new(s.direction_sensor.x, s.direction_sensor.y, s.direction_sensor.z);
+                let var = 0.5 * (s.covariance_px2[0] + s.covariance_px2[3]);
+                let reference = match velocity {
+                    Some(v) => match apparent_from_catalog(*catalog_dir, v) {
+                        Ok(a) => a,
+                        Err(_) => continue,
+                    },
+                    None => *catalog_dir,
+                };
+                if !(d.norm() > 0.5 && var > 0.0 && var.is_finite()) {
+                    continue;
+                }
+                pairs.push(VectorPair {
+                    body: head.body_from_sensor * d.normalize(),
+                    reference,
+                    sigma_rad: var.sqrt() / f_px,
+                });
+            }
+            if pairs.len() > before {
+                out.heads_used.push(h);
+            }
         }
         if let Ok(sol) = solve_svd(&pairs) {
             out.inertial_from_body = Some(sol.attitude);
             out.covariance_body_rad2 = sol.covariance_rad2 * sol.variance_factor();
             out.stars_used = sol.matched;
         }
-        Ok(out)
+        out.heads = heads;
+        out
     }
 
     /// Head `h`'s own attitude as the body's: its `inertial_from_sensor` times its mounting's
