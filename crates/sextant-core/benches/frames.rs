@@ -39,6 +39,14 @@ fn cone(c: &mut Criterion) {
             black_box(hits.len())
         })
     });
+    // The declination band's whole scan, the reference the banded search is checked against.
+    c.bench_function("catalog_cone_scan_23k_stars_14deg", |b| {
+        b.iter(|| {
+            i = (i + 1) & 63;
+            cat.cone_scan(black_box(&centers[i]), radius, 7.5, &mut hits);
+            black_box(hits.len())
+        })
+    });
 }
 
 /// ~60 stars of magnitude 2 to 7 across the frame (8 px from the edges): a typical 20° field to V 7.

@@ -64,6 +64,12 @@ pub struct Catalog {
     dec_rad: Vec<f64>,
     /// `stars[by_dec[k]]` is the star of `directions[k]`.
     by_dec: Vec<u32>,
+    /// The second level of the cone search: declination bands [`BAND_RAD`] wide, each the
+    /// `(right ascension in [0, 2π), k)` of its stars sorted by right ascension.
+    bands: Vec<Vec<(f64, u32)>>,
+    /// Per band, where each of [`RA_CELLS`] equal right-ascension cells starts in it (one more
+    /// entry: the band's length), so a window's first star is found without a binary search.
+    band_cells: Vec<[u32; RA_CELLS + 1]>,
     catalog_epoch_jyear: f64,
     epoch_jyear: f64,
 }
@@ -75,6 +81,26 @@ pub struct ConeHit<'a> {
     pub star: &'a CatalogStar,
     /// Its unit vector (ICRF) at the catalog's epoch of use.
     pub direction_icrf: Vector3<f64>,
+}
+
+/// Width of the cone search's declination bands, rad (1°).
+const BAND_RAD: f64 = std::f64::consts::PI / 180.0;
+/// Cones this wide or wider are scanned by declination alone, rad (45°).
+const BANDED_MAX_RADIUS_RAD: f64 = std::f64::consts::FRAC_PI_4;
+/// Right-ascension cells per band of the cone search's lookup.
+const RA_CELLS: usize = 64;
+/// Added to a cone's right-ascension half-width, rad (~0.2″): the window only has to hold every
+/// star the exact tests then keep.
+const RA_MARGIN_RAD: f64 = 1e-6;
+
+fn band_count() -> usize {
+    (std::f64::consts::PI / BAND_RAD).ceil() as usize + 1
+}
+
+/// The band of declination `dec_rad` (clamped to the poles).
+fn band_of(dec_rad: f64) -> usize {
+    let b = ((dec_rad + std::f64::consts::FRAC_PI_2) / BAND_RAD).floor();
+    (b.max(0.0) as usize).min(band_count() - 1)
 }
 
 impl Catalog {
@@ -115,7 +141,28 @@ impl Catalog {
         let mut order: Vec<(f64, u32, Vector3<f64>)> =
             directions.into_iter().map(|(i, d)| (d.z.clamp(-1.0, 1.0).asin(), i, d)).collect();
         order.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        let mut bands: Vec<Vec<(f64, u32)>> = vec![Vec::new(); band_count()];
+        for (k, (dec, _, d)) in order.iter().enumerate() {
+            bands[band_of(*dec)].push((d.y.atan2(d.x).rem_euclid(std::f64::consts::TAU), k as u32));
+        }
+        for b in &mut bands {
+            b.sort_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)));
+        }
+        let band_cells = bands
+            .iter()
+            .map(|b| {
+                let mut cells = [0u32; RA_CELLS + 1];
+                for (j, c) in cells.iter_mut().enumerate() {
+                    let ra = j as f64 * std::f64::consts::TAU / RA_CELLS as f64;
+                    *c = b.partition_point(|e| e.0 < ra) as u32;
+                }
+                cells[RA_CELLS] = b.len() as u32;
+                cells
+            })
+            .collect();
         Catalog {
+            bands,
+            band_cells,
             dec_rad: order.iter().map(|o| o.0).collect(),
             by_dec: order.iter().map(|o| o.1).collect(),
             directions: order.iter().map(|o| o.2).collect(),
@@ -204,6 +251,12 @@ impl Catalog {
     ///
     /// A declination band `[dec − r, dec + r]` is cut by binary search, then each star in it is
     /// tested by one dot product; near a pole the band is the polar cap.
+    ///
+    /// Where the cone leaves both poles out, only the stars of each band within the cone's
+    /// right-ascension half-width `asin(sin r / cos dec)` (plus a margin) are tested, in
+    /// declination order again: the same stars, in the same order, as the whole band's scan
+    /// ([`Self::cone_scan`]; `cone_search_matches_brute_force` and `banded_cone_equals_the_scan`
+    /// check it), at a fraction of the tests for a star tracker's field.
     pub fn cone<'a>(&'a self, center_icrf: &Vector3<f64>, radius_rad: f64, max_v_mag: f64, out: &mut Vec<ConeHit<'a>>) {
         out.clear();
         if !(radius_rad >= 0.0) || !center_icrf.iter().all(|c| c.is_finite()) {
@@ -213,13 +266,94 @@ impl Catalog {
         let lo = self.dec_rad.partition_point(|&d| d < dec_c - radius_rad);
         let hi = self.dec_rad.partition_point(|&d| d <= dec_c + radius_rad);
         let cos_r = radius_rad.min(std::f64::consts::PI).cos();
-        for k in lo..hi {
-            let d = &self.directions[k];
-            if d.dot(center_icrf) >= cos_r {
-                let star = &self.stars[self.by_dec[k] as usize];
-                if star.v_mag <= max_v_mag {
-                    out.push(ConeHit { star, direction_icrf: *d });
+        // A cone near a pole, or wide, is scanned whole (its right-ascension extent is large).
+        let half_width = (radius_rad.sin() / dec_c.cos()).asin() + RA_MARGIN_RAD;
+        let banded = dec_c.abs() + radius_rad + BAND_RAD < std::f64::consts::FRAC_PI_2
+            && radius_rad < BANDED_MAX_RADIUS_RAD
+            && half_width.is_finite();
+        if !banded {
+            return self.scan_into(lo..hi, center_icrf, cos_r, max_v_mag, out);
+        }
+        let ra_c = center_icrf.y.atan2(center_icrf.x).rem_euclid(std::f64::consts::TAU);
+        let tau = std::f64::consts::TAU;
+        let (from, to) = (ra_c - half_width, ra_c + half_width);
+        let mut ks: Vec<u32> = Vec::new();
+        // Bands in declination order hold ascending runs of k: each band's candidates are
+        // sorted on their own (a window wrapping through RA 0 takes two runs of one band).
+        for b in band_of(dec_c - radius_rad)..=band_of(dec_c + radius_rad) {
+            let (band, cells) = (&self.bands[b], &self.band_cells[b]);
+            let start = ks.len();
+            let mut take = |a: f64, z: f64| {
+                let cell = ((a / tau * RA_CELLS as f64) as usize).min(RA_CELLS);
+                let mut i = cells[cell] as usize;
+                while i < band.len() && band[i].0 < a {
+                    i += 1;
                 }
+                ks.extend(band[i..].iter().take_while(|e| e.0 <= z).map(|e| e.1));
+            };
+            take(from.max(0.0), to.min(tau));
+            if from < 0.0 {
+                take(from + tau, tau);
+            }
+            if to > tau {
+                take(0.0, to - tau);
+            }
+            let run = &mut ks[start..];
+            run.sort_unstable();
+        }
+        ks.dedup();
+        for k in ks.into_iter().map(|k| k as usize).filter(|k| (lo..hi).contains(k)) {
+            self.test_into(k, center_icrf, cos_r, max_v_mag, out);
+        }
+    }
+
+    /// [`Self::cone`] by scanning the whole declination band: the reference the banded search
+    /// is checked against.
+    pub fn cone_scan<'a>(
+        &'a self,
+        center_icrf: &Vector3<f64>,
+        radius_rad: f64,
+        max_v_mag: f64,
+        out: &mut Vec<ConeHit<'a>>,
+    ) {
+        out.clear();
+        if !(radius_rad >= 0.0) || !center_icrf.iter().all(|c| c.is_finite()) {
+            return;
+        }
+        let dec_c = center_icrf.z.clamp(-1.0, 1.0).asin();
+        let lo = self.dec_rad.partition_point(|&d| d < dec_c - radius_rad);
+        let hi = self.dec_rad.partition_point(|&d| d <= dec_c + radius_rad);
+        let cos_r = radius_rad.min(std::f64::consts::PI).cos();
+        self.scan_into(lo..hi, center_icrf, cos_r, max_v_mag, out);
+    }
+
+    fn scan_into<'a>(
+        &'a self,
+        ks: std::ops::Range<usize>,
+        center_icrf: &Vector3<f64>,
+        cos_r: f64,
+        max_v_mag: f64,
+        out: &mut Vec<ConeHit<'a>>,
+    ) {
+        for k in ks {
+            self.test_into(k, center_icrf, cos_r, max_v_mag, out);
+        }
+    }
+
+    #[inline]
+    fn test_into<'a>(
+        &'a self,
+        k: usize,
+        center_icrf: &Vector3<f64>,
+        cos_r: f64,
+        max_v_mag: f64,
+        out: &mut Vec<ConeHit<'a>>,
+    ) {
+        let d = &self.directions[k];
+        if d.dot(center_icrf) >= cos_r {
+            let star = &self.stars[self.by_dec[k] as usize];
+            if star.v_mag <= max_v_mag {
+                out.push(ConeHit { star, direction_icrf: *d });
             }
         }
     }
@@ -383,6 +517,27 @@ mod tests {
                 .collect();
             want.sort_unstable();
             prop_assert_eq!(got, want);
+        }
+    }
+
+    /// The banded search gives the whole band's scan: the same stars in the same order, for
+    /// cones anywhere (across RA 0, near the poles, wide) on the default synthetic sky.
+    #[test]
+    fn banded_cone_equals_the_scan() {
+        let cat = default_synthetic_catalog().unwrap();
+        let mut rng = crate::rng::stream(12, &[]);
+        use rand::Rng;
+        let (mut a, mut b) = (Vec::new(), Vec::new());
+        for k in 0..2000 {
+            let z: f64 = if k % 10 == 0 { 0.999 - rng.random::<f64>() * 0.01 } else { rng.random::<f64>() * 2.0 - 1.0 };
+            let ra = if k % 7 == 0 { rng.random::<f64>() * 0.02 - 0.01 } else { rng.random::<f64>() * 6.3 };
+            let c = Vector3::new((1.0 - z * z).sqrt() * ra.cos(), (1.0 - z * z).sqrt() * ra.sin(), z);
+            let r = [0.0, 0.01, 0.12, 0.25, 0.5, 0.9][k % 6];
+            cat.cone(&c, r, 7.0, &mut a);
+            cat.cone_scan(&c, r, 7.0, &mut b);
+            // (By id and direction: the synthetic stars' B-V is NaN, which equals nothing.)
+            let ids = |h: &[ConeHit]| h.iter().map(|x| (x.star.hip, x.direction_icrf)).collect::<Vec<_>>();
+            assert_eq!(ids(&a), ids(&b), "centre {c:?}, radius {r}");
         }
     }
 

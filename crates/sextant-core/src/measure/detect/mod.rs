@@ -289,6 +289,25 @@ fn check_inputs(frame: &Frame, model: &InstrumentModel, cfg: &DetectionConfig) -
     Ok(())
 }
 
+/// The first index at or after `from` of `run` whose value is above the integer threshold
+/// `thr` (`d > thr`), if any. Blocks of 16 pixels with none above it are skipped with one
+/// branch each (the comparison of a block vectorises): the seed scan touches every pixel of the
+/// frame, almost all of them background.
+#[inline]
+fn next_above(run: &[u16], mut from: usize, thr: i64) -> Option<usize> {
+    if thr < 0 {
+        return (from < run.len()).then_some(from);
+    }
+    if thr >= i64::from(u16::MAX) {
+        return None;
+    }
+    let t = thr as u16;
+    while from + 16 <= run.len() && !run[from..from + 16].iter().fold(false, |any, &d| any | (d > t)) {
+        from += 16;
+    }
+    run.get(from..)?.iter().position(|&d| d > t).map(|p| from + p)
+}
+
 /// Detection with the smear `smear_at` expected. The frame is scanned for blobs first; then
 /// `smear_of` sees the shape of every blob of at least `min_blob_px` pixels, and when it finds a
 /// smear the blobs are left unmeasured and the smear is returned (a frame that turns out to be streaked
@@ -336,10 +355,9 @@ fn detect_inner(
         let tile_row = (v / cfg.tile_px) * bg.tiles_x;
         for (tx, run) in row.chunks(cfg.tile_px).enumerate() {
             let thr = seed_i[tile_row + tx];
-            for (i, &d) in run.iter().enumerate() {
-                if i64::from(d) <= thr {
-                    continue;
-                }
+            let mut next = 0;
+            while let Some(i) = next_above(run, next, thr) {
+                next = i + 1;
                 let u = tx * cfg.tile_px + i;
                 if visited[v * w + u] {
                     continue;

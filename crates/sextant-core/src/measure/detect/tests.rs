@@ -167,3 +167,25 @@ fn empty_flat_and_saturated_frames_give_no_stars() {
     let bad = DetectionConfig { roi_px: 6, ..Default::default() };
     assert!(detect(&starless, &model.instrument(), &bad).is_err());
 }
+
+/// The seed scan's skip finds what a plain scan finds: every pixel above the threshold, in
+/// order, for runs of any length and thresholds below, inside and above the 16-bit range.
+#[test]
+fn next_above_finds_every_seed_a_plain_scan_finds() {
+    let mut rng = crate::rng::stream(8, &[]);
+    for len in [0usize, 1, 15, 16, 17, 31, 32, 33, 64, 100] {
+        let run: Vec<u16> = (0..len)
+            .map(|_| if rng.random::<f64>() < 0.05 { rng.random::<u16>() } else { rng.random_range(90..110) })
+            .collect();
+        for thr in [-5i64, 0, 99, 105, 120, 40_000, 65_534, 65_535, 70_000] {
+            let plain: Vec<usize> = (0..len).filter(|&i| i64::from(run[i]) > thr).collect();
+            let mut got = Vec::new();
+            let mut next = 0;
+            while let Some(i) = super::next_above(&run, next, thr) {
+                got.push(i);
+                next = i + 1;
+            }
+            assert_eq!(got, plain, "len {len}, thr {thr}");
+        }
+    }
+}

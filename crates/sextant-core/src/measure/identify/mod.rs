@@ -479,10 +479,19 @@ fn binomial_tail(n: usize, k: usize, p: f64) -> f64 {
     if p <= 0.0 {
         return 0.0;
     }
-    let ln_fact = |m: usize| (1..=m).map(|i| (i as f64).ln()).sum::<f64>();
+    // ln m! for m = 0..=n, each the running sum of ln i in order (the same additions, so the
+    // same bits, as summing each factorial's logs afresh: O(n) logs instead of O(n²)).
+    let mut ln_fact = Vec::with_capacity(n + 1);
+    let mut acc = 0.0f64;
+    ln_fact.push(acc);
+    for i in 1..=n {
+        acc += (i as f64).ln();
+        ln_fact.push(acc);
+    }
+    let (ln_p, ln_q) = (p.ln(), (1.0 - p).ln());
     let mut total = 0.0;
     for j in k..=n {
-        let ln_term = ln_fact(n) - ln_fact(j) - ln_fact(n - j) + j as f64 * p.ln() + (n - j) as f64 * (1.0 - p).ln();
+        let ln_term = ln_fact[n] - ln_fact[j] - ln_fact[n - j] + j as f64 * ln_p + (n - j) as f64 * ln_q;
         total += ln_term.exp();
     }
     total.min(1.0)
@@ -642,6 +651,7 @@ fn lost_in_space_all(db: &Database, catalog: &Catalog, obs: &[Observed]) -> Opti
     order.sort_by(|&a, &b| obs[b].flux.total_cmp(&obs[a].flux));
     order.truncate(cfg.query_stars);
     let field_sr = 2.0 * std::f64::consts::PI * (1.0 - cfg.fov_half_rad.cos());
+    let cos_rigid = (3.0 * cfg.match_radius_rad).cos();
     let mut key_buf = Vec::new();
     let m = order.len();
     for [a, b, c, d] in quads(m) {
@@ -664,8 +674,11 @@ fn lost_in_space_all(db: &Database, catalog: &Catalog, obs: &[Observed]) -> Opti
                 // The shapes agree within the bins; the four pairs must also fit as a
                 // rigid rotation.
                 let Ok(sol) = solve_svd(&pairs) else { continue };
+                // (As cosines: angle < 3r ⇔ cos angle > cos 3r, without an acos per pair.)
+                let r = sol.attitude.inertial_from_sensor();
                 let rigid = pairs.iter().all(|p| {
-                    (sol.attitude.inertial_from_sensor() * p.body).angle(&p.reference) < 3.0 * cfg.match_radius_rad
+                    let b = r * p.body;
+                    b.dot(&p.reference) / (b.norm() * p.reference.norm()) > cos_rigid
                 });
                 if !rigid {
                     continue;

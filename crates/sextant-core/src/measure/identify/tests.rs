@@ -64,6 +64,30 @@ fn binomial_tail_is_right() {
     assert!((binomial_tail(3, 2, 0.5) - 0.5).abs() < 1e-12);
 }
 
+/// The running factorial sums give the same bits as the quadratic form they replaced (every
+/// factorial's logs summed afresh), so false-match probabilities, and the answers that compare
+/// them, did not move.
+#[test]
+fn binomial_tail_keeps_the_bits_of_the_quadratic_form() {
+    let quadratic = |n: usize, k: usize, p: f64| {
+        let ln_fact = |m: usize| (1..=m).map(|i| (i as f64).ln()).sum::<f64>();
+        let mut total = 0.0;
+        for j in k..=n {
+            let ln_term =
+                ln_fact(n) - ln_fact(j) - ln_fact(n - j) + j as f64 * p.ln() + (n - j) as f64 * (1.0 - p).ln();
+            total += ln_term.exp();
+        }
+        f64::min(total, 1.0)
+    };
+    for n in [1usize, 4, 17, 60, 130, 400] {
+        for k in [1usize, 2, 5, 12, 40].into_iter().filter(|&k| k <= n) {
+            for p in [1e-6, 0.003, 0.05, 0.4] {
+                assert_eq!(binomial_tail(n, k, p).to_bits(), quadratic(n, k, p).to_bits(), "n {n} k {k} p {p}");
+            }
+        }
+    }
+}
+
 #[test]
 fn database_round_trips_through_bytes_and_rejects_damage() {
     let catalog = synthetic_catalog(3000, 1.0, 6.0, 4).unwrap();
