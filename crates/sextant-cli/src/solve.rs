@@ -21,6 +21,7 @@ use sextant_pipeline::estimator::EstimatorConfig;
 use sextant_pipeline::image_solve::{solve_field, CameraKnowledge, DatabaseCache};
 use sextant_pipeline::imageio::read_image;
 use sextant_pipeline::score::{self, FrameScore, Outcome};
+use sextant_report::stats::{mean, rms_of_squares};
 use std::path::Path;
 use std::sync::Arc;
 use std::time::Instant;
@@ -192,7 +193,7 @@ fn benchmark(
     }
     bar.finish_and_clear();
     let nf = f64::from(n);
-    let rms = Outcomes::rms;
+    let rms = rms_of_squares;
     println!(
         "{n} seeded attitudes (seed {}), {} catalog, default detection with {algorithm}",
         a.seed,
@@ -262,14 +263,6 @@ impl Outcomes {
             self.nees.push(nees);
         }
         true
-    }
-
-    fn rms(squares: &[f64]) -> f64 {
-        sextant_report::stats::rms_of_squares(squares)
-    }
-
-    fn mean(v: &[f64]) -> f64 {
-        sextant_report::stats::mean(v)
     }
 }
 
@@ -396,8 +389,7 @@ fn rate_sweep(
     for r in &rows {
         for (mode, o) in [("lost in space", &r.lis), ("tracking", &r.tracking)] {
             let pct = 100.0 * f64::from(o.solved) / f64::from(r.frames.max(1));
-            let (xb, roll, nees) =
-                (Outcomes::rms(&o.cross_boresight2), Outcomes::rms(&o.roll2), Outcomes::mean(&o.nees));
+            let (xb, roll, nees) = (rms_of_squares(&o.cross_boresight2), rms_of_squares(&o.roll2), mean(&o.nees));
             let counts = (o.wrong_id, o.inconsistent, o.beyond_60);
             // Lost in space has no lock: its cells stay empty.
             let (lock_md, lock_csv) = if mode == "tracking" {
@@ -448,9 +440,9 @@ fn rate_sweep(
         ),
         &[("lost in space", pts(&|r| frac(r.lis.solved, r))), ("tracking", pts(&|r| frac(r.tracking.solved, r)))],
         &[
-            ("lost in space, cross-boresight", pts(&|r| Outcomes::rms(&r.lis.cross_boresight2))),
-            ("tracking, cross-boresight", pts(&|r| Outcomes::rms(&r.tracking.cross_boresight2))),
-            ("tracking, roll", pts(&|r| Outcomes::rms(&r.tracking.roll2))),
+            ("lost in space, cross-boresight", pts(&|r| rms_of_squares(&r.lis.cross_boresight2))),
+            ("tracking, cross-boresight", pts(&|r| rms_of_squares(&r.tracking.cross_boresight2))),
+            ("tracking, roll", pts(&|r| rms_of_squares(&r.tracking.roll2))),
         ],
         &a.sweep_out.join("rate_sweep.png"),
     )?;

@@ -259,13 +259,7 @@ impl Catalog {
     /// check it), at a fraction of the tests for a star tracker's field.
     pub fn cone<'a>(&'a self, center_icrf: &Vector3<f64>, radius_rad: f64, max_v_mag: f64, out: &mut Vec<ConeHit<'a>>) {
         out.clear();
-        if !(radius_rad >= 0.0) || !center_icrf.iter().all(|c| c.is_finite()) {
-            return;
-        }
-        let dec_c = center_icrf.z.clamp(-1.0, 1.0).asin();
-        let lo = self.dec_rad.partition_point(|&d| d < dec_c - radius_rad);
-        let hi = self.dec_rad.partition_point(|&d| d <= dec_c + radius_rad);
-        let cos_r = radius_rad.min(std::f64::consts::PI).cos();
+        let Some((dec_c, lo, hi, cos_r)) = self.cone_band(center_icrf, radius_rad) else { return };
         // A cone near a pole, or wide, is scanned whole (its right-ascension extent is large).
         let half_width = (radius_rad.sin() / dec_c.cos()).asin() + RA_MARGIN_RAD;
         let banded = dec_c.abs() + radius_rad + BAND_RAD < std::f64::consts::FRAC_PI_2
@@ -317,14 +311,22 @@ impl Catalog {
         out: &mut Vec<ConeHit<'a>>,
     ) {
         out.clear();
+        if let Some((_, lo, hi, cos_r)) = self.cone_band(center_icrf, radius_rad) {
+            self.scan_into(lo..hi, center_icrf, cos_r, max_v_mag, out);
+        }
+    }
+
+    /// What both cone searches start from: the centre's declination, the declination band
+    /// `lo..hi` (indices of the declination order) the cone lies in, and `cos r`; `None` for a
+    /// negative or NaN radius or a non-finite centre.
+    fn cone_band(&self, center_icrf: &Vector3<f64>, radius_rad: f64) -> Option<(f64, usize, usize, f64)> {
         if !(radius_rad >= 0.0) || !center_icrf.iter().all(|c| c.is_finite()) {
-            return;
+            return None;
         }
         let dec_c = center_icrf.z.clamp(-1.0, 1.0).asin();
         let lo = self.dec_rad.partition_point(|&d| d < dec_c - radius_rad);
         let hi = self.dec_rad.partition_point(|&d| d <= dec_c + radius_rad);
-        let cos_r = radius_rad.min(std::f64::consts::PI).cos();
-        self.scan_into(lo..hi, center_icrf, cos_r, max_v_mag, out);
+        Some((dec_c, lo, hi, radius_rad.min(std::f64::consts::PI).cos()))
     }
 
     fn scan_into<'a>(

@@ -52,11 +52,14 @@ pub fn nees(phi_rad: &Vector3<f64>, covariance_rad2: &Matrix3<f64>) -> Option<f6
 /// [`RIGHT_ID_RADIUS_PX`] of the observation, by angle times the focal length `f_px` (the
 /// simulator's truth: campaigns, `solve --benchmark`, its rate sweep).
 pub fn matches_are_right(matches: &[(usize, u32)], obs: &[Observed], stars: &[TrueStar], f_px: f64) -> bool {
-    matches.iter().all(|&(oi, hip)| {
-        stars.iter().any(|t| {
-            let truth_dir = Vector3::from(t.direction_sensor);
-            t.hip == hip && names_the_right_star(obs[oi].direction_sensor.angle(&truth_dir) * f_px)
-        })
+    matches.iter().all(|&(oi, hip)| is_the_true_star(&obs[oi].direction_sensor, hip, stars, f_px))
+}
+
+/// Whether the true star of catalog id `hip` is within [`RIGHT_ID_RADIUS_PX`] of an observation
+/// in direction `direction_sensor` (by angle times `f_px`).
+fn is_the_true_star(direction_sensor: &Vector3<f64>, hip: u32, stars: &[TrueStar], f_px: f64) -> bool {
+    stars.iter().any(|t| {
+        t.hip == hip && names_the_right_star(direction_sensor.angle(&Vector3::from(t.direction_sensor)) * f_px)
     })
 }
 
@@ -140,9 +143,7 @@ pub fn score_solution(
     let right = solution.matched_observation_index.iter().zip(&solution.matched_catalog_id).all(|(&oi, &hip)| {
         stars.stars.get(oi as usize).is_some_and(|s| {
             let d = Vector3::new(s.direction_sensor.x, s.direction_sensor.y, s.direction_sensor.z);
-            true_stars
-                .iter()
-                .any(|t| t.hip == hip && names_the_right_star(d.angle(&Vector3::from(t.direction_sensor)) * f_px))
+            is_the_true_star(&d, hip, true_stars, f_px)
         })
     });
     if !right {
