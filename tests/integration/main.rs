@@ -8,6 +8,7 @@ mod ephemeris;
 mod frames;
 mod identification;
 mod layout;
+mod numpy_reference;
 mod paper_findings;
 mod radiation;
 mod regress_montecarlo;

@@ -15,7 +15,7 @@ const Z: f64 = 4.0;
 const PAPER: [AlgorithmId; 6] = [CogThreshold, Cog, Iwcog, Iwc, IwcThreshold, GaussFit];
 
 /// The paper's experiment, run once for all tests of this module.
-fn results() -> &'static MonteCarloResults {
+pub(crate) fn results() -> &'static MonteCarloResults {
     static R: OnceLock<MonteCarloResults> = OnceLock::new();
     R.get_or_init(|| {
         let cfg = MonteCarloConfig { seed: 2024, ..MonteCarloConfig::default() };

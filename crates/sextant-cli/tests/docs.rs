@@ -70,3 +70,53 @@ fn getting_started_commands_run() {
     assert!(scratch.path().join("out/eval/report.md").exists());
     assert!(scratch.path().join("out/camera.toml").exists());
 }
+
+/// docs/cli.md, the command-line reference: `sextant --help` and every command's `--help`, as
+/// the binary prints them. After changing an option, run this test with `SEXTANT_BLESS=1` in its
+/// environment to rewrite the page.
+fn cli_reference(exe: &Path) -> String {
+    let help = |args: &[&str]| {
+        let o = Command::new(exe).args(args).env("COLUMNS", "100").output().expect("runs");
+        assert!(o.status.success(), "sextant {args:?}: {}", String::from_utf8_lossy(&o.stderr));
+        String::from_utf8(o.stdout).expect("utf-8").trim_end().to_string()
+    };
+    let top = help(&["--help"]);
+    // The commands of the top-level help's "Commands:" section, `help` aside.
+    let commands: Vec<String> = top
+        .lines()
+        .skip_while(|l| !l.starts_with("Commands:"))
+        .skip(1)
+        .take_while(|l| l.starts_with("  "))
+        .filter(|l| l.as_bytes().get(2).is_some_and(|b| !b.is_ascii_whitespace()))
+        .filter_map(|l| l.split_whitespace().next().map(str::to_string))
+        .filter(|c| c != "help")
+        .collect();
+    let mut md = String::from(
+        "# `sextant` command reference\n\n\
+         Every command and option, as `sextant --help` and `sextant COMMAND --help` print them \
+         (generated: the test `cli_reference_is_the_binarys_help` of `crates/sextant-cli/tests/docs.rs` \
+         checks that this page is the binary's help, and rewrites it when run with `SEXTANT_BLESS=1` \
+         in its environment). How to use them: [getting-started.md](getting-started.md) and the how-to \
+         pages of [the index](README.md).\n\n",
+    );
+    for c in &commands {
+        md.push_str(&format!("- [`sextant {c}`](#sextant-{c})\n"));
+    }
+    md.push_str(&format!("\n## sextant\n\n```text\n{top}\n```\n"));
+    for c in &commands {
+        md.push_str(&format!("\n## sextant {c}\n\n```text\n{}\n```\n", help(&[c, "--help"])));
+    }
+    md
+}
+
+#[test]
+fn cli_reference_is_the_binarys_help() {
+    let page_path = repository().join("docs/cli.md");
+    let want = cli_reference(Path::new(env!("CARGO_BIN_EXE_sextant")));
+    assert!(want.matches("\n## sextant ").count() >= 10, "{want}");
+    if std::env::var_os("SEXTANT_BLESS").is_some() {
+        std::fs::write(&page_path, &want).expect("write docs/cli.md");
+    }
+    let page = std::fs::read_to_string(&page_path).unwrap_or_default();
+    assert!(page == want, "docs/cli.md is not the binary's help: run this test with SEXTANT_BLESS=1 set to rewrite it");
+}

@@ -223,6 +223,17 @@ impl Centroider {
         self.measure(&frame, &img.header, t0)
     }
 
+    /// [`Centroider::process`] with the motion the detector is given chosen by the caller
+    /// instead of by [`Centroider::motion_at`] (`None`: the smear is estimated from the frame).
+    /// With `motion_at(img.header.stamp)`'s motion it is `process` exactly: `sextant eval`'s
+    /// replay centroids frames ahead of their solutions with the motion it expects, and
+    /// measures again the frames whose motion turned out otherwise (`crate::replay`).
+    pub fn process_moving(&self, img: &Image, motion: Option<Motion>) -> Result<StarObservations> {
+        let t0 = Instant::now();
+        let frame = frame_from_image(img)?;
+        self.measure_moving(&frame, &img.header, t0, motion)
+    }
+
     /// Detect and centroid a frame already read (the chain's door for frames that never were a
     /// message: `sextant_pipeline::chain`), stamped by `header`; `t0` starts the processing
     /// time reported.
@@ -231,6 +242,18 @@ impl Centroider {
         frame: &sextant_core::image::Frame,
         header: &Header,
         t0: Instant,
+    ) -> Result<StarObservations> {
+        self.measure_moving(frame, header, t0, self.motion_at(header.stamp).map(|(m, _)| m))
+    }
+
+    /// [`Centroider::measure`] with the detector's motion given (see
+    /// [`Centroider::process_moving`]).
+    pub fn measure_moving(
+        &self,
+        frame: &sextant_core::image::Frame,
+        header: &Header,
+        t0: Instant,
+        motion: Option<Motion>,
     ) -> Result<StarObservations> {
         let cam = &self.model.camera;
         ensure!(
@@ -241,8 +264,8 @@ impl Centroider {
             cam.width_px,
             cam.height_px
         );
-        let (dets, bg) = match self.motion_at(header.stamp) {
-            Some((m, _)) => detect_with_motion(frame, &self.model, &self.detection, &m),
+        let (dets, bg) = match motion {
+            Some(m) => detect_with_motion(frame, &self.model, &self.detection, &m),
             None => detect_with_background(frame, &self.model, &self.detection),
         }
         .context("detection")?;

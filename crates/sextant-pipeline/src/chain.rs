@@ -91,6 +91,12 @@ impl Chain {
         Ok(())
     }
 
+    /// Give the estimator an orbit state (`orbit/odometry`, for `environment.orbit.kind =
+    /// "external"`); errors say why it was refused.
+    pub fn set_odometry(&mut self, odometry: &sextant_msgs::nav_msgs::Odometry) -> Result<()> {
+        self.estimator.set_odometry(odometry)
+    }
+
     /// Detect and centroid `frame`, stamped `stamp` (the rate the centroider knows applied).
     pub fn measure(&self, frame: &Frame, stamp: Time) -> Result<StarObservations> {
         self.centroider.measure(frame, &Header { stamp, frame_id: "star_tracker".into() }, Instant::now())

@@ -1,16 +1,20 @@
 //! The offline chain over a recorded bag: the frames read back with their truth, camera and the
 //! live scores recorded beside them ([`Recording::load`]), then every selected algorithm through
-//! detection, centroiding, identification and attitude without DDS ([`run`]), scored against the
-//! truth as the live evaluator scores them. `sextant eval` is this plus reporting.
+//! the live graph's frame chain ([`crate::chain::Chain`]: detection, centroiding, identification,
+//! tracking and attitude, each solution fed back to the centroider, the recorded gyro and orbit
+//! states replayed) without DDS ([`run`]), scored against the truth as the live evaluator scores
+//! them. `sextant eval` is this plus reporting.
 //!
-//! The bag is read twice and nothing grows with its length: the first pass ([`Recording::load`])
-//! keeps the frames' stamps, the truth without its star lists, the camera, odometry and live
-//! scores; the second ([`run`]) streams the frames with their full truth through a window of
-//! frames centroided in parallel (results land by frame index, so they do not depend on the
-//! thread count); identification then runs frame by frame per algorithm, tracking as the live
-//! estimator does, and each frame goes to a sink and is dropped.
+//! The bag is read twice and nothing grows with its length but the small per-sample messages
+//! (odometry, imu): the first pass ([`Recording::load`]) keeps the frames' stamps, the truth
+//! without its star lists, the camera, odometry, gyro samples and live scores; the second
+//! ([`run`]) streams the frames with their full truth in blocks, centroided ahead on the shared
+//! work queue and then run through each algorithm's chain in stamp order, so the answer is the
+//! one-frame-at-a-time chain's whatever the thread count; each frame goes to a sink and is
+//! dropped.
 
 use crate::centroider::{Centroider, CentroiderConfig};
+use crate::chain::Chain;
 use crate::convert::camera_from_info;
 use crate::estimator::{Estimator, EstimatorConfig};
 use crate::evaluator::{attitude_error, centroid_error, EvaluatorConfig};
@@ -19,8 +23,10 @@ use sextant_bag::{cdr, read_bag, BagMessage, Flow, ReadReport};
 use sextant_core::catalog::Catalog;
 use sextant_core::instrument::InstrumentModel;
 use sextant_core::measure::centroid::AlgorithmId;
+use sextant_core::measure::streak::Motion;
+use sextant_core::parallel::map_items;
 use sextant_msgs::nav_msgs::Odometry;
-use sextant_msgs::sensor_msgs::{CameraInfo, Image};
+use sextant_msgs::sensor_msgs::{CameraInfo, Image, Imu};
 use sextant_msgs::sextant::{AttitudeError, AttitudeSolution, CentroidError, SkyTruth, StarObservations};
 use sextant_msgs::RosMessage;
 use std::collections::HashMap;
@@ -68,6 +74,9 @@ pub struct Recording {
     /// Orbit states (`orbit/odometry`, `nav_msgs/Odometry`) by stamp: replayed to an estimator
     /// whose environment has `orbit.kind = "external"`, as the live one took them.
     pub odometry: Vec<Odometry>,
+    /// Gyro samples (`imu`, `sensor_msgs/Imu`) by stamp: replayed to both halves of every
+    /// algorithm's chain, each sample before the first frame stamped at or after it.
+    pub imu: Vec<Imu>,
 }
 
 fn is_type(m: &BagMessage, name: &str) -> bool {
@@ -118,6 +127,11 @@ impl Recording {
                     Ok(o) => bag.odometry.push(o),
                     Err(_) => bag.undecodable += 1,
                 }
+            } else if is_type(&m, &<Imu as RosMessage>::ros_name()) {
+                match cdr::decode::<Imu>(&m.data) {
+                    Ok(i) => bag.imu.push(i),
+                    Err(_) => bag.undecodable += 1,
+                }
             } else if is_type(&m, &<CameraInfo as RosMessage>::ros_name()) && bag.camera.is_none() {
                 bag.camera = cdr::decode::<CameraInfo>(&m.data).ok();
             } else if is_type(&m, &<CentroidError as RosMessage>::ros_name()) {
@@ -153,6 +167,7 @@ impl Recording {
         bag.frames.sort_by_key(|f| f.stamp_ns);
         bag.frames.dedup_by_key(|f| f.stamp_ns);
         bag.odometry.sort_by_key(|o| o.header.stamp.as_nanos());
+        bag.imu.sort_by_key(|i| i.header.stamp.as_nanos());
         Ok(bag)
     }
 
@@ -237,84 +252,64 @@ pub struct Replay {
 /// Refusals whose reasons are kept.
 const REFUSALS_KEPT: usize = 5;
 
-/// Frames centroided at once, per thread: the window of frames in flight (and in memory).
+/// Frames read and centroided at once, per thread: a block of frames in flight (and in memory).
 const FRAMES_IN_FLIGHT_PER_THREAD: usize = 8;
 
-/// The per-algorithm state of a replay: estimators that track across frames.
-struct Chains<'a> {
-    rec: &'a Recording,
-    algorithms: &'a [AlgorithmId],
-    estimators: Vec<Estimator>,
-    next_odometry: Vec<usize>,
-    external: bool,
-    out: Replay,
+/// One algorithm's chain over the replay: the centroider and estimator of the live graph
+/// ([`Chain`]), each solution fed back to the centroider, and how far the bag's odometry and gyro
+/// samples have been handed to it.
+struct Replayed {
+    chain: Chain,
+    next_odometry: usize,
+    next_imu: usize,
+    /// Whether this chain's frames after a block's first are centroided ahead (see [`run`]):
+    /// off while most of them had to be measured again.
+    ahead: bool,
 }
 
+/// A frame centroided (star list, ms), or why the centroider refused it.
 type Centroided = Result<(StarObservations, f64)>;
 
-impl Chains<'_> {
-    /// One centroided frame through every algorithm's estimator (each tracks its own frames, in
-    /// stamp order), scored; then to `sink`.
-    fn finish_frame(
-        &mut self,
-        image: std::sync::Arc<Image>,
-        truth: Option<SkyTruth>,
-        raw: Vec<Centroided>,
-        sink: &mut dyn FnMut(ReplayedFrame) -> Result<()>,
-    ) -> Result<()> {
-        let ecfg = EvaluatorConfig::default();
-        let fi = self.out.frames;
-        let mut results = Vec::with_capacity(self.algorithms.len());
-        for (ai, r) in raw.into_iter().enumerate() {
-            match r {
-                Ok((stars, centroid_ms)) => {
-                    let est = &mut self.estimators[ai];
-                    let next = &mut self.next_odometry[ai];
-                    while self.external
-                        && *next < self.rec.odometry.len()
-                        && self.rec.odometry[*next].header.stamp.as_nanos() <= stars.header.stamp.as_nanos()
-                    {
-                        // A state the live estimator refused is refused here too (and says so in
-                        // the solution's reason when no state is left near the frame).
-                        let _ = est.set_odometry(&self.rec.odometry[*next]);
-                        *next += 1;
-                    }
-                    let t0 = Instant::now();
-                    let solution = est.process(&stars);
-                    let solve_ms = t0.elapsed().as_secs_f64() * 1e3;
-                    results.push(Some(FrameResult {
-                        centroid: truth.as_ref().map(|t| centroid_error(t, &stars, &ecfg)),
-                        attitude: truth.as_ref().and_then(|t| attitude_error(t, &stars, &solution).ok()),
-                        stars,
-                        centroid_ms,
-                        solve_ms,
-                        solution,
-                    }));
-                }
-                Err(e) => {
-                    self.out.refused += 1;
-                    if self.out.first_refusals.len() < REFUSALS_KEPT {
-                        self.out.first_refusals.push((fi, self.algorithms[ai], format!("{e:#}")));
-                    }
-                    results.push(None);
-                }
-            }
-        }
-        self.out.frames += 1;
-        sink(ReplayedFrame { index: fi, image, truth, results })
+/// What one chain made of one frame of a block.
+struct ChainOutput {
+    result: Centroided,
+    solution: Option<(AttitudeSolution, f64)>,
+}
+
+/// Hand `to` the gyro samples of `imu` from `*next` on stamped at or before `stamp_ns`. A
+/// sample the live node would refuse is refused here too (a log line there, nothing here).
+fn feed_imu(imu: &[Imu], next: &mut usize, stamp_ns: i64, to: &mut dyn FnMut(&Imu)) {
+    while *next < imu.len() && imu[*next].header.stamp.as_nanos() <= stamp_ns {
+        to(&imu[*next]);
+        *next += 1;
     }
 }
 
+fn centroid(c: &Centroider, img: &Image, motion: Option<Motion>) -> Centroided {
+    let t0 = Instant::now();
+    c.process_moving(img, motion).map(|o| (o, t0.elapsed().as_secs_f64() * 1e3))
+}
+
 /// Run every algorithm of `algorithms` over the recording's frames on `threads` threads,
-/// identifying with `catalog` (the estimator given `environment`: its aberration correction and
-/// exclusion cones, as live; with an external orbit, the bag's odometry up to each frame's stamp)
-/// and scoring against the truth. The frames are read a second time from the bag and streamed
-/// through a pipeline: a reader thread decodes them (joined with their full truth by stamp),
-/// `threads` workers centroid up to `threads × 8` frames in flight with every algorithm, and
-/// this thread runs each frame through every algorithm's estimator in stamp order and hands it
-/// to `sink` with its image and truth. Memory is the frames in flight (plus frames the bag holds
-/// out of stamp order), whatever the bag's length; the results do not depend on `threads`.
-/// `frame_done` is called once per centroided frame (from the worker threads).
+/// through the frame chain of the live graph ([`Chain`]: the centroider and the estimator,
+/// each solution fed back to the centroider for the next frame's smear prediction, the bag's
+/// `imu` samples to both and, with an external orbit, its odometry to the estimator, each
+/// before the first frame stamped at or after it), identifying with `catalog` (the estimator
+/// given `environment`: aberration correction and exclusion cones, as live) and scoring against
+/// the truth as the live evaluator scores.
+///
+/// The frames are read a second time from the bag by a reader thread (joined with their full
+/// truth by stamp) and taken in blocks of `threads × 8`. Centroiding waits on the solutions of
+/// the frames before it, so a block is centroided ahead on the shared work queue
+/// ([`sextant_core::parallel::map_items`]) with the motion each centroider is expected to be
+/// given (its state at the block's start, the block's gyro samples up to each frame); then every
+/// algorithm runs through the block in stamp order (the algorithms in parallel), and a frame
+/// whose motion turned out otherwise (a rate from the solutions of the same block) is measured
+/// again with the right one. The answer is therefore the one-frame-at-a-time chain's, whatever
+/// `threads`; a chain whose frames mostly had to be measured again (a slew predicted from its own
+/// solutions) centroids the next block in order only. Memory is a block of frames (plus frames
+/// the bag holds out of stamp order), whatever the bag's length. Each frame goes to `sink` in
+/// stamp order with its image and truth, then `frame_done` is called.
 #[allow(clippy::too_many_arguments)]
 pub fn run(
     rec: &Recording,
@@ -326,113 +321,191 @@ pub fn run(
     frame_done: &(dyn Fn() + Sync),
     sink: &mut dyn FnMut(ReplayedFrame) -> Result<()>,
 ) -> Result<Replay> {
-    use std::sync::{mpsc, Arc, Mutex};
-    let centroiders: Vec<Centroider> = algorithms
-        .iter()
-        .map(|alg| {
-            Centroider::new(&CentroiderConfig {
-                algorithm: alg.name().to_string(),
-                model: *instrument,
-                use_camera_info: false,
-                ..Default::default()
-            })
-        })
-        .collect::<Result<_>>()?;
-    let estimators = algorithms
-        .iter()
-        .map(|_| {
-            Estimator::new(
-                EstimatorConfig {
-                    camera: instrument.camera,
-                    use_camera_info: false,
-                    environment: environment.clone(),
-                    ..Default::default()
-                },
-                catalog.clone(),
-            )
-        })
-        .collect::<Result<Vec<_>>>()?;
+    use std::sync::{mpsc, Arc};
+    let catalog = Arc::new(catalog.clone());
+    let mut db = None;
+    let mut chains = Vec::with_capacity(algorithms.len());
+    for alg in algorithms {
+        let centroider = Centroider::new(&CentroiderConfig {
+            algorithm: alg.name().to_string(),
+            model: *instrument,
+            use_camera_info: false,
+            ..Default::default()
+        })?;
+        let cfg = EstimatorConfig {
+            camera: instrument.camera,
+            use_camera_info: false,
+            environment: environment.clone(),
+            ..Default::default()
+        };
+        // One database for every algorithm: they share the camera and the catalog.
+        let estimator = Estimator::sharing(cfg, catalog.clone(), db.clone())?;
+        db.get_or_insert_with(|| estimator.database().clone());
+        chains.push(std::sync::Mutex::new(Replayed {
+            chain: Chain::new(centroider, estimator),
+            next_odometry: 0,
+            next_imu: 0,
+            ahead: true,
+        }));
+    }
     let external =
         environment.enabled && matches!(environment.orbit, sextant_core::world::orbit::OrbitConfig::External { .. });
-    let mut chains = Chains {
-        rec,
-        algorithms,
-        estimators,
-        next_odometry: vec![0; algorithms.len()],
-        external,
-        out: Replay::default(),
-    };
     let threads = threads.max(1);
-    let window = threads * FRAMES_IN_FLIGHT_PER_THREAD;
-    let (frames_tx, frames_rx) = mpsc::sync_channel::<(Image, Option<SkyTruth>)>(window);
-    let (jobs_tx, jobs_rx) = mpsc::channel::<(u64, Arc<Image>)>();
-    let jobs_rx = Mutex::new(jobs_rx);
-    let (done_tx, done_rx) = mpsc::channel::<(u64, Vec<Centroided>)>();
+    let block = threads * FRAMES_IN_FLIGHT_PER_THREAD;
+    let (frames_tx, frames_rx) = mpsc::sync_channel::<(Image, Option<SkyTruth>)>(block);
+    let mut out = Replay::default();
     std::thread::scope(|s| -> Result<Replay> {
         let reader = s.spawn(move || stream_frames(rec, &mut |f| frames_tx.send(f).is_ok()));
-        for _ in 0..threads {
-            let done_tx = done_tx.clone();
-            let (jobs_rx, centroiders) = (&jobs_rx, &centroiders);
-            s.spawn(move || loop {
-                let job = match jobs_rx.lock() {
-                    Ok(rx) => rx.recv(),
-                    Err(_) => break,
-                };
-                let Ok((seq, img)) = job else { break };
-                let mut r = Vec::with_capacity(centroiders.len());
-                for c in centroiders {
-                    let t0 = Instant::now();
-                    r.push(c.process(&img).map(|o| (o, t0.elapsed().as_secs_f64() * 1e3)));
-                }
-                drop(img);
-                frame_done();
-                if done_tx.send((seq, r)).is_err() {
-                    break;
-                }
-            });
-        }
-        drop(done_tx);
-        // Frames in flight, oldest first, and the centroided ones not yet taken.
-        let mut inflight: std::collections::VecDeque<(u64, Arc<Image>, Option<SkyTruth>)> =
-            std::collections::VecDeque::new();
-        let mut ready: HashMap<u64, Vec<Centroided>> = HashMap::new();
-        let mut seq = 0u64;
-        let mut reading = true;
         let result = (|| -> Result<()> {
             loop {
-                while reading && inflight.len() < window {
+                let mut frames = Vec::with_capacity(block);
+                while frames.len() < block {
                     match frames_rx.recv() {
-                        Ok((img, truth)) => {
-                            let img = Arc::new(img);
-                            jobs_tx
-                                .send((seq, img.clone()))
-                                .map_err(|_| anyhow::anyhow!("the centroiding workers stopped"))?;
-                            inflight.push_back((seq, img, truth));
-                            seq += 1;
-                        }
-                        Err(_) => reading = false,
+                        Ok(f) => frames.push(f),
+                        Err(_) => break,
                     }
                 }
-                let Some((oldest, _, _)) = inflight.front() else { return Ok(()) };
-                let oldest = *oldest;
-                while !ready.contains_key(&oldest) {
-                    let (k, r) = done_rx.recv().map_err(|_| anyhow::anyhow!("a centroiding worker panicked"))?;
-                    ready.insert(k, r);
+                if frames.is_empty() {
+                    return Ok(());
                 }
-                let raw = ready.remove(&oldest).unwrap_or_default();
-                if let Some((_, img, truth)) = inflight.pop_front() {
-                    chains.finish_frame(img, truth, raw, sink)?;
+                let outputs = run_block(rec, &chains, &frames, external, threads)?;
+                let mut outputs: Vec<_> = outputs.into_iter().map(Vec::into_iter).collect();
+                for (image, truth) in frames {
+                    let fi = out.frames;
+                    let ecfg = EvaluatorConfig::default();
+                    let mut results = Vec::with_capacity(algorithms.len());
+                    for (ai, per_chain) in outputs.iter_mut().enumerate() {
+                        let o = per_chain.next().ok_or_else(|| anyhow::anyhow!("a chain lost frame {fi}"))?;
+                        match (o.result, o.solution) {
+                            (Ok((stars, centroid_ms)), Some((solution, solve_ms))) => results.push(Some(FrameResult {
+                                centroid: truth.as_ref().map(|t| centroid_error(t, &stars, &ecfg)),
+                                attitude: truth.as_ref().and_then(|t| attitude_error(t, &stars, &solution).ok()),
+                                stars,
+                                centroid_ms,
+                                solve_ms,
+                                solution,
+                            })),
+                            (r, _) => {
+                                let e = r.err().unwrap_or_else(|| anyhow::anyhow!("not solved"));
+                                out.refused += 1;
+                                if out.first_refusals.len() < REFUSALS_KEPT {
+                                    out.first_refusals.push((fi, algorithms[ai], format!("{e:#}")));
+                                }
+                                results.push(None);
+                            }
+                        }
+                    }
+                    out.frames += 1;
+                    sink(ReplayedFrame { index: fi, image: Arc::new(image), truth, results })?;
+                    frame_done();
                 }
             }
         })();
-        // Closing the queues ends the workers and the reader (whose send then fails).
-        drop(jobs_tx);
+        // Closing the queue ends the reader (whose send then fails).
         drop(frames_rx);
         let read = reader.join().map_err(|_| anyhow::anyhow!("the bag reader thread panicked"))?;
         result?;
         read?;
-        Ok(std::mem::take(&mut chains.out))
+        Ok(std::mem::take(&mut out))
     })
+}
+
+fn lock<T>(m: &std::sync::Mutex<T>) -> Result<std::sync::MutexGuard<'_, T>> {
+    m.lock().map_err(|_| anyhow::anyhow!("a chain's thread panicked"))
+}
+
+/// One block of frames through every chain (see [`run`]): the per-chain outputs, in frame order.
+fn run_block(
+    rec: &Recording,
+    chains: &[std::sync::Mutex<Replayed>],
+    frames: &[(Image, Option<SkyTruth>)],
+    external: bool,
+    threads: usize,
+) -> Result<Vec<Vec<ChainOutput>>> {
+    let na = chains.len();
+    // The motion each chain's centroider is expected to be given for each frame: a copy of its
+    // state at the block's start, given the block's gyro samples up to the frame.
+    let mut expected: Vec<Option<Motion>> = vec![None; frames.len() * na];
+    let mut ahead = vec![false; frames.len() * na];
+    for (ai, c) in chains.iter().enumerate() {
+        let c = lock(c)?;
+        let mut copy = c.chain.centroider().clone();
+        let mut next = c.next_imu;
+        for (fi, (img, _)) in frames.iter().enumerate() {
+            let stamp = img.header.stamp;
+            feed_imu(&rec.imu, &mut next, stamp.as_nanos(), &mut |i| {
+                let _ = copy.set_gyro(i);
+            });
+            expected[fi * na + ai] = copy.motion_at(stamp).map(|(m, _)| m);
+            // A block's first frame is always expected right.
+            ahead[fi * na + ai] = fi == 0 || c.ahead;
+        }
+    }
+    let snapshot: Vec<Centroider> =
+        chains.iter().map(|c| lock(c).map(|c| c.chain.centroider().clone())).collect::<Result<_>>()?;
+    let early = map_items(
+        frames.len() * na,
+        threads,
+        &|i| ahead[i].then(|| centroid(&snapshot[i % na], &frames[i / na].0, expected[i])),
+        &|_| false,
+    );
+    let mut early: Vec<Option<Centroided>> = early.into_iter().map(Option::flatten).collect();
+    let mut taken: Vec<Vec<Option<Centroided>>> = (0..na).map(|_| Vec::new()).collect();
+    for (i, e) in early.iter_mut().enumerate() {
+        taken[i % na].push(e.take());
+    }
+    let taken: Vec<std::sync::Mutex<Vec<Option<Centroided>>>> = taken.into_iter().map(std::sync::Mutex::new).collect();
+    // Every chain through the block in stamp order, the chains in parallel.
+    let per_chain = map_items(
+        na,
+        threads,
+        &|ai| -> Result<Vec<ChainOutput>> {
+            let mut c = lock(&chains[ai])?;
+            let mut early = std::mem::take(&mut *lock(&taken[ai])?);
+            let mut outputs = Vec::with_capacity(frames.len());
+            let mut again = 0usize;
+            for (fi, (img, _)) in frames.iter().enumerate() {
+                let stamp_ns = img.header.stamp.as_nanos();
+                let Replayed { chain, next_odometry, next_imu, .. } = &mut *c;
+                feed_imu(&rec.imu, next_imu, stamp_ns, &mut |i| {
+                    let _ = chain.set_gyro(i);
+                });
+                while external
+                    && *next_odometry < rec.odometry.len()
+                    && rec.odometry[*next_odometry].header.stamp.as_nanos() <= stamp_ns
+                {
+                    // A state the live estimator refused is refused here too (and says so in
+                    // the solution's reason when no state is left near the frame).
+                    let _ = chain.set_odometry(&rec.odometry[*next_odometry]);
+                    *next_odometry += 1;
+                }
+                let motion = chain.centroider().motion_at(img.header.stamp).map(|(m, _)| m);
+                let i = fi * na + ai;
+                if fi > 0 && motion != expected[i] {
+                    again += 1;
+                }
+                let result = match early[fi].take() {
+                    Some(r) if motion == expected[i] => r,
+                    _ => centroid(chain.centroider(), img, motion),
+                };
+                let solution = match &result {
+                    Ok((stars, _)) => {
+                        let t0 = Instant::now();
+                        let sol = chain.solve(stars)?;
+                        Some((sol, t0.elapsed().as_secs_f64() * 1e3))
+                    }
+                    Err(_) => None,
+                };
+                outputs.push(ChainOutput { result, solution });
+            }
+            // Most of the block's motions expected wrong (whether centroided ahead or not): the
+            // next block in order only, until they come right again.
+            c.ahead = again * 2 <= frames.len().saturating_sub(1);
+            Ok(outputs)
+        },
+        &|_| false,
+    );
+    per_chain.into_iter().map(|r| r.ok_or_else(|| anyhow::anyhow!("a chain's thread panicked"))?).collect()
 }
 
 /// The second pass of [`run`]: `rec`'s frames with their full truth, in stamp order, to `take`,
@@ -549,6 +622,21 @@ pub fn write_simulated_bag(
     start: &sextant_core::attitude::Attitude,
     rate_sensor_rad_s: [f64; 3],
 ) -> Result<()> {
+    write_simulated_bag_with_gyro(path, frames, cfg, catalog, start, rate_sensor_rad_s, false)
+}
+
+/// [`write_simulated_bag`], and with `gyro` a perfect gyro's sample
+/// ([`crate::chain::perfect_gyro`], sensor frame) on `/imu` at every frame's stamp, as the GNC
+/// loop publishes it.
+pub fn write_simulated_bag_with_gyro(
+    path: &Path,
+    frames: u32,
+    cfg: crate::sky_simulator::SkySimulatorConfig,
+    catalog: Catalog,
+    start: &sextant_core::attitude::Attitude,
+    rate_sensor_rad_s: [f64; 3],
+    gyro: bool,
+) -> Result<()> {
     use sextant_bag::{BagWriter, Qos, WriterOptions};
     use sextant_core::measure::identify::propagate;
     use sextant_msgs::builtin_interfaces::Time;
@@ -563,6 +651,9 @@ pub fn write_simulated_bag(
         let f = sim.render(stamp, &att, rate_sensor_rad_s)?;
         let ns = (t_s * 1e9).round() as u64;
         w.write("/star_tracker/truth", qos, ns, &f.truth)?;
+        if gyro {
+            w.write("/imu", qos, ns, &crate::chain::perfect_gyro(stamp, rate_sensor_rad_s))?;
+        }
         if k == 0 {
             w.write("/star_tracker/camera_info", qos, ns, &f.camera_info)?;
         }
