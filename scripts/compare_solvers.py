@@ -112,7 +112,13 @@ def main():
     print(f"{a.frames} frames, Hipparcos sky, default camera and noise, lists: {a.lists}, "
           f"{a.false_stars} false stars per list")
     print(f"tetra3rs database built in {t3_build:.1f} s ({db.num_patterns} patterns, {db.num_stars} stars)")
-    print(f"{'solver':10} {'solved':>8} {'wrong':>6} {'median ms':>10} {'p95 ms':>8}")
+    print_table(res)
+
+
+def print_table(res, note=""):
+    """One line per solver of `res` ({name: [(solved, ms, wrong), ...]}): solved %, wrong, the
+    median and p95 time of the solved lists."""
+    print(f"{'solver':10} {'solved':>8} {'wrong':>6} {'median ms':>10} {'p95 ms':>8}{note}")
     for name, rows in res.items():
         n = len(rows)
         solved = sum(1 for r in rows if r[0])
@@ -121,7 +127,6 @@ def main():
         med = np.median(times) if len(times) else float("nan")
         p95 = np.percentile(times, 95) if len(times) else float("nan")
         print(f"{name:12} {100 * solved / n:7.1f}% {wrong:>6} {med:>10.3f} {p95:>8.3f}")
-
 
 if __name__ == "__main__":
     main()
