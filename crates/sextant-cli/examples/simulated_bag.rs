@@ -28,6 +28,7 @@ fn main() -> Result<()> {
         catalog,
         &start,
         rate,
+        false,
     )?;
     println!("wrote {out}: {frames} frames");
     Ok(())

@@ -675,6 +675,7 @@ fn eval_memory_does_not_grow_with_the_bag() {
             catalog.clone(),
             &start,
             [0.5f64.to_radians(), 0.0, 0.0],
+            false,
         )
         .expect("bag");
         let out = dir.path().join(format!("e{frames}"));

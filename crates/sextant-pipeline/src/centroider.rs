@@ -218,9 +218,7 @@ impl Centroider {
     /// Detect and centroid `img`. Errors (wrong encoding, size mismatch with the camera, ...) say
     /// what is wrong; a frame with no stars gives an empty list.
     pub fn process(&self, img: &Image) -> Result<StarObservations> {
-        let t0 = Instant::now();
-        let frame = frame_from_image(img)?;
-        self.measure(&frame, &img.header, t0)
+        self.process_moving(img, self.motion_at(img.header.stamp).map(|(m, _)| m))
     }
 
     /// [`Centroider::process`] with the motion the detector is given chosen by the caller

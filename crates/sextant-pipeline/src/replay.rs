@@ -270,11 +270,9 @@ struct Replayed {
 /// A frame centroided (star list, ms), or why the centroider refused it.
 type Centroided = Result<(StarObservations, f64)>;
 
-/// What one chain made of one frame of a block.
-struct ChainOutput {
-    result: Centroided,
-    solution: Option<(AttitudeSolution, f64)>,
-}
+/// What one chain made of one frame of a block: its star list (ms) and solution (ms), or why the
+/// centroider refused the frame.
+type ChainOutput = Result<(StarObservations, f64, AttitudeSolution, f64)>;
 
 /// Hand `to` the gyro samples of `imu` from `*next` on stamped at or before `stamp_ns`. A
 /// sample the live node would refuse is refused here too (a log line there, nothing here).
@@ -354,6 +352,7 @@ pub fn run(
     let block = threads * FRAMES_IN_FLIGHT_PER_THREAD;
     let (frames_tx, frames_rx) = mpsc::sync_channel::<(Image, Option<SkyTruth>)>(block);
     let mut out = Replay::default();
+    let ecfg = EvaluatorConfig::default();
     std::thread::scope(|s| -> Result<Replay> {
         let reader = s.spawn(move || stream_frames(rec, &mut |f| frames_tx.send(f).is_ok()));
         let result = (|| -> Result<()> {
@@ -372,12 +371,11 @@ pub fn run(
                 let mut outputs: Vec<_> = outputs.into_iter().map(Vec::into_iter).collect();
                 for (image, truth) in frames {
                     let fi = out.frames;
-                    let ecfg = EvaluatorConfig::default();
                     let mut results = Vec::with_capacity(algorithms.len());
                     for (ai, per_chain) in outputs.iter_mut().enumerate() {
                         let o = per_chain.next().ok_or_else(|| anyhow::anyhow!("a chain lost frame {fi}"))?;
-                        match (o.result, o.solution) {
-                            (Ok((stars, centroid_ms)), Some((solution, solve_ms))) => results.push(Some(FrameResult {
+                        match o {
+                            Ok((stars, centroid_ms, solution, solve_ms)) => results.push(Some(FrameResult {
                                 centroid: truth.as_ref().map(|t| centroid_error(t, &stars, &ecfg)),
                                 attitude: truth.as_ref().and_then(|t| attitude_error(t, &stars, &solution).ok()),
                                 stars,
@@ -385,8 +383,7 @@ pub fn run(
                                 solve_ms,
                                 solution,
                             })),
-                            (r, _) => {
-                                let e = r.err().unwrap_or_else(|| anyhow::anyhow!("not solved"));
+                            Err(e) => {
                                 out.refused += 1;
                                 if out.first_refusals.len() < REFUSALS_KEPT {
                                     out.first_refusals.push((fi, algorithms[ai], format!("{e:#}")));
@@ -422,47 +419,49 @@ fn run_block(
     external: bool,
     threads: usize,
 ) -> Result<Vec<Vec<ChainOutput>>> {
-    let na = chains.len();
-    // The motion each chain's centroider is expected to be given for each frame: a copy of its
-    // state at the block's start, given the block's gyro samples up to the frame.
-    let mut expected: Vec<Option<Motion>> = vec![None; frames.len() * na];
-    let mut ahead = vec![false; frames.len() * na];
-    for (ai, c) in chains.iter().enumerate() {
+    let nf = frames.len();
+    // Per chain: a copy of its centroider at the block's start, given the block's gyro samples
+    // up to each frame, and the motion it then expects for that frame (item `ai * nf + fi`).
+    // The copy centroids ahead: the motion is given, so the samples it took change nothing else.
+    let mut copies = Vec::with_capacity(chains.len());
+    let mut ahead = Vec::with_capacity(chains.len());
+    let mut expected: Vec<Option<Motion>> = Vec::with_capacity(chains.len() * nf);
+    for c in chains {
         let c = lock(c)?;
         let mut copy = c.chain.centroider().clone();
         let mut next = c.next_imu;
-        for (fi, (img, _)) in frames.iter().enumerate() {
+        for (img, _) in frames {
             let stamp = img.header.stamp;
             feed_imu(&rec.imu, &mut next, stamp.as_nanos(), &mut |i| {
                 let _ = copy.set_gyro(i);
             });
-            expected[fi * na + ai] = copy.motion_at(stamp).map(|(m, _)| m);
-            // A block's first frame is always expected right.
-            ahead[fi * na + ai] = fi == 0 || c.ahead;
+            expected.push(copy.motion_at(stamp).map(|(m, _)| m));
         }
+        copies.push(copy);
+        ahead.push(c.ahead);
     }
-    let snapshot: Vec<Centroider> =
-        chains.iter().map(|c| lock(c).map(|c| c.chain.centroider().clone())).collect::<Result<_>>()?;
+    // A block's first frame is always expected right, so it is centroided ahead by every chain.
     let early = map_items(
-        frames.len() * na,
+        chains.len() * nf,
         threads,
-        &|i| ahead[i].then(|| centroid(&snapshot[i % na], &frames[i / na].0, expected[i])),
+        &|i| {
+            let (ai, fi) = (i / nf, i % nf);
+            (fi == 0 || ahead[ai]).then(|| centroid(&copies[ai], &frames[fi].0, expected[i]))
+        },
         &|_| false,
     );
-    let mut early: Vec<Option<Centroided>> = early.into_iter().map(Option::flatten).collect();
-    let mut taken: Vec<Vec<Option<Centroided>>> = (0..na).map(|_| Vec::new()).collect();
-    for (i, e) in early.iter_mut().enumerate() {
-        taken[i % na].push(e.take());
-    }
-    let taken: Vec<std::sync::Mutex<Vec<Option<Centroided>>>> = taken.into_iter().map(std::sync::Mutex::new).collect();
+    let mut early = early.into_iter().map(Option::flatten);
+    let early: Vec<std::sync::Mutex<Vec<Option<Centroided>>>> =
+        chains.iter().map(|_| std::sync::Mutex::new(early.by_ref().take(nf).collect())).collect();
     // Every chain through the block in stamp order, the chains in parallel.
     let per_chain = map_items(
-        na,
+        chains.len(),
         threads,
         &|ai| -> Result<Vec<ChainOutput>> {
             let mut c = lock(&chains[ai])?;
-            let mut early = std::mem::take(&mut *lock(&taken[ai])?);
-            let mut outputs = Vec::with_capacity(frames.len());
+            let mut early = std::mem::take(&mut *lock(&early[ai])?);
+            let expected = &expected[ai * nf..(ai + 1) * nf];
+            let mut outputs = Vec::with_capacity(nf);
             let mut again = 0usize;
             for (fi, (img, _)) in frames.iter().enumerate() {
                 let stamp_ns = img.header.stamp.as_nanos();
@@ -480,27 +479,25 @@ fn run_block(
                     *next_odometry += 1;
                 }
                 let motion = chain.centroider().motion_at(img.header.stamp).map(|(m, _)| m);
-                let i = fi * na + ai;
-                if fi > 0 && motion != expected[i] {
+                if fi > 0 && motion != expected[fi] {
                     again += 1;
                 }
-                let result = match early[fi].take() {
-                    Some(r) if motion == expected[i] => r,
+                let centroided = match early[fi].take() {
+                    Some(r) if motion == expected[fi] => r,
                     _ => centroid(chain.centroider(), img, motion),
                 };
-                let solution = match &result {
-                    Ok((stars, _)) => {
+                outputs.push(match centroided {
+                    Ok((stars, centroid_ms)) => {
                         let t0 = Instant::now();
-                        let sol = chain.solve(stars)?;
-                        Some((sol, t0.elapsed().as_secs_f64() * 1e3))
+                        let solution = chain.solve(&stars)?;
+                        Ok((stars, centroid_ms, solution, t0.elapsed().as_secs_f64() * 1e3))
                     }
-                    Err(_) => None,
-                };
-                outputs.push(ChainOutput { result, solution });
+                    Err(e) => Err(e),
+                });
             }
             // Most of the block's motions expected wrong (whether centroided ahead or not): the
             // next block in order only, until they come right again.
-            c.ahead = again * 2 <= frames.len().saturating_sub(1);
+            c.ahead = again * 2 <= nf.saturating_sub(1);
             Ok(outputs)
         },
         &|_| false,
@@ -612,23 +609,11 @@ impl Recording {
 
 /// Write a bag of `frames` frames the sky simulator renders (`cfg`, `catalog`) for a slew from
 /// `start` at `rate_sensor_rad_s`, 10 Hz: `/star_tracker/image`, `/star_tracker/camera_info`
-/// and `/star_tracker/truth` as the graph records them. What `sextant eval` reads; the examples
-/// and the streaming tests make their bags with it.
-pub fn write_simulated_bag(
-    path: &Path,
-    frames: u32,
-    cfg: crate::sky_simulator::SkySimulatorConfig,
-    catalog: Catalog,
-    start: &sextant_core::attitude::Attitude,
-    rate_sensor_rad_s: [f64; 3],
-) -> Result<()> {
-    write_simulated_bag_with_gyro(path, frames, cfg, catalog, start, rate_sensor_rad_s, false)
-}
-
-/// [`write_simulated_bag`], and with `gyro` a perfect gyro's sample
+/// and `/star_tracker/truth` as the graph records them, and with `gyro` a perfect gyro's sample
 /// ([`crate::chain::perfect_gyro`], sensor frame) on `/imu` at every frame's stamp, as the GNC
-/// loop publishes it.
-pub fn write_simulated_bag_with_gyro(
+/// loop publishes it. What `sextant eval` reads; the examples and the streaming tests make their
+/// bags with it.
+pub fn write_simulated_bag(
     path: &Path,
     frames: u32,
     cfg: crate::sky_simulator::SkySimulatorConfig,

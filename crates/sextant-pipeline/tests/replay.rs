@@ -36,16 +36,8 @@ fn the_replay_answers_as_the_chain_frame_by_frame_on_any_thread_count() {
     let dir = tempfile::tempdir().expect("tempdir");
     for gyro in [false, true] {
         let bag = dir.path().join(format!("slew-{gyro}.mcap"));
-        replay::write_simulated_bag_with_gyro(
-            &bag,
-            30,
-            SkySimulatorConfig::default(),
-            catalog.clone(),
-            &start,
-            rate,
-            gyro,
-        )
-        .expect("bag");
+        replay::write_simulated_bag(&bag, 30, SkySimulatorConfig::default(), catalog.clone(), &start, rate, gyro)
+            .expect("bag");
         let rec = Recording::load(&bag, None, &|| {}).expect("load");
         assert_eq!((rec.frames.len(), rec.imu.len()), (30, if gyro { 30 } else { 0 }));
         let (instrument, _) = rec.instrument().expect("instrument");
