@@ -2,13 +2,14 @@
 """Sextant's lost-in-space solver beside tetra3rs', both warm in one Python process.
 
     pip install tetra3rs numpy target/wheels/sextant-*.whl   # the wheel the test command builds
-    python3 scripts/compare_solvers_inprocess.py --frames 1000 [--false-stars 3]
+    python3 scripts/compare_solvers_inprocess.py --frames 1000 [--false-stars 3] [--lists truth]
 
 `scripts/compare_solvers.py` times Sextant by `sextant solve --stars`, one call in a fresh process
 per list (cold caches), and tetra3rs by calls in one process; here both are called in turn in one
 process on the same lists. Each seeded attitude (the same generator and seeds as
 compare_solvers.py) is rendered by `sextant.render` (Hipparcos, default camera and noise) and
-detected by `sextant.detect` with that camera; the clean detections (flags 0), optionally with
+detected by `sextant.detect` with that camera; the clean detections (flags 0) — or, with
+`--lists truth`, its stars to V 6 at their true pixels plus 0.05 px of noise — optionally with
 `--false-stars K` bright false stars at random pixels, go to `sextant.Solver.solve` (the
 attitude estimator node's lost in space; its detection dict) and to tetra3rs'
 `solve_from_centroids` (database `generate_from_gaia(max_fov_deg=20.5, min_fov_deg=19.5)`, the
@@ -52,6 +53,22 @@ def with_false_stars(d, k, rng, model):
     return out
 
 
+def truth_list(truth, rng, model):
+    """The issue's star lists: the truth's stars to V 6 at their true pixels plus 0.05 px of
+    Gaussian noise (per axis), flux 10^(-0.4 V), directions by the pinhole `model`, covariance
+    (0.05 px)² per axis: what compare_solvers.py's `--lists truth` writes to its stars.csv."""
+    keep = truth["magnitude"] <= 6.0
+    n = int(np.sum(keep))
+    xs = truth["x_px"][keep] + rng.normal(0, 0.05, n)
+    ys = truth["y_px"][keep] + rng.normal(0, 0.05, n)
+    f_px, cx, cy = model
+    dirs = np.stack([xs - cx, ys - cy, np.full(n, f_px)], axis=1)
+    dirs /= np.linalg.norm(dirs, axis=1)[:, None]
+    return {"x_px": xs, "y_px": ys, "flux_dn": 10 ** (-0.4 * truth["magnitude"][keep]),
+            "direction_sensor": dirs, "flags": np.zeros(n, dtype=np.uint32),
+            "covariance_px2": np.repeat((0.05 ** 2 * np.eye(2))[None], n, axis=0)}
+
+
 def clean(d):
     keep = d["flags"] == 0
     return {k: (v[keep] if isinstance(v, np.ndarray) and v.shape[:1] == keep.shape else v) for k, v in d.items()}
@@ -61,6 +78,9 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--frames", type=int, default=100)
     ap.add_argument("--false-stars", type=int, default=0)
+    ap.add_argument("--lists", choices=["detections", "truth"], default="detections",
+                    help="detections: sextant.detect's clean detections of each frame; truth: its "
+                         "stars to V 6 at their true pixels plus 0.05 px of Gaussian noise")
     a = ap.parse_args()
     rng = np.random.default_rng(7)
     db = tetra3rs.SolverDatabase.generate_from_gaia(max_fov_deg=20.5, min_fov_deg=19.5)
@@ -83,7 +103,8 @@ def main():
             B = np.stack([np.ones_like(ys), t["direction_sensor"][:, 1] / dz], axis=1)
             (cy, _), *_ = np.linalg.lstsq(B, ys, rcond=None)
             model = (float(f_px), float(cx), float(cy))
-        d = with_false_stars(clean(sextant.detect(img, model_toml=truth["model_toml"])), a.false_stars, rng, model)
+        base = truth_list(truth, rng, model) if a.lists == "truth" else clean(sextant.detect(img, model_toml=truth["model_toml"]))
+        d = with_false_stars(base, a.false_stars, rng, model)
         t0 = time.perf_counter()
         s = solver.solve(d)
         dt = (time.perf_counter() - t0) * 1e3
@@ -98,7 +119,8 @@ def main():
         res["tetra3rs"].append((bool(ok), dt, good and not ok))
         if ok:
             t3_own.append(r.solve_time_ms)
-    print(f"{a.frames} frames, Hipparcos sky, default camera and noise, sextant.detect's clean detections, "
+    lists = "the truth's stars to V 6 + 0.05 px" if a.lists == "truth" else "sextant.detect's clean detections"
+    print(f"{a.frames} frames, Hipparcos sky, default camera and noise, {lists}, "
           f"{a.false_stars} false stars per list; both solvers warm in one process")
     print(f"camera from the truth: f {model[0]:.2f} px, principal point ({model[1]:.2f}, {model[2]:.2f})")
     print_table(res, "  (wall time of each call)")

@@ -13,6 +13,31 @@ use sextant_msgs::RosMessage;
 use std::future::Future;
 use std::sync::OnceLock;
 
+/// Keep the memory of freed frame-sized buffers in the process (glibc's allocator): a node
+/// allocates and frees a few frame-sized buffers per frame (the DDS sample, the decoded image,
+/// the frame, the detector's label map; 2 MiB each at 1024²), and by default glibc hands each
+/// one back to the kernel on free (above its mmap threshold, or by trimming the heap's top), so
+/// the next frame's buffers are fresh pages, every 4 KiB page a fault: measured in the live
+/// centroider at 10 Hz, page faults were 28 % of its CPU. Buffers up to 32 MiB (glibc's largest
+/// mmap threshold: a 4096² 16-bit frame) now come from the heap and the heap keeps up to
+/// 512 MiB of free memory at its top. Other allocators and platforms: nothing to do.
+#[allow(unsafe_code)]
+pub fn keep_frame_buffers() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    {
+        use std::sync::Once;
+        static ONCE: Once = Once::new();
+        ONCE.call_once(|| {
+            // SAFETY: mallopt only changes allocator parameters; called once, before the node's
+            // threads start allocating frames.
+            unsafe {
+                libc::mallopt(libc::M_MMAP_THRESHOLD, 32 << 20);
+                libc::mallopt(libc::M_TRIM_THRESHOLD, 512 << 20);
+            }
+        });
+    }
+}
+
 /// Start logging: `RUST_LOG` if set, else `--log-level` (default `info`) for Sextant with the
 /// DDS stack's per-datagram chatter held back (`rustdds=error`, `ros2_client=warn`), and
 /// `rustdds::discovery::discovery_db` off: ros2-client's spinner subscribes `/clock` as
@@ -258,6 +283,7 @@ impl RosNode {
         domain_id: u16,
         dds: &DdsConfig,
     ) -> Result<RosNode> {
+        keep_frame_buffers();
         if std::env::var_os("ROS_DISTRO").is_none() {
             // ros2-client checks it against the distribution it was built for and warns otherwise.
             std::env::set_var("ROS_DISTRO", "jazzy");

@@ -219,7 +219,7 @@ fn centroid(window: PyReadonlyArray2<'_, f64>, algorithm: &str, model_toml: Opti
 }
 
 /// Lost-in-space identification and attitude over one catalog, with its pattern database built
-/// once (~0.1 s for the default camera).
+/// once (~0.25 s for the default camera).
 #[pyclass(module = "sextant")]
 struct Solver {
     /// The attitude estimator node's logic, lost in space (no tracking gap): the chain's
@@ -260,8 +260,8 @@ impl Solver {
             }
         }
         let dirs: PyReadonlyArray2<'py, f64> = get("direction_sensor")?.extract()?;
-        let flags: Vec<u32> = get("flags")?.extract()?;
-        let flux: Vec<f64> = get("flux_dn")?.extract()?;
+        let flags: Vec<u32> = vec_from(&get("flags")?)?;
+        let flux: Vec<f64> = vec_from(&get("flux_dn")?)?;
         let cov: numpy::PyReadonlyArray3<'py, f64> = get("covariance_px2")?.extract()?;
         let (dirs, cov) = (dirs.as_array(), cov.as_array());
         if dirs.shape()[0] != flags.len() || flux.len() != flags.len() || cov.shape()[0] != flags.len() {
@@ -307,6 +307,18 @@ impl Solver {
         out.set_item("residuals_arcsec", PyArray1::from_vec(py, sol.residuals_arcsec))?;
         out.set_item("false_probability", sol.false_probability)?;
         Ok(out)
+    }
+}
+
+/// A 1-D array of `T` (numpy's own dtype: read without a Python object per element) or any
+/// sequence of numbers, as a `Vec`.
+fn vec_from<'py, T>(obj: &Bound<'py, PyAny>) -> PyResult<Vec<T>>
+where
+    T: numpy::Element + Copy + for<'a> FromPyObject<'a>,
+{
+    match obj.extract::<numpy::PyReadonlyArray1<'py, T>>() {
+        Ok(a) => Ok(a.as_array().iter().copied().collect()),
+        Err(_) => obj.extract(),
     }
 }
 

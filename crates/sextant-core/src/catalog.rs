@@ -64,14 +64,69 @@ pub struct Catalog {
     dec_rad: Vec<f64>,
     /// `stars[by_dec[k]]` is the star of `directions[k]`.
     by_dec: Vec<u32>,
-    /// The second level of the cone search: declination bands [`BAND_RAD`] wide, each the
-    /// `(right ascension in [0, 2π), k)` of its stars sorted by right ascension.
-    bands: Vec<Vec<(f64, u32)>>,
+    /// The second level of the cone search, one per magnitude tier ([`TIER_V_MAG`], brightest
+    /// first, the last holding every star): a cone to `max_v_mag` looks only at the first tier
+    /// that holds every star that bright, so a verification to V 6.5 over a catalog to V 12 does
+    /// not test the faint ones.
+    tiers: Vec<ConeTier>,
+    catalog_epoch_jyear: f64,
+    epoch_jyear: f64,
+}
+
+/// One magnitude tier of the cone search's second level: the stars to `max_v_mag`.
+#[derive(Clone, Debug)]
+struct ConeTier {
+    /// Every star of the tier is at most this bright (V; `+inf` for the last tier).
+    max_v_mag: f64,
+    /// Declination bands [`BAND_RAD`] wide, each its stars sorted by right ascension.
+    bands: Vec<Vec<TierEntry>>,
     /// Per band, where each of [`RA_CELLS`] equal right-ascension cells starts in it (one more
     /// entry: the band's length), so a window's first star is found without a binary search.
     band_cells: Vec<[u32; RA_CELLS + 1]>,
-    catalog_epoch_jyear: f64,
-    epoch_jyear: f64,
+}
+
+/// A star of a [`ConeTier`]'s band: its direction kept beside its right ascension, so a cone's
+/// tests read the band's memory in order.
+#[derive(Clone, Copy, Debug)]
+struct TierEntry {
+    /// Right ascension in `[0, 2π)`, rad.
+    ra_rad: f64,
+    /// `directions[k]`.
+    direction: Vector3<f64>,
+    /// Index of the declination order.
+    k: u32,
+    /// `by_dec[k]`: the star's index in `stars`.
+    star: u32,
+}
+
+/// The magnitude tiers of the cone search (V): a tier per limit that leaves stars out, then one
+/// of every star. The limits star trackers verify and render to (docs/identification.md).
+const TIER_V_MAG: [f64; 8] = [4.0, 5.0, 6.0, 6.5, 7.0, 7.5, 8.0, 9.0];
+
+impl ConeTier {
+    /// The tier of the stars of `bands` (every star's) not fainter than `max_v_mag`, with
+    /// `v_mag_of_k` the magnitude of star `k` of the declination order.
+    fn new(all: &[Vec<TierEntry>], max_v_mag: f64, v_mag_of_k: &impl Fn(u32) -> f64) -> ConeTier {
+        let bands: Vec<Vec<TierEntry>> =
+            all.iter().map(|b| b.iter().copied().filter(|e| v_mag_of_k(e.k) <= max_v_mag).collect()).collect();
+        let band_cells = bands
+            .iter()
+            .map(|b| {
+                let mut cells = [0u32; RA_CELLS + 1];
+                for (j, c) in cells.iter_mut().enumerate() {
+                    let ra = j as f64 * std::f64::consts::TAU / RA_CELLS as f64;
+                    *c = b.partition_point(|e| e.ra_rad < ra) as u32;
+                }
+                cells[RA_CELLS] = b.len() as u32;
+                cells
+            })
+            .collect();
+        ConeTier { max_v_mag, bands, band_cells }
+    }
+
+    fn len(&self) -> usize {
+        self.bands.iter().map(Vec::len).sum()
+    }
 }
 
 /// A star found by [`Catalog::cone`].
@@ -141,28 +196,26 @@ impl Catalog {
         let mut order: Vec<(f64, u32, Vector3<f64>)> =
             directions.into_iter().map(|(i, d)| (d.z.clamp(-1.0, 1.0).asin(), i, d)).collect();
         order.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-        let mut bands: Vec<Vec<(f64, u32)>> = vec![Vec::new(); band_count()];
-        for (k, (dec, _, d)) in order.iter().enumerate() {
-            bands[band_of(*dec)].push((d.y.atan2(d.x).rem_euclid(std::f64::consts::TAU), k as u32));
+        let mut bands: Vec<Vec<TierEntry>> = vec![Vec::new(); band_count()];
+        for (k, (dec, star, d)) in order.iter().enumerate() {
+            let ra_rad = d.y.atan2(d.x).rem_euclid(std::f64::consts::TAU);
+            bands[band_of(*dec)].push(TierEntry { ra_rad, direction: *d, k: k as u32, star: *star });
         }
         for b in &mut bands {
-            b.sort_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)));
+            b.sort_by(|x, y| x.ra_rad.total_cmp(&y.ra_rad).then(x.k.cmp(&y.k)));
         }
-        let band_cells = bands
-            .iter()
-            .map(|b| {
-                let mut cells = [0u32; RA_CELLS + 1];
-                for (j, c) in cells.iter_mut().enumerate() {
-                    let ra = j as f64 * std::f64::consts::TAU / RA_CELLS as f64;
-                    *c = b.partition_point(|e| e.0 < ra) as u32;
-                }
-                cells[RA_CELLS] = b.len() as u32;
-                cells
-            })
-            .collect();
+        let v_mag_of_k = |k: u32| stars[order[k as usize].1 as usize].v_mag;
+        let mut tiers: Vec<ConeTier> = Vec::new();
+        for limit in TIER_V_MAG {
+            let tier = ConeTier::new(&bands, limit, &v_mag_of_k);
+            // A tier that holds as many stars as the one before it adds nothing.
+            if tiers.last().is_none_or(|t| t.len() < tier.len()) && tier.len() < order.len() {
+                tiers.push(tier);
+            }
+        }
+        tiers.push(ConeTier::new(&bands, f64::INFINITY, &v_mag_of_k));
         Catalog {
-            bands,
-            band_cells,
+            tiers,
             dec_rad: order.iter().map(|o| o.0).collect(),
             by_dec: order.iter().map(|o| o.1).collect(),
             directions: order.iter().map(|o| o.2).collect(),
@@ -249,55 +302,80 @@ impl Catalog {
     /// Every star within `radius_rad` of `center_icrf` (a unit vector) and not fainter than
     /// `max_v_mag`, appended to `out` (cleared first) in order of declination.
     ///
-    /// A declination band `[dec − r, dec + r]` is cut by binary search, then each star in it is
-    /// tested by one dot product; near a pole the band is the polar cap.
-    ///
-    /// Where the cone leaves both poles out, only the stars of each band within the cone's
-    /// right-ascension half-width `asin(sin r / cos dec)` (plus a margin) are tested, in
-    /// declination order again: the same stars, in the same order, as the whole band's scan
+    /// The stars of the first magnitude tier that holds every star to `max_v_mag` are looked at
+    /// by declination band of [`BAND_RAD`]. Where the cone leaves both poles out, only the stars
+    /// of each band within the cone's right-ascension half-width at that band (where the cap is
+    /// widest within the band, plus a margin) are tested, by one dot product each; near a pole,
+    /// or for a wide cone, every star of the bands the cone's declinations cross. The result is
+    /// the same stars, in the same order, as the scan of every star in the declination band
     /// ([`Self::cone_scan`]; `cone_search_matches_brute_force` and `banded_cone_equals_the_scan`
-    /// check it), at a fraction of the tests for a star tracker's field.
+    /// check it), at a fraction of the tests and of the memory read.
     pub fn cone<'a>(&'a self, center_icrf: &Vector3<f64>, radius_rad: f64, max_v_mag: f64, out: &mut Vec<ConeHit<'a>>) {
         out.clear();
         let Some((dec_c, lo, hi, cos_r)) = self.cone_band(center_icrf, radius_rad) else { return };
-        // A cone near a pole, or wide, is scanned whole (its right-ascension extent is large).
+        let tau = std::f64::consts::TAU;
+        let half_pi = std::f64::consts::FRAC_PI_2;
+        // The cap's widest right-ascension half-width (at declination `asin(sin δc / cos r)`).
         let half_width = (radius_rad.sin() / dec_c.cos()).asin() + RA_MARGIN_RAD;
-        let banded = dec_c.abs() + radius_rad + BAND_RAD < std::f64::consts::FRAC_PI_2
+        let banded = dec_c.abs() + radius_rad + BAND_RAD < half_pi
             && radius_rad < BANDED_MAX_RADIUS_RAD
             && half_width.is_finite();
-        if !banded {
-            return self.scan_into(lo..hi, center_icrf, cos_r, max_v_mag, out);
-        }
-        let ra_c = center_icrf.y.atan2(center_icrf.x).rem_euclid(std::f64::consts::TAU);
-        let tau = std::f64::consts::TAU;
-        let (from, to) = (ra_c - half_width, ra_c + half_width);
-        let mut ks: Vec<u32> = Vec::new();
-        // Bands in declination order hold ascending runs of k: each band's candidates are
-        // sorted on their own (a window wrapping through RA 0 takes two runs of one band).
+        let ra_c = center_icrf.y.atan2(center_icrf.x).rem_euclid(tau);
+        let (sin_c, cos_c) = dec_c.sin_cos();
+        let dec_widest = (sin_c / cos_r).clamp(-1.0, 1.0).asin();
+        // The first tier holding every star to `max_v_mag` (the last holds them all); its
+        // stars fainter than that are left out by magnitude after the direction test.
+        let tier = self.tiers.iter().find(|t| t.max_v_mag >= max_v_mag).unwrap_or(&self.tiers[self.tiers.len() - 1]);
+        let check_mag = tier.max_v_mag > max_v_mag;
+        // The k, star and direction of every star in the cone (read from the tier, whose memory
+        // the scan has just walked): bands in declination order hold ascending runs of k, each
+        // band's sorted on its own (a window wrapping through RA 0 takes two runs).
+        let mut ks: Vec<(u32, u32, Vector3<f64>)> = Vec::new();
         for b in band_of(dec_c - radius_rad)..=band_of(dec_c + radius_rad) {
-            let (band, cells) = (&self.bands[b], &self.band_cells[b]);
+            let (band, cells) = (&tier.bands[b], &tier.band_cells[b]);
             let start = ks.len();
             let mut take = |a: f64, z: f64| {
                 let cell = ((a / tau * RA_CELLS as f64) as usize).min(RA_CELLS);
                 let mut i = cells[cell] as usize;
-                while i < band.len() && band[i].0 < a {
+                while i < band.len() && band[i].ra_rad < a {
                     i += 1;
                 }
-                ks.extend(band[i..].iter().take_while(|e| e.0 <= z).map(|e| e.1));
+                ks.extend(
+                    band[i..]
+                        .iter()
+                        .take_while(|e| e.ra_rad <= z)
+                        .filter(|e| e.direction.dot(center_icrf) >= cos_r)
+                        .map(|e| (e.k, e.star, e.direction)),
+                );
             };
-            take(from.max(0.0), to.min(tau));
-            if from < 0.0 {
-                take(from + tau, tau);
+            if banded {
+                // This band's half-width: the cap's at the band's declination (within the cone)
+                // nearest its widest, where cos Δα = (cos r − sin δ sin δc) / (cos δ cos δc).
+                let band_lo = b as f64 * BAND_RAD - half_pi;
+                let (d1, d2) = (band_lo.max(dec_c - radius_rad), (band_lo + BAND_RAD).min(dec_c + radius_rad));
+                let d = dec_widest.max(d1).min(d2);
+                let c = (cos_r - d.sin() * sin_c) / (d.cos() * cos_c);
+                let w = if c >= 1.0 { 0.0 } else { c.max(-1.0).acos() };
+                let w = if w.is_finite() { (w + RA_MARGIN_RAD).min(half_width) } else { half_width };
+                let (from, to) = (ra_c - w, ra_c + w);
+                take(from.max(0.0), to.min(tau));
+                if from < 0.0 {
+                    take(from + tau, tau);
+                }
+                if to > tau {
+                    take(0.0, to - tau);
+                }
+            } else {
+                take(0.0, tau);
             }
-            if to > tau {
-                take(0.0, to - tau);
-            }
-            let run = &mut ks[start..];
-            run.sort_unstable();
+            ks[start..].sort_unstable_by_key(|e| e.0);
         }
-        ks.dedup();
-        for k in ks.into_iter().map(|k| k as usize).filter(|k| (lo..hi).contains(k)) {
-            self.test_into(k, center_icrf, cos_r, max_v_mag, out);
+        ks.dedup_by_key(|e| e.0);
+        for (_, star, direction_icrf) in ks.into_iter().filter(|e| (lo..hi).contains(&(e.0 as usize))) {
+            let star = &self.stars[star as usize];
+            if !check_mag || star.v_mag <= max_v_mag {
+                out.push(ConeHit { star, direction_icrf });
+            }
         }
     }
 
@@ -523,7 +601,8 @@ mod tests {
     }
 
     /// The banded search gives the whole band's scan: the same stars in the same order, for
-    /// cones anywhere (across RA 0, near the poles, wide) on the default synthetic sky.
+    /// cones anywhere (across RA 0, near the poles, wide) and magnitude limits in every tier on
+    /// the default synthetic sky.
     #[test]
     fn banded_cone_equals_the_scan() {
         let cat = default_synthetic_catalog().unwrap();
@@ -535,8 +614,10 @@ mod tests {
             let ra = if k % 7 == 0 { rng.random::<f64>() * 0.02 - 0.01 } else { rng.random::<f64>() * 6.3 };
             let c = Vector3::new((1.0 - z * z).sqrt() * ra.cos(), (1.0 - z * z).sqrt() * ra.sin(), z);
             let r = [0.0, 0.01, 0.12, 0.25, 0.5, 0.9][k % 6];
-            cat.cone(&c, r, 7.0, &mut a);
-            cat.cone_scan(&c, r, 7.0, &mut b);
+            // Magnitude limits on, between and past the tiers' (TIER_V_MAG).
+            let m = [3.5, 4.0, 5.2, 6.5, 6.9, 7.5, 20.0][(k / 3) % 7];
+            cat.cone(&c, r, m, &mut a);
+            cat.cone_scan(&c, r, m, &mut b);
             // (By id and direction: the synthetic stars' B-V is NaN, which equals nothing.)
             let ids = |h: &[ConeHit]| h.iter().map(|x| (x.star.hip, x.direction_icrf)).collect::<Vec<_>>();
             assert_eq!(ids(&a), ids(&b), "centre {c:?}, radius {r}");

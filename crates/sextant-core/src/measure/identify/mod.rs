@@ -77,11 +77,11 @@ impl IdentifyConfig {
             pattern_mag_min: 1.5,
             pattern_mag_limit: 6.0,
             verify_mag_limit: 6.5,
-            stars_per_fov: 16,
+            stars_per_fov: 20,
             max_pattern_sep_rad: fov_half_rad,
             bins: 40,
             ratio_tolerance: 0.004,
-            query_stars: 14,
+            query_stars: 18,
             match_radius_rad: 2.0 / f_px,
             min_matches: 6,
             max_false_probability: 1e-9,
@@ -197,8 +197,9 @@ fn shape(v: &[Vector3<f64>; 4]) -> ([f64; 6], [usize; 4]) {
     }
     d.sort_by(f64::total_cmp);
     let mean = (v[0] + v[1] + v[2] + v[3]).normalize();
+    let to_mean = v.map(|x| x.angle(&mean));
     let mut order = [0, 1, 2, 3];
-    order.sort_by(|&a, &b| v[a].angle(&mean).total_cmp(&v[b].angle(&mean)));
+    order.sort_by(|&a, &b| to_mean[a].total_cmp(&to_mean[b]));
     (d, order)
 }
 
@@ -539,7 +540,7 @@ fn match_in_field(
             (d.z > 0.0).then(|| (d.x / d.z, h, d))
         })
         .collect();
-    pred.sort_by(|a, b| a.0.total_cmp(&b.0));
+    pred.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
     // |Δ(X/Z)| <= |Δ angle| / cos²(field) for directions within the field: a safe window.
     let window = radius / fov_half_rad.cos().powi(2) * 1.01;
     let mut pairs = Vec::new();
@@ -587,10 +588,7 @@ fn solve_matches(obs: &[Observed], matched: &[Match]) -> Option<(AttitudeSolutio
         let sol = solve_svd(&pairs).ok()?;
         let a = sol.attitude.inertial_from_sensor();
         let before = kept.len();
-        kept.retain(|&(i, _, r)| {
-            let e = (a * obs[i].direction_sensor).angle(&r) / obs[i].sigma_rad;
-            e * e <= OUTLIER_CHI2
-        });
+        kept.retain(|&(i, _, r)| within_outlier_bound(&(a * obs[i].direction_sensor), &r, obs[i].sigma_rad));
         if kept.len() == before {
             return Some((sol, kept));
         }
@@ -603,6 +601,34 @@ fn solve_matches(obs: &[Observed], matched: &[Match]) -> Option<(AttitudeSolutio
         .map(|&(i, _, r)| VectorPair { body: obs[i].direction_sensor, reference: r, sigma_rad: obs[i].sigma_rad })
         .collect();
     solve_svd(&pairs).ok().map(|sol| (sol, kept))
+}
+
+/// Whether the angle between `u` and `v` is within [`OUTLIER_CHI2`]'s bound for `sigma_rad`:
+/// `(angle / sigma)² <= OUTLIER_CHI2` with nalgebra's `angle` (an acos), decided without the
+/// acos wherever the chord `|u/|u| − v/|v||` settles it: the angle lies between the chord and
+/// `2 asin(chord / 2)`, so away from the bound by more than the acos' own rounding the answer is
+/// the same. That rounding, relative, is about `ε / angle²` (the cosine's last bit over
+/// `sin angle`): the margin is 1e-4 plus 16 times that.
+fn within_outlier_bound(u: &Vector3<f64>, v: &Vector3<f64>, sigma_rad: f64) -> bool {
+    let exact = || {
+        let e = u.angle(v) / sigma_rad;
+        e * e <= OUTLIER_CHI2
+    };
+    let (nu, nv) = (u.norm(), v.norm());
+    let bound = OUTLIER_CHI2.sqrt() * sigma_rad;
+    if !(nu > 0.0 && nv > 0.0 && bound.is_finite() && bound > 0.0 && bound < 0.1) {
+        return exact();
+    }
+    let chord = (u / nu - v / nv).norm();
+    let margin = 1e-4 + 16.0 * f64::EPSILON / (bound * bound);
+    // angle >= chord, and angle <= chord (1 + chord²/20) for chord < 0.2.
+    if chord > bound * (1.0 + margin) {
+        false
+    } else if chord * (1.0 + chord * chord / 20.0) < bound * (1.0 - margin) {
+        true
+    } else {
+        exact()
+    }
 }
 
 fn residuals(obs: &[Observed], sol: &AttitudeSolution, used: &[Match]) -> Vec<f64> {
@@ -662,8 +688,22 @@ fn lost_in_space_all(db: &Database, catalog: &Catalog, obs: &[Observed]) -> Opti
             continue;
         }
         keys(&sh, cfg.bins, cfg.ratio_tolerance, &mut key_buf);
+        // A candidate that passes the rigid check below (every star within 3r of its catalog
+        // star) has its largest separation within 6r of the query's: candidates outside that
+        // are left out before their Wahba solve, without changing what is accepted.
+        let slack = 6.0 * cfg.match_radius_rad + 1e-9;
+        let (cos_widest, cos_narrowest) =
+            ((sh[5] + slack).min(std::f64::consts::PI).cos(), (sh[5] - slack).max(0.0).cos());
         for k in &key_buf {
             for cand in db.candidates(*k) {
+                let c = cand.map(|j| db.dirs[j as usize]);
+                let min_dot = [(0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3)]
+                    .iter()
+                    .map(|&(a, b)| c[a].dot(&c[b]))
+                    .fold(1.0f64, f64::min);
+                if !(min_dot >= cos_widest && min_dot <= cos_narrowest) {
+                    continue;
+                }
                 let pairs: Vec<VectorPair> = (0..4)
                     .map(|j| VectorPair {
                         body: v[ord[j]],

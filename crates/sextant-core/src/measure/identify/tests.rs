@@ -188,3 +188,32 @@ fn lost_in_space_on_rendered_frames() {
     assert_eq!(wrong, 0, "wrong attitudes accepted");
     assert!(solved as f64 >= 0.95 * frames as f64, "solved {solved} of {frames}");
 }
+
+/// The outlier test without its acos answers as the acos would, near the bound and away from
+/// it, for angles from 0.01″ to 0.2 rad and vectors not quite unit.
+#[test]
+fn the_chord_outlier_test_agrees_with_the_angle() {
+    let mut rng = crate::rng::stream(41, &[]);
+    let exact = |u: &Vector3<f64>, v: &Vector3<f64>, s: f64| {
+        let e = u.angle(v) / s;
+        e * e <= OUTLIER_CHI2
+    };
+    let (mut near, mut kept) = (0, 0);
+    for k in 0..200_000 {
+        let u = Vector3::new(rng.random::<f64>() - 0.5, rng.random::<f64>() - 0.5, 1.0).normalize()
+            * (1.0 + 1e-12 * (rng.random::<f64>() - 0.5));
+        let sigma = 10f64.powf(-7.0 + 5.0 * rng.random::<f64>());
+        // Angles around the bound (half the cases within 0.1 % of it) and anywhere below 0.2 rad.
+        let bound = OUTLIER_CHI2.sqrt() * sigma;
+        let angle =
+            if k % 2 == 0 { bound * (1.0 + 2e-3 * (rng.random::<f64>() - 0.5)) } else { 0.2 * rng.random::<f64>() };
+        let axis = u.cross(&Vector3::new(rng.random(), rng.random(), rng.random())).normalize();
+        let v = nalgebra::Rotation3::from_axis_angle(&nalgebra::Unit::new_normalize(axis), angle) * u;
+        let got = within_outlier_bound(&u, &v, sigma);
+        assert_eq!(got, exact(&u, &v, sigma), "angle {angle:e}, sigma {sigma:e}");
+        near += usize::from(k % 2 == 0);
+        kept += usize::from(got);
+    }
+    // Both answers were given many times.
+    assert!(near == 100_000 && kept > 40_000 && kept < 160_000, "{kept}");
+}
