@@ -104,11 +104,12 @@ struct TierEntry {
 const TIER_V_MAG: [f64; 8] = [4.0, 5.0, 6.0, 6.5, 7.0, 7.5, 8.0, 9.0];
 
 impl ConeTier {
-    /// The tier of the stars of `bands` (every star's) not fainter than `max_v_mag`, with
-    /// `v_mag_of_k` the magnitude of star `k` of the declination order.
-    fn new(all: &[Vec<TierEntry>], max_v_mag: f64, v_mag_of_k: &impl Fn(u32) -> f64) -> ConeTier {
-        let bands: Vec<Vec<TierEntry>> =
-            all.iter().map(|b| b.iter().copied().filter(|e| v_mag_of_k(e.k) <= max_v_mag).collect()).collect();
+    /// The tier of the stars of `all` (every star's bands) not fainter than `max_v_mag`.
+    fn new(all: &[Vec<TierEntry>], max_v_mag: f64, stars: &[CatalogStar]) -> ConeTier {
+        let bands: Vec<Vec<TierEntry>> = all
+            .iter()
+            .map(|b| b.iter().copied().filter(|e| stars[e.star as usize].v_mag <= max_v_mag).collect())
+            .collect();
         let band_cells = bands
             .iter()
             .map(|b| {
@@ -204,16 +205,15 @@ impl Catalog {
         for b in &mut bands {
             b.sort_by(|x, y| x.ra_rad.total_cmp(&y.ra_rad).then(x.k.cmp(&y.k)));
         }
-        let v_mag_of_k = |k: u32| stars[order[k as usize].1 as usize].v_mag;
         let mut tiers: Vec<ConeTier> = Vec::new();
         for limit in TIER_V_MAG {
-            let tier = ConeTier::new(&bands, limit, &v_mag_of_k);
+            let tier = ConeTier::new(&bands, limit, &stars);
             // A tier that holds as many stars as the one before it adds nothing.
             if tiers.last().is_none_or(|t| t.len() < tier.len()) && tier.len() < order.len() {
                 tiers.push(tier);
             }
         }
-        tiers.push(ConeTier::new(&bands, f64::INFINITY, &v_mag_of_k));
+        tiers.push(ConeTier::new(&bands, f64::INFINITY, &stars));
         Catalog {
             tiers,
             dec_rad: order.iter().map(|o| o.0).collect(),

@@ -212,13 +212,19 @@ fn quads(m: usize) -> impl Iterator<Item = [usize; 4]> {
 
 /// The largest angle between two of four unit vectors.
 fn largest_angle(v: &[Vector3<f64>; 4]) -> f64 {
+    smallest_dot(v).clamp(-1.0, 1.0).acos()
+}
+
+/// The smallest dot product of two of four vectors (at most 1): the cosine of their largest
+/// angle, for unit vectors.
+fn smallest_dot(v: &[Vector3<f64>; 4]) -> f64 {
     let mut min_dot = 1.0f64;
     for i in 0..4 {
         for j in i + 1..4 {
             min_dot = min_dot.min(v[i].dot(&v[j]));
         }
     }
-    min_dot.clamp(-1.0, 1.0).acos()
+    min_dot
 }
 
 /// The keys of a shape: every combination of the bin of each ratio and, when the ratio is within
@@ -696,20 +702,13 @@ fn lost_in_space_all(db: &Database, catalog: &Catalog, obs: &[Observed]) -> Opti
             ((sh[5] + slack).min(std::f64::consts::PI).cos(), (sh[5] - slack).max(0.0).cos());
         for k in &key_buf {
             for cand in db.candidates(*k) {
-                let c = cand.map(|j| db.dirs[j as usize]);
-                let min_dot = [(0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3)]
-                    .iter()
-                    .map(|&(a, b)| c[a].dot(&c[b]))
-                    .fold(1.0f64, f64::min);
+                let refs = cand.map(|j| db.dirs[j as usize]);
+                let min_dot = smallest_dot(&refs);
                 if !(min_dot >= cos_widest && min_dot <= cos_narrowest) {
                     continue;
                 }
                 let pairs: Vec<VectorPair> = (0..4)
-                    .map(|j| VectorPair {
-                        body: v[ord[j]],
-                        reference: db.dirs[cand[j] as usize],
-                        sigma_rad: obs[idx[ord[j]]].sigma_rad,
-                    })
+                    .map(|j| VectorPair { body: v[ord[j]], reference: refs[j], sigma_rad: obs[idx[ord[j]]].sigma_rad })
                     .collect();
                 // The shapes agree within the bins; the four pairs must also fit as a
                 // rigid rotation.
